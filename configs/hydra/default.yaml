@@ -1,0 +1,6 @@
+# Every run and sweep writes under outputs/ (relative to the working directory).
+run:
+  dir: outputs/${hydra.job.name}/${now:%Y-%m-%d}_${now:%H-%M-%S}
+sweep:
+  dir: outputs/multirun/${hydra.job.name}/${now:%Y-%m-%d}_${now:%H-%M-%S}
+  subdir: ${hydra.job.num}

@@ -1,0 +1,74 @@
+"""Console entry points (Hydra apps): `run-online`, `train-offline`.
+
+Kept thin: compose and type-check the config, call the Hydra-free pipeline,
+turn user mistakes into one logged line and a non-zero exit.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from .config import ConfigError, register_configs
+
+log = logging.getLogger("narmax_ctrl")
+
+register_configs()
+
+EXIT_USAGE = 2  # a mistake in the configuration or a part not available
+EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
+
+
+def _to_object(cfg: DictConfig):
+    try:
+        return OmegaConf.to_object(cfg)
+    except OmegaConfBaseException as exc:
+        log.error("invalid configuration: %s", str(exc).splitlines()[0])
+        sys.exit(EXIT_USAGE)
+
+
+@hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="run_online")
+def run_online(cfg: DictConfig) -> float | None:
+    """Run one closed-loop experiment; returns `sum_abs_e` (for sweepers)."""
+    from .experiment import NotAvailableError  # after Hydra set up logging
+    from .experiment import run_online as run
+
+    c = _to_object(cfg)
+    out = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        m = run(c, out)
+    except (ConfigError, NotAvailableError, PermissionError) as exc:
+        log.error("%s", exc)
+        sys.exit(EXIT_USAGE)
+    sae = "diverged" if m["sum_abs_e"] is None else f"{m['sum_abs_e']:.6g}"
+    log.info(
+        "%s: sum|e| = %s, rms e = %s V, max|e| = %s V (after %.3g s), realtime x%.3g; results in %s",
+        m["case"],
+        sae,
+        _fmt(m["rms_e"]),
+        _fmt(m["max_abs_e_after_first_period"]),
+        m["settle_s"],
+        m["realtime_factor"] or 0.0,
+        out,
+    )
+    if m["interrupted"]:
+        sys.exit(EXIT_INTERRUPTED)
+    return m["sum_abs_e"]
+
+
+@hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="train_offline")
+def train_offline(cfg: DictConfig) -> None:
+    """Offline stage (plant model and controller training): not implemented yet."""
+    _to_object(cfg)
+    log.error("train-offline: the offline stage (NARMAX model, fuzzy controller, RLO) is not implemented yet")
+    sys.exit(EXIT_USAGE)
+
+
+def _fmt(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.4g}"

@@ -1,0 +1,183 @@
+"""The closed loop: `controller.step -> saturate -> plant.step -> record`, on two time grids.
+
+The controller acts every `Ts`; everything is recorded on the reporting grid
+`report_dt`, so runs at different controller periods compare sample for
+sample. One of the two periods must be an integer multiple of the other: the
+plant is stepped at the shorter one (`sim_dt`), the input held in between.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from .controllers import Controller, Observation
+from .plants import Plant
+from .signals import Reference
+
+log = logging.getLogger(__name__)
+
+
+def _ratio(a: float, b: float) -> int | None:
+    """`a / b` when it is a positive integer (to 1e-9 relative), else None."""
+    q = a / b
+    n = round(q)
+    return n if n >= 1 and abs(q - n) <= 1e-9 * q else None
+
+
+@dataclass(frozen=True)
+class TimeGrid:
+    """Controller period, reporting grid and the plant step they imply."""
+
+    Ts: float
+    report_dt: float
+    duration: float
+
+    def __post_init__(self) -> None:
+        if not (self.Ts > 0 and self.report_dt > 0 and self.duration > 0):
+            raise ValueError(
+                f"Ts, report_dt and duration must be > 0 (got {self.Ts}, {self.report_dt}, {self.duration})"
+            )
+        if _ratio(self.report_dt, self.Ts) is None and _ratio(self.Ts, self.report_dt) is None:
+            raise ValueError(
+                f"report_dt = {self.report_dt:g} and the controller period Ts = {self.Ts:g} must be integer "
+                "multiples of one another"
+            )
+        if self.n_report < 1:
+            raise ValueError(f"duration = {self.duration:g} s is shorter than one report_dt = {self.report_dt:g} s")
+
+    @property
+    def sim_dt(self) -> float:
+        return min(self.Ts, self.report_dt)
+
+    @property
+    def ctrl_every(self) -> int:
+        """Plant steps per controller period."""
+        return _ratio(self.Ts, self.sim_dt) or 1
+
+    @property
+    def report_every(self) -> int:
+        """Plant steps per reporting sample."""
+        return _ratio(self.report_dt, self.sim_dt) or 1
+
+    @property
+    def n_report(self) -> int:
+        return math.floor(self.duration / self.report_dt + 1e-9)
+
+    @property
+    def n_sim(self) -> int:
+        return self.n_report * self.report_every
+
+
+@dataclass
+class Trajectory:
+    """Everything recorded, on the reporting grid: sample `j` is taken at `t[j] = (j+1) report_dt`.
+
+    `u[j]` is the input held over the plant step that ends at `t[j]` (after
+    saturation), `u_raw[j]` what the controller asked for. Samples past
+    `n_valid` are NaN (the run stopped early).
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    u_raw: np.ndarray
+    x: np.ndarray  # (n, n_states)
+    signals: np.ndarray  # (n, n_signals) controller internals
+    state_names: tuple[str, ...]
+    signal_names: tuple[str, ...]
+    n_valid: int = 0
+    steps_completed: int = 0  # controller steps
+    diverged: bool = False
+    interrupted: bool = False
+    stop_reason: str | None = None
+    wall_s: float = 0.0  # the loop alone
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Named arrays for saving; one column per state and per internal signal."""
+        out = {"t": self.t, "r": self.r, "y": self.y, "u": self.u, "u_raw": self.u_raw, "e": self.r - self.y}
+        out |= {f"x_{n}": self.x[:, i] for i, n in enumerate(self.state_names)}
+        out |= {f"ctrl_{n}": self.signals[:, i] for i, n in enumerate(self.signal_names)}
+        return out
+
+
+def run(
+    plant: Plant,
+    controller: Controller,
+    reference: Reference,
+    grid: TimeGrid,
+    u_min: float,
+    u_max: float,
+    y_bound: float,
+    progress: bool = False,
+) -> Trajectory:
+    """Run the loop for `grid.duration`; stops early on divergence or Ctrl-C, keeping what it has."""
+    if abs(plant.Ts - grid.sim_dt) > 1e-12 * grid.sim_dt:
+        raise ValueError(f"plant.Ts = {plant.Ts:g} must equal the loop's plant step {grid.sim_dt:g}")
+    n_rep, n_sim = grid.n_report, grid.n_sim
+    ctrl_every, report_every = grid.ctrl_every, grid.report_every
+    n_ctrl = -(-n_sim // ctrl_every)
+    t_ctrl = np.arange(n_ctrl + 1) * grid.Ts
+    r_at_ctrl = reference(t_ctrl).tolist()
+    t_ctrl = t_ctrl.tolist()  # r(t_k); the target of step k is r(t_{k+1})
+    t_rep = (np.arange(n_rep) + 1) * grid.report_dt
+    nan = np.full(n_rep, np.nan)
+    traj = Trajectory(
+        t=t_rep,
+        r=reference(t_rep),
+        y=nan.copy(),
+        u=nan.copy(),
+        u_raw=nan.copy(),
+        x=np.full((n_rep, len(plant.state_names)), np.nan),
+        signals=np.full((n_rep, len(controller.signal_names)), np.nan),
+        state_names=plant.state_names,
+        signal_names=controller.signal_names,
+    )
+
+    y = plant.reset()
+    controller.reset()
+    u = u_raw = 0.0
+    k = j = 0
+    bar = tqdm(total=n_sim, disable=None if progress else True, unit="step", mininterval=0.5, leave=False)
+    t0 = time.perf_counter()
+    try:
+        for i in range(n_sim):
+            if i % ctrl_every == 0:
+                k = i // ctrl_every
+                obs = Observation(k, t_ctrl[k], r_at_ctrl[k + 1], r_at_ctrl[k], y, plant.state, u)
+                u_raw = controller.step(obs)
+                if not math.isfinite(u_raw):
+                    traj.stop_reason = f"non-finite control u = {u_raw} at step {k} (t = {t_ctrl[k]:.6g} s)"
+                    break
+                u = min(max(u_raw, u_min), u_max)
+                traj.steps_completed = k + 1
+            y = plant.step(u)
+            if (i + 1) % report_every == 0:
+                j = (i + 1) // report_every - 1
+                traj.y[j], traj.u[j], traj.u_raw[j] = y, u, u_raw
+                traj.x[j] = plant.state
+                traj.signals[j] = controller.signals()
+                traj.n_valid = j + 1
+            if not (abs(y) <= y_bound):  # also catches NaN
+                traj.stop_reason = (
+                    f"output y = {y:.6g} beyond y_bound = {y_bound:g} at step {k} (t = {(i + 1) * grid.sim_dt:.6g} s)"
+                )
+                break
+            if i % 2000 == 1999:
+                bar.update(2000)
+    except KeyboardInterrupt:
+        traj.interrupted = True
+        traj.stop_reason = f"interrupted at step {k} (t = {k * grid.Ts:.6g} s)"
+    finally:
+        traj.wall_s = time.perf_counter() - t0
+        bar.close()
+    traj.diverged = traj.stop_reason is not None and not traj.interrupted
+    if traj.stop_reason:
+        log.warning("run stopped: %s", traj.stop_reason)
+    return traj

@@ -1,0 +1,155 @@
+"""`run-online` without Hydra: config -> plant, controller, reference -> loop -> results.
+
+Builders turn config dataclasses into objects; a component's own range check
+(a `ValueError` from its constructor) becomes a `ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from pathlib import Path
+from typing import Any
+
+from . import __version__, artifacts, closed_loop, plots, tb
+from .config import BuckCfg, Case1Cfg, CaseCfg, ConfigError, PlantCfg, ReferenceCfg, RunOnlineConfig, validate
+from .controllers import Controller, TSFuzzyIntegral
+from .metrics import tracking_metrics
+from .plants import BuckConverter, BuckParams, Plant
+from .signals import Reference, Sine, Step, Tabulated
+
+log = logging.getLogger(__name__)
+
+
+class NotAvailableError(RuntimeError):
+    """The configuration asks for a part of the method that is not built yet."""
+
+
+def _as_config_error(group: str, exc: Exception) -> ConfigError:
+    return ConfigError(f"{group}.{exc}")
+
+
+def make_plant(cfg: PlantCfg, Ts: float, seed: int) -> Plant:
+    """The plant named by `cfg`, stepped every `Ts`."""
+    if not isinstance(cfg, BuckCfg):
+        raise ConfigError(f"plant.name: unknown plant {cfg.name!r}")
+    params = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(BuckParams)}
+    try:
+        return BuckConverter(
+            Ts,
+            integrator=cfg.integrator,
+            uncertainty=cfg.uncertainty,
+            delay=cfg.delay,
+            noise_std=cfg.noise_std,
+            seed=seed,
+            history_dt=cfg.history_dt,
+            delay_rtol=cfg.delay_rtol,
+            x0=cfg.x0,
+            **params,
+        )
+    except ValueError as exc:
+        raise _as_config_error("plant", exc) from exc
+
+
+def make_controller(cfg: CaseCfg, Ts: float) -> Controller:
+    """The controller of the chosen case, acting every `Ts`."""
+    try:
+        if isinstance(cfg, Case1Cfg):
+            return TSFuzzyIntegral(
+                Ts, K1=cfg.K1, K2=cfg.K2, premise=cfg.premise, premise_lo=cfg.premise_lo, premise_hi=cfg.premise_hi
+            )
+    except ValueError as exc:
+        raise _as_config_error("case", exc) from exc
+    if cfg.name == "case3":
+        raise NotAvailableError(
+            "case3 (the paper's two-stage adaptive predictive controller) needs the offline and online "
+            "stages, which are not implemented yet; run `run-online case=case1` for now"
+        )
+    raise ConfigError(f"case.name: unknown case {cfg.name!r}")
+
+
+def make_reference(cfg: ReferenceCfg) -> Reference:
+    key = "scenario.reference"
+    if cfg.kind == "sine":
+        return Sine(cfg.amplitude, cfg.omega, cfg.offset, cfg.phase)
+    if cfg.kind == "step":
+        return Step(cfg.step_initial, cfg.step_final, cfg.step_time)
+    try:
+        if cfg.kind == "table":
+            return Tabulated(cfg.table_t, cfg.table_r)
+        if cfg.kind == "file":
+            if not cfg.file:
+                raise ValueError("kind=file needs scenario.reference.file, a CSV path with columns t, r")
+            return Tabulated.from_csv(cfg.file)
+    except (ValueError, OSError) as exc:
+        raise ConfigError(f"{key}: {exc}") from exc
+    raise ConfigError(f"{key}.kind must be one of ('sine', 'step', 'table', 'file') (got {cfg.kind!r})")
+
+
+def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
+    """Run one closed-loop experiment and write its results into `out_dir`; returns the metrics."""
+    validate(cfg)
+    Ts = cfg.case.Ts if cfg.case.Ts is not None else cfg.plant.Ts
+    try:
+        grid = closed_loop.TimeGrid(Ts, cfg.report_dt, cfg.duration)
+    except ValueError as exc:
+        raise ConfigError(f"report_dt: {exc}") from exc
+    reference = make_reference(cfg.scenario.reference)
+    controller = make_controller(cfg.case, Ts)
+    plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed)
+    artifacts.check_writable(out_dir)
+    settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
+
+    log.info(
+        "%s on %s (%s scenario): Ts = %g s, report_dt = %g s, %g s simulated",
+        cfg.case.name,
+        cfg.plant.name,
+        cfg.scenario.name,
+        Ts,
+        cfg.report_dt,
+        cfg.duration,
+    )
+    traj = closed_loop.run(
+        plant, controller, reference, grid, cfg.scenario.u_min, cfg.scenario.u_max, cfg.y_bound, cfg.log.progress
+    )
+    simulated = min(traj.steps_completed * Ts, cfg.duration)
+    metrics: dict[str, Any] = {
+        "case": cfg.case.name,
+        "scenario": cfg.scenario.name,
+        "plant": cfg.plant.name,
+        "Ts": Ts,
+        "report_dt": cfg.report_dt,
+        "duration_s": cfg.duration,
+        "n_steps": traj.n_valid,
+        **tracking_metrics(traj, settle, cfg.scenario.u_min, cfg.scenario.u_max),
+        "settle_s": settle,
+        "wall_s": traj.wall_s,
+        "realtime_factor": simulated / traj.wall_s if traj.wall_s > 0 else None,
+        "diverged": traj.diverged,
+        "interrupted": traj.interrupted,
+        "stop_reason": traj.stop_reason,
+        "steps_completed": traj.steps_completed,
+        "seed": cfg.seed,
+        "version": __version__,
+    }
+    write_results(out_dir, cfg, traj, metrics)
+    return metrics
+
+
+def write_results(out_dir: Path, cfg: RunOnlineConfig, traj: closed_loop.Trajectory, metrics: dict[str, Any]) -> None:
+    """metrics.json, trajectory.npz, the figure, and TensorBoard events."""
+    artifacts.write_npz(out_dir / "trajectory.npz", traj.arrays())
+    figures = {}
+    if cfg.log.figures or cfg.log.tensorboard:
+        title = f"{cfg.case.name}, {cfg.scenario.name} scenario, Ts = {metrics['Ts']:g} s"
+        if metrics["sum_abs_e"] is not None:
+            title += f": sum|e| = {metrics['sum_abs_e']:.4g}"
+        figures["response"] = plots.response_figure(traj, title)
+    if cfg.log.figures:
+        (out_dir / "figures").mkdir(exist_ok=True)
+        figures["response"].savefig(out_dir / "figures" / "response.png", dpi=120)
+    if cfg.log.tensorboard:
+        tb.write_run(out_dir / "tb", traj, metrics, tb.flatten(cfg), figures, cfg.log.tb_every)
+    for fig in figures.values():
+        plots.close(fig)
+    artifacts.write_json(out_dir / "metrics.json", metrics)  # last: its presence marks a finished write

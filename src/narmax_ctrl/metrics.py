@@ -1,0 +1,34 @@
+"""Tracking metrics on the reporting grid (DESIGN section 1).
+
+The headline is the paper's `sum_k |e_k|` (Fig. 5d) over the reporting
+samples in `(0, T]`. RMS and max `|e|` skip the first reference period (the
+start-up transient). A run that stopped early reports `None` for all three:
+a partial sum would flatter it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .closed_loop import Trajectory
+
+
+def tracking_metrics(traj: Trajectory, settle_s: float, u_min: float, u_max: float) -> dict[str, float | int | None]:
+    """Error and input statistics of a closed-loop run."""
+    n = traj.n_valid
+    complete = n == traj.t.size and traj.stop_reason is None
+    e = traj.r[:n] - traj.y[:n]
+    after = traj.t[:n] > settle_s + 1e-12
+    u = traj.u[:n]
+    at_bound = (u <= u_min) | (u >= u_max)
+    out: dict[str, float | int | None] = {
+        "sum_abs_e": float(np.sum(np.abs(e))) if complete else None,
+        "rms_e": float(np.sqrt(np.mean(e[after] ** 2))) if complete and after.any() else None,
+        "max_abs_e_after_first_period": float(np.max(np.abs(e[after]))) if complete and after.any() else None,
+        "u_min": float(u.min()) if n else None,
+        "u_max": float(u.max()) if n else None,
+        "u_saturated_fraction": float(at_bound.mean()) if n else None,
+    }
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}

@@ -1,0 +1,72 @@
+"""The `Plant` interface every simulated process implements.
+
+Index convention (see docs/interpretation.md): the input `u_k` is held on
+`[t_k, t_{k+1})` and `y_k` is the output sampled at `t_{k+1} = (k+1) Ts`, the
+first sample that `u_k` affects.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """An open-loop simulation: `y[k]` and `x[k]` are sampled at `t[k] = (k+1) Ts`."""
+
+    t: np.ndarray  # (N,)
+    u: np.ndarray  # (N,) input held on [t[k] - Ts, t[k])
+    y: np.ndarray  # (N,) measured output
+    x: np.ndarray  # (N, n_states)
+
+
+class Plant(ABC):
+    """A sampled continuous-time process driven through a zero-order hold."""
+
+    #: names of the entries of `state`, for logs and figures
+    state_names: tuple[str, ...] = ()
+    output_name: str = "y"
+
+    def __init__(self, Ts: float) -> None:
+        if not Ts > 0:
+            raise ValueError(f"Ts must be > 0 (got {Ts})")
+        self.Ts = float(Ts)
+
+    @abstractmethod
+    def reset(self) -> float:
+        """Return to the initial state at `t = 0`; returns the output at `t = 0`."""
+
+    @abstractmethod
+    def step(self, u: float) -> float:
+        """Hold `u` for one period `Ts`; return the output at the end of it."""
+
+    @property
+    @abstractmethod
+    def t(self) -> float:
+        """Current time [s]."""
+
+    @property
+    @abstractmethod
+    def state(self) -> tuple[float, ...]:
+        """Current state `x(t)`."""
+
+    def steady_input(self, y: np.ndarray | float) -> np.ndarray | float:
+        """Constant input that holds output `y` at steady state (optional)."""
+        raise NotImplementedError(f"{type(self).__name__} has no steady-state inverse")
+
+    def simulate(self, u_sequence: np.ndarray, reset: bool = True) -> SimResult:
+        """Apply `u_sequence` one period each (from rest when `reset`)."""
+        u = np.asarray(u_sequence, dtype=float).ravel()
+        if reset:
+            self.reset()
+        k0 = round(self.t / self.Ts)
+        y = np.empty(u.size)
+        x = np.empty((u.size, len(self.state)))
+        for k, uk in enumerate(u):
+            y[k] = self.step(float(uk))
+            x[k] = self.state
+        t = (k0 + 1 + np.arange(u.size)) * self.Ts
+        return SimResult(t=t, u=u, y=y, x=x)

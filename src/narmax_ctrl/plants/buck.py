@@ -1,0 +1,281 @@
+"""PWM buck converter with parameter uncertainty and a delayed output, eqs. (1a)-(1b).
+
+State `x = [i_L, v_C]` (the paper's (1a) prints `di_L/dt` in the state vector:
+a typo). With `R = R_nom + Delta(t)`:
+
+    di_L/dt = -(R_L + R R_C/(R+R_C))/L i_L - R/(L (R+R_C)) v_C
+              - (R_M i_L - V_in - V_D)/L u - V_D/L
+    dv_C/dt = R/(C (R+R_C)) i_L - 1/(C (R+R_C)) v_C
+    v_o(t)  = c(R)^T x(t) + zeta v_o(t - tau(t)),   c(R) = [R R_C, R] / (R+R_C)
+
+`Delta(t) = 0.52 sin(2 pi t / 3)`, `tau(t) = 1e-2 (1 + sin 10 t)`, `zeta = 0.1`.
+The nominal model (1a) is `uncertainty=False, delay=False`.
+
+Two integrators over each hold interval:
+
+* ``zoh`` (default): `u` is constant and `R` is frozen at mid-interval (its
+  period is 3 s), so `dx/dt = A x + b` is affine-linear and the exact step is
+  `x(t+h) = x_ss + e^{A h} (x(t) - x_ss)`, `x_ss = -A^{-1} b`, with the 2x2
+  exponential in closed form.
+* ``solve_ivp``: scipy's `solve_ivp` with `R(t)` varying continuously; the
+  reference that tests compare against.
+
+Both feed the same history of `w = c(R)^T x` (spacing `history_dt`, not tied
+to `Ts`, so accuracy does not depend on the controller's period) from which
+`DelayedOutput` evaluates the delayed term.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .base import Plant
+from .delay import DelayedOutput
+
+INTEGRATORS = ("zoh", "solve_ivp")
+
+
+@dataclass(frozen=True)
+class BuckParams:
+    """Circuit and disturbance parameters (Section 2 of the paper)."""
+
+    L: float = 98.58e-6  # inductance [H]
+    C: float = 202.5e-6  # capacitance [F]
+    R_nom: float = 6.0  # nominal load R-bar [Ohm]
+    R_L: float = 48.5e-3  # inductor resistance [Ohm]
+    R_C: float = 162e-3  # capacitor series resistance [Ohm]
+    R_M: float = 0.27  # MOSFET on-resistance [Ohm]
+    V_in: float = 30.0  # supply [V]
+    V_D: float = 0.82  # diode forward voltage [V]
+    delta_amp: float = 0.52  # amplitude of Delta(t) [Ohm]
+    delta_period: float = 3.0  # period of Delta(t) [s]
+    zeta: float = 0.1  # gain of the delayed output term
+    tau0: float = 1e-2  # tau(t) = tau0 (1 + sin(tau_omega t)) [s]
+    tau_omega: float = 10.0  # [rad/s]
+
+    def check(self) -> None:
+        for name in ("L", "C", "R_nom", "V_in", "delta_period"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0 (got {getattr(self, name)})")
+        for name in ("R_L", "R_C", "R_M", "V_D", "delta_amp", "tau0"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0 (got {getattr(self, name)})")
+        if self.delta_amp >= self.R_nom:
+            raise ValueError("delta_amp must be below R_nom (the load must stay positive)")
+        if not 0.0 <= self.zeta < 1.0:
+            raise ValueError(f"zeta must lie in [0, 1) (got {self.zeta})")
+
+
+def expm2(m11: float, m12: float, m21: float, m22: float) -> tuple[float, float, float, float]:
+    """Closed-form `exp(M)` of a real 2x2 matrix, row-major.
+
+    With `s = tr(M)/2` and `N = M - s I` (trace zero, so `N^2 = q I`,
+    `q = n11^2 + m12 m21`): `exp(M) = e^s (cosh(sqrt q) I + sinh(sqrt q)/sqrt q N)`,
+    read as cos/sin when `q < 0`.
+    """
+    s = 0.5 * (m11 + m22)
+    n11 = m11 - s
+    q = n11 * n11 + m12 * m21
+    if q < 0.0:
+        r = math.sqrt(-q)
+        ch, sh = math.cos(r), math.sin(r) / r
+    elif q > 0.0:
+        r = math.sqrt(q)
+        ch, sh = math.cosh(r), math.sinh(r) / r
+    else:
+        ch, sh = 1.0, 1.0
+    es = math.exp(s)
+    return es * (ch + sh * n11), es * sh * m12, es * sh * m21, es * (ch - sh * n11)
+
+
+class BuckConverter(Plant):
+    """The paper's buck converter behind the `Plant` interface.
+
+    Keyword arguments beyond the listed ones override `BuckParams` fields.
+    """
+
+    state_names = ("i_L", "v_C")
+    output_name = "v_o"
+
+    def __init__(
+        self,
+        Ts: float = 1e-4,
+        *,
+        integrator: str = "zoh",
+        uncertainty: bool = True,
+        delay: bool = True,
+        noise_std: float = 0.0,
+        seed: int | None = None,
+        history_dt: float = 2.5e-5,
+        delay_rtol: float = 1e-9,
+        x0: Sequence[float] = (0.0, 0.0),
+        ivp_method: str = "DOP853",
+        ivp_rtol: float = 1e-12,
+        ivp_atol: float = 1e-12,
+        params: BuckParams | None = None,
+        **overrides: float,
+    ) -> None:
+        super().__init__(Ts)
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS} (got {integrator!r})")
+        if not noise_std >= 0:
+            raise ValueError(f"noise_std must be >= 0 (got {noise_std})")
+        if not history_dt > 0:
+            raise ValueError(f"history_dt must be > 0 (got {history_dt})")
+        if len(x0) != 2:
+            raise ValueError(f"x0 must have 2 entries [i_L, v_C] (got {list(x0)})")
+        params = params or BuckParams()
+        unknown = set(overrides) - {f.name for f in dataclasses.fields(BuckParams)}
+        if unknown:
+            raise ValueError(f"unknown BuckConverter parameter(s): {sorted(unknown)}")
+        self.p = dataclasses.replace(params, **overrides)
+        self.p.check()
+        self.integrator = integrator
+        self.uncertainty = bool(uncertainty)
+        self.delay = bool(delay)
+        self.zeta = self.p.zeta if self.delay else 0.0
+        self.noise_std = float(noise_std)
+        self.seed = seed
+        self.x0 = (float(x0[0]), float(x0[1]))
+        self.ivp = {"method": ivp_method, "rtol": ivp_rtol, "atol": ivp_atol}
+        # fine history grid: an integer number of points per period
+        self.n_sub = max(1, math.ceil(self.Ts / history_dt - 1e-9))
+        self.h = self.Ts / self.n_sub
+        self._hist = DelayedOutput(self.h, self.zeta, self.tau, tau_max=2.0 * self.p.tau0, rtol=delay_rtol)
+        self._step = self._step_zoh if integrator == "zoh" else self._step_ivp
+        self.reset()
+
+    # -- time-varying parameters -------------------------------------------------
+    def load(self, t: float) -> float:
+        """`R(t) = R_nom + Delta(t)` (just `R_nom` without uncertainty)."""
+        p = self.p
+        if not self.uncertainty:
+            return p.R_nom
+        return p.R_nom + p.delta_amp * math.sin(2.0 * math.pi * t / p.delta_period)
+
+    def tau(self, t: float) -> float:
+        """Output delay `tau(t)` [s]."""
+        return self.p.tau0 * (1.0 + math.sin(self.p.tau_omega * t))
+
+    # -- model pieces --------------------------------------------------------------
+    def system(self, R: float, u: float) -> tuple[np.ndarray, np.ndarray]:
+        """`A(R, u)`, `b(u)` of `dx/dt = A x + b` for a constant input `u`."""
+        p = self.p
+        den = R + p.R_C
+        A = np.array(
+            [
+                [-(p.R_L + R * p.R_C / den) / p.L - p.R_M * u / p.L, -R / (p.L * den)],
+                [R / (p.C * den), -1.0 / (p.C * den)],
+            ]
+        )
+        b = np.array([((p.V_in + p.V_D) * u - p.V_D) / p.L, 0.0])
+        return A, b
+
+    def output_map(self, R: float) -> np.ndarray:
+        """`c(R)` with `w = c(R)^T x`, the undelayed part of `v_o`."""
+        den = R + self.p.R_C
+        return np.array([R * self.p.R_C / den, R / den])
+
+    def f(self, t: float, x: np.ndarray, u: float) -> np.ndarray:
+        """Right-hand side `dx/dt` of eq. (1b) at time `t` (continuous `R(t)`)."""
+        A, b = self.system(self.load(t), u)
+        return A @ x + b
+
+    def steady_output(self, u: np.ndarray | float, R: float | None = None) -> np.ndarray | float:
+        """DC output for a constant input: `v_C = R((V_in+V_D)u - V_D)/(R + R_L + R_M u)`,
+        `v_o = v_C / (1 - zeta)`."""
+        p = self.p
+        R = p.R_nom if R is None else R
+        v_c = R * ((p.V_in + p.V_D) * np.asarray(u) - p.V_D) / (R + p.R_L + p.R_M * np.asarray(u))
+        return v_c / (1.0 - self.zeta)
+
+    def steady_input(self, y: np.ndarray | float, R: float | None = None) -> np.ndarray | float:
+        """Inverse of `steady_output`: the duty ratio that holds `v_o = y`."""
+        p = self.p
+        R = p.R_nom if R is None else R
+        v_c = np.asarray(y) * (1.0 - self.zeta)
+        return (v_c * (R + p.R_L) + R * p.V_D) / (R * (p.V_in + p.V_D) - v_c * p.R_M)
+
+    # -- Plant interface -------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self._k * self.Ts
+
+    @property
+    def state(self) -> tuple[float, float]:
+        return (self._x1, self._x2)
+
+    def reset(self) -> float:
+        self._k = 0
+        self._x1, self._x2 = self.x0
+        c1, c2 = self.output_map(self.load(0.0))
+        self._w = float(c1 * self._x1 + c2 * self._x2)
+        self._hist.reset(self._w)
+        self._rng = np.random.default_rng(self.seed)
+        return self._measure(self._w)
+
+    def step(self, u: float) -> float:
+        self._step(float(u))
+        self._k += 1
+        v = self._hist.output(self._k * self.Ts, self._w) if self.zeta else self._w
+        return self._measure(v)
+
+    def _measure(self, v: float) -> float:
+        return v + self.noise_std * float(self._rng.standard_normal()) if self.noise_std else v
+
+    def _step_zoh(self, u: float) -> None:
+        """Exact step of the affine system with `R` frozen at mid-interval."""
+        p, h, hist = self.p, self.h, self._hist
+        R = self.load((self._k + 0.5) * self.Ts)
+        den = R + p.R_C
+        a11 = -(p.R_L + R * p.R_C / den + p.R_M * u) / p.L
+        a12 = -R / (p.L * den)
+        a21 = R / (p.C * den)
+        a22 = -1.0 / (p.C * den)
+        b1 = ((p.V_in + p.V_D) * u - p.V_D) / p.L
+        det = a11 * a22 - a12 * a21
+        xs1, xs2 = -a22 * b1 / det, a21 * b1 / det  # x_ss = -A^{-1} [b1, 0]
+        e11, e12, e21, e22 = expm2(a11 * h, a12 * h, a21 * h, a22 * h)
+        c1, c2 = R * p.R_C / den, R / den
+        g1, g2 = c1 * a11 + c2 * a21, c1 * a12 + c2 * a22  # w' = c^T A (x - x_ss)
+        d1, d2 = self._x1 - xs1, self._x2 - xs2
+        hist.set_right_slope(g1 * d1 + g2 * d2)
+        for _ in range(self.n_sub):
+            d1, d2 = e11 * d1 + e12 * d2, e21 * d1 + e22 * d2
+            w = c1 * (xs1 + d1) + c2 * (xs2 + d2)
+            hist.append(w, g1 * d1 + g2 * d2)
+        self._x1, self._x2 = xs1 + d1, xs2 + d2
+        self._w = w
+
+    def _step_ivp(self, u: float) -> None:
+        """Reference step: `solve_ivp` with continuous `R(t)` and dense output."""
+        k, n, hist = self._k, self.n_sub, self._hist
+        t0, t1 = k * self.Ts, (k + 1) * self.Ts
+        x = np.array([self._x1, self._x2])
+        sol = solve_ivp(self.f, (t0, t1), x, args=(u,), dense_output=True, **self.ivp)
+        if not sol.success:
+            raise RuntimeError(f"solve_ivp failed at t = {t0:.6g} s: {sol.message}")
+        hist.set_right_slope(self._w_dot(t0, x, u))
+        for j in range(1, n + 1):
+            tj = (k * n + j) * self.h
+            xj = sol.y[:, -1] if j == n else sol.sol(tj)
+            hist.append(float(self.output_map(self.load(tj)) @ xj), self._w_dot(tj, xj, u))
+        self._x1, self._x2 = float(sol.y[0, -1]), float(sol.y[1, -1])
+        self._w = float(self.output_map(self.load(t1)) @ sol.y[:, -1])
+
+    def _w_dot(self, t: float, x: np.ndarray, u: float) -> float:
+        """`dw/dt = c'(R) R'(t) x + c(R) dx/dt` with continuous `R(t)`."""
+        p = self.p
+        R = self.load(t)
+        dR = 0.0
+        if self.uncertainty:
+            omega = 2.0 * math.pi / p.delta_period
+            dR = p.delta_amp * omega * math.cos(omega * t)
+        dc = np.array([p.R_C**2, p.R_C]) / (R + p.R_C) ** 2
+        return float(dR * (dc @ x) + self.output_map(R) @ self.f(t, x, u))

@@ -1,0 +1,74 @@
+"""TensorBoard output: one tag vocabulary, written after the timed loop.
+
+Tags are grouped by their prefix (`online/...`, `ctrl/...`, `figures/...`);
+hparams go into the run's own folder (`run_name="."`), not a timestamped
+sub-run, so a sweep shows one HParams session per job.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+from typing import Any
+
+from matplotlib.figure import Figure
+
+from .closed_loop import Trajectory
+
+ONLINE = "online"
+CTRL = "ctrl"
+FIGURES = "figures"
+LAYOUT = {
+    ONLINE: {
+        "output vs reference": ["Multiline", [f"{ONLINE}/y", f"{ONLINE}/r"]],
+        "input (applied vs requested)": ["Multiline", [f"{ONLINE}/u", f"{ONLINE}/u_raw"]],
+    }
+}
+
+
+def flatten(cfg: Any, prefix: str = "") -> dict[str, Any]:
+    """A dataclass tree as `{"plant.Ts": 1e-4, ...}` with values TensorBoard accepts."""
+    tree = asdict(cfg) if is_dataclass(cfg) else cfg
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out |= flatten(value, name + ".")
+        elif isinstance(value, bool | int | float | str):
+            out[name] = value
+        else:
+            out[name] = str(value)
+    return out
+
+
+def write_run(
+    log_dir: Path,
+    traj: Trajectory,
+    metrics: dict[str, Any],
+    hparams: dict[str, Any],
+    figures: dict[str, Figure],
+    every: int,
+) -> None:
+    """Decimated signals (every `every`-th reporting sample), figures, hparams with final metrics."""
+    from torch.utils.tensorboard import SummaryWriter  # heavy import, only when logging
+
+    with SummaryWriter(log_dir=str(log_dir)) as w:
+        w.add_custom_scalars(LAYOUT)
+        arrays = traj.arrays()
+        for j in range(every - 1, traj.n_valid, every):
+            step = j + 1  # reporting sample index, t = step * report_dt
+            for name in ("y", "r", "e", "u", "u_raw"):
+                w.add_scalar(f"{ONLINE}/{name}", float(arrays[name][j]), step)
+            for name in traj.state_names:
+                w.add_scalar(f"{ONLINE}/{name}", float(arrays[f"x_{name}"][j]), step)
+            for name in traj.signal_names:
+                w.add_scalar(f"{CTRL}/{name}", float(arrays[f"ctrl_{name}"][j]), step)
+        for tag, fig in figures.items():
+            w.add_figure(f"{FIGURES}/{tag}", fig, close=False)
+        scalars = {
+            f"hparam/{k}": (float(v) if v is not None else math.nan)
+            for k, v in metrics.items()
+            if isinstance(v, int | float | type(None))  # bools count as 0/1
+        }
+        w.add_hparams(hparams, scalars, run_name=".")
