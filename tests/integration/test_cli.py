@@ -1,0 +1,114 @@
+"""The console scripts as a user runs them (subprocess, results in a temp folder)."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def cli(name: str, *args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    exe = shutil.which(name, path=str(Path(sys.executable).parent)) or name
+    return subprocess.run([exe, *args], cwd=cwd, capture_output=True, text=True, timeout=300, env=env)
+
+
+def scalar_tags(tb_dir: Path) -> tuple[set[str], dict]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(tb_dir), size_guidance={"scalars": 0, "images": 0, "tensors": 0})
+    acc.Reload()
+    return set(acc.Tags()["scalars"]), acc
+
+
+def test_case1_run_writes_complete_results(tmp_path):
+    run_dir = tmp_path / "run"
+    p = cli("run-online", "case=case1", "case.Ts=1e-5", "duration=0.3", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr + p.stdout
+    m = json.loads((run_dir / "metrics.json").read_text())
+    for key in ("case", "scenario", "Ts", "report_dt", "duration_s", "n_steps", "sum_abs_e", "rms_e",
+                "max_abs_e_after_first_period", "u_min", "u_max", "wall_s", "realtime_factor", "diverged",
+                "steps_completed"):  # fmt: skip
+        assert key in m, key
+    assert (m["case"], m["Ts"], m["n_steps"], m["steps_completed"]) == ("case1", 1e-5, 3000, 30000)
+    assert m["diverged"] is False and m["max_abs_e_after_first_period"] < 0.8
+    traj = np.load(run_dir / "trajectory.npz")
+    assert traj["t"][0] == pytest.approx(1e-4) and traj["t"].size == 3000
+    assert m["sum_abs_e"] == pytest.approx(np.sum(np.abs(traj["r"] - traj["y"])), rel=1e-12)
+    assert {"x_i_L", "x_v_C", "u", "ctrl_integral"} <= set(traj.files)
+    assert (run_dir / "figures" / "response.png").stat().st_size > 10_000
+    assert (run_dir / ".hydra" / "config.yaml").is_file()
+    tags, acc = scalar_tags(run_dir / "tb")
+    assert {"online/y", "online/r", "online/e", "online/u", "online/i_L", "ctrl/integral"} <= tags
+    assert len(acc.Scalars("online/y")) == 30  # 3000 reporting samples, every 100th
+    assert "figures/response" in acc.Tags()["images"]
+    assert "hparam/sum_abs_e" in tags  # hparams written into this run, not a sub-run
+    assert [d for d in (run_dir / "tb").iterdir() if d.is_dir()] == []
+    assert "sum|e|" in p.stderr + p.stdout
+
+
+def test_default_case3_says_it_is_not_available(tmp_path):
+    p = cli("run-online", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert p.returncode == 2
+    out = p.stdout + p.stderr
+    assert "case3" in out and "case=case1" in out and "Traceback" not in out
+
+
+def test_train_offline_is_not_implemented_yet(tmp_path):
+    p = cli("train-offline", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert p.returncode == 2 and "not implemented yet" in p.stdout + p.stderr
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["plant.Ts=-1"], "plant.Ts must be > 0"),
+        (["scenario.u_min=1", "scenario.u_max=0"], "scenario.u_min must be < scenario.u_max"),
+        (["case.K2=[1.0]"], "case.K2 must hold one integral gain per rule"),
+        (["report_dt=3e-5"], "integer multiples"),
+        (["case.kpp=1"], "Key 'kpp' not in"),
+        (["plant.Ts=fast"], "plant.Ts"),
+    ],
+)
+def test_user_mistakes_give_one_clear_message(tmp_path, args, message):
+    p = cli("run-online", "case=case1", *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert p.returncode != 0
+    assert message in p.stdout + p.stderr
+    assert "Traceback" not in p.stdout + p.stderr
+
+
+def test_unknown_case_lists_the_options(tmp_path):
+    p = cli("run-online", "case=case9", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    out = p.stdout + p.stderr
+    assert p.returncode != 0 and "case1" in out and "Traceback" not in out
+
+
+@pytest.mark.slow
+def test_plain_install_ships_the_configs(tmp_path):
+    """`pip install .` (not editable) into a separate folder: the console script runs from any folder."""
+    target = tmp_path / "site"
+    pip = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--target", str(target), str(ROOT)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert pip.returncode == 0, pip.stderr
+    assert (target / "narmax_ctrl" / "conf" / "case" / "case1.yaml").is_file()
+    env = os.environ | {"PYTHONPATH": str(target)}
+    where = subprocess.run(
+        [sys.executable, "-c", "import narmax_ctrl.conf as c; print(c.__file__)"],
+        cwd=tmp_path, env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert where.stdout.startswith(str(target)), where.stdout + where.stderr
+    run_dir = tmp_path / "run"
+    p = subprocess.run(
+        [sys.executable, str(target / "bin" / "run-online"), "case=case1", "case.Ts=1e-5", "duration=0.01",
+         "log.tensorboard=false", f"hydra.run.dir={run_dir}"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert json.loads((run_dir / "metrics.json").read_text())["n_steps"] == 100
