@@ -13,7 +13,8 @@ CHECK_U = [-0.5, 0.0, 0.3, 0.5, 1.0]
 CHECK_VO = {False: [-16.467, -0.813, 8.248, 14.157, 28.488], True: [-18.297, -0.904, 9.164, 15.730, 31.653]}
 
 
-def closed_form_dc(u: float, zeta: float, p: BuckParams = BuckParams()) -> float:
+def closed_form_dc(u: float, zeta: float) -> float:
+    p = BuckParams()
     v_c = p.R_nom * ((p.V_in + p.V_D) * u - p.V_D) / (p.R_nom + p.R_L + p.R_M * u)
     return v_c / (1 - zeta)
 
