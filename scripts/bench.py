@@ -1,0 +1,88 @@
+"""Speed figures, measured side by side in one run (this machine is shared: compare ratios).
+
+    python scripts/bench.py            # table
+    python scripts/bench.py --json     # the same as JSON
+
+Sections: the plant's step (zoh against the solve_ivp reference), and the
+closed loop's real-time factor (simulated seconds per wall second of the loop
+alone) for Case 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+from narmax_ctrl.closed_loop import TimeGrid, run
+from narmax_ctrl.controllers import TSFuzzyIntegral
+from narmax_ctrl.plants import BuckConverter
+from narmax_ctrl.signals import Sine
+
+
+def _repeat(fn, repeats: int) -> tuple[float, float]:
+    """Median and spread (max - min) of `fn()` over repeats, in seconds."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), max(times) - min(times)
+
+
+def plant_step(integrator: str, n_steps: int, repeats: int, **kw) -> dict[str, float]:
+    plant = BuckConverter(1e-4, integrator=integrator, **kw)
+    u = 0.4 + 0.3 * np.sin(2 * np.pi * 5 * np.arange(n_steps) * 1e-4)
+    steps = u.tolist()
+
+    def go() -> None:
+        plant.reset()
+        for uk in steps:
+            plant.step(uk)
+
+    med, spread = _repeat(go, repeats)
+    return {"us_per_step": med / n_steps * 1e6, "spread_us": spread / n_steps * 1e6}
+
+
+def case1_loop(Ts: float, duration: float, repeats: int) -> dict[str, float]:
+    grid = TimeGrid(Ts, 1e-4, duration)
+    plant = BuckConverter(grid.sim_dt)
+    ctrl = TSFuzzyIntegral(Ts)
+    walls = [run(plant, ctrl, Sine(), grid, -1.0, 1.0, 500.0).wall_s for _ in range(repeats)]
+    med = statistics.median(walls)
+    return {"realtime_factor": duration / med, "us_per_step": med / round(duration / Ts) * 1e6,
+            "spread_s": max(walls) - min(walls)}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+
+    res: dict[str, dict[str, float]] = {
+        "plant_zoh_full": plant_step("zoh", 10_000, args.repeats),
+        "plant_zoh_nominal": plant_step("zoh", 10_000, args.repeats, uncertainty=False, delay=False),
+        "plant_solve_ivp_full": plant_step("solve_ivp", 200, max(1, args.repeats // 2)),
+        "loop_case1_Ts1e-4": case1_loop(1e-4, 1.0, args.repeats),
+        "loop_case1_Ts1e-5": case1_loop(1e-5, 0.2, args.repeats),
+    }
+    ref = res["plant_solve_ivp_full"]["us_per_step"]
+    for key in ("plant_zoh_full", "plant_zoh_nominal"):
+        res[key]["speedup_vs_solve_ivp"] = ref / res[key]["us_per_step"]
+    res["plant_zoh_full"]["target_us"] = 20.0
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return
+    print(f"{'section':26s} {'us/step':>10s} {'spread':>9s}  other")
+    for key, r in res.items():
+        spread = r.get("spread_us", float("nan"))
+        other = ", ".join(f"{k} {v:.4g}" for k, v in r.items() if k not in ("us_per_step", "spread_us"))
+        print(f"{key:26s} {r['us_per_step']:10.2f} {spread:9.2f}  {other}")
+
+
+if __name__ == "__main__":
+    main()
