@@ -46,7 +46,11 @@ def run_online(cfg: DictConfig) -> float | None:
     except (ConfigError, NotAvailableError, PermissionError) as exc:
         log.error("%s", exc)
         sys.exit(EXIT_USAGE)
-    sae = "diverged" if m["sum_abs_e"] is None else f"{m['sum_abs_e']:.6g}"
+    except KeyboardInterrupt:  # outside the loop (which saves its partial run itself)
+        log.error("interrupted before the loop started or while writing results in %s", out)
+        sys.exit(EXIT_INTERRUPTED)
+    stopped = "interrupted" if m["interrupted"] else "diverged"
+    sae = f"n/a ({stopped})" if m["sum_abs_e"] is None else f"{m['sum_abs_e']:.6g}"
     log.info(
         "%s: sum|e| = %s, rms e = %s V, max|e| = %s V (after %.3g s), realtime x%.3g; results in %s",
         m["case"],

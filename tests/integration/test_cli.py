@@ -3,8 +3,10 @@
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -112,3 +114,21 @@ def test_plain_install_ships_the_configs(tmp_path):
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
     assert json.loads((run_dir / "metrics.json").read_text())["n_steps"] == 100
+
+
+def test_ctrl_c_keeps_the_partial_run(tmp_path):
+    """SIGINT during the loop: partial results written, exit 130."""
+    run_dir = tmp_path / "run"
+    exe = shutil.which("run-online", path=str(Path(sys.executable).parent))
+    args = [exe, "case=case1", "case.Ts=1e-5", "duration=30", "log.tensorboard=false", f"hydra.run.dir={run_dir}"]
+    p = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for line in p.stdout:  # wait until the loop has started
+        if "simulated" in line:
+            break
+    time.sleep(2.0)  # past the set-up, inside the loop
+    p.send_signal(signal.SIGINT)
+    out = p.communicate(timeout=120)[0]
+    assert p.returncode == 130, out
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert m["interrupted"] and m["sum_abs_e"] is None and 0 < m["steps_completed"] < 3_000_000
+    assert np.load(run_dir / "trajectory.npz")["y"][: m["n_steps"]].size == m["n_steps"]
