@@ -1,4 +1,5 @@
-# train-offline: the offline stage (identification and controller training).
+# train-offline: the offline stage (Section 3.2, Steps 1-3): excite the plant,
+# identify the NARMAX model, train the inverse fuzzy controller, write checkpoints.
 defaults:
   - base_train_offline
   - plant: buck

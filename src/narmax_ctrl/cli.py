@@ -67,11 +67,37 @@ def run_online(cfg: DictConfig) -> float | None:
 
 
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="train_offline")
-def train_offline(cfg: DictConfig) -> None:
-    """Offline stage (plant model and controller training): not implemented yet."""
-    _to_object(cfg)
-    log.error("train-offline: the offline stage (NARMAX model, fuzzy controller, RLO) is not implemented yet")
-    sys.exit(EXIT_USAGE)
+def train_offline(cfg: DictConfig) -> float | None:
+    """Offline stage: identify the plant model, train the inverse controller; returns the free-run NRMSE."""
+    from .checkpoint import CheckpointError
+    from .offline import train_offline as train
+
+    c = _to_object(cfg)
+    out = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        res = train(c, out)
+    except (ConfigError, CheckpointError, PermissionError) as exc:
+        log.error("%s", exc)
+        sys.exit(EXIT_USAGE)
+    except KeyboardInterrupt:
+        log.error("interrupted; nothing was written to the cache")
+        sys.exit(EXIT_INTERRUPTED)
+    m, s = res.metrics, res.metrics["controller_structure"]
+    log.info(
+        "plant model: free-run NRMSE %.4g, one-step NRMSE %.4g (ARX: %.4g, %.4g); controller (%s): S = %.3f, "
+        "du/dy * b0 = %.3f, %s; %.1f s",
+        m["free_run_nrmse"],
+        m["one_step_nrmse"],
+        m["arx"]["free_run_nrmse"],
+        m["arx"]["one_step_nrmse"],
+        m["controller_training"],
+        s["sum_past_u_sensitivity"],
+        s["inverse_gain_ratio"],
+        "accepted" if s["accepted"] else "NOT accepted",
+        m["fit_s"],
+    )
+    log.info("checkpoints written to %s (cache) and %s", res.cache_dir.resolve(), out)
+    return m["free_run_nrmse"]
 
 
 def _fmt(v: float | None) -> str:

@@ -138,11 +138,109 @@ class RunOnlineConfig:
     log: LogCfg = field(default_factory=LogCfg)
 
 
+# -- offline stage ------------------------------------------------------------------------------
+@dataclass
+class ExcitationCfg:
+    """Identification input (Step 1); see `narmax_ctrl.excitation`."""
+
+    kind: str = "blocks"  # blocks | aprbs | white | multisine | chirp
+    n_samples: int = 20_000
+    #: level bounds; null: the steady inputs the scenario's reference needs, widened by `margin`
+    lo: float | None = None
+    hi: float | None = None
+    margin: float = 0.12
+    # blocks: alternating slow (low-passed) and fast APRBS
+    block_s: float = 0.1
+    fast_hold_min: int = 1
+    fast_hold_max: int = 10
+    fast_amp: float | None = 0.1
+    slow_hold_min_s: float = 0.01
+    slow_hold_max_s: float = 0.04
+    lp_tau_s: float = 2e-3
+    # aprbs
+    hold_min: int = 1
+    hold_max: int = 50
+    # multisine / chirp
+    f_min: float = 1.0
+    f_max: float = 1000.0
+    n_freqs: int = 30
+
+
+@dataclass
+class DataCfg:
+    split: list[float] = field(default_factory=lambda: [0.6, 0.2, 0.2])  # train / validation / test, in time order
+    batch_size: int = 256
+    #: condition (27): the data's y range must reach the reference's extremes within this fraction of its span
+    y_tol_frac: float = 0.05
+    #: the needed steady inputs may lie this far outside the data's u range
+    u_tol: float = 0.0
+
+
+@dataclass
+class PSOCfg:
+    variant: str = "paper"  # paper (w = 1, c1 = c2 = 1, one random number per particle) | constriction
+    v_max: float | None = 0.5  # velocity clamp per coordinate
+    inertia: float | None = None  # null: the variant's value
+    c1: float | None = None
+    c2: float | None = None
+    per_dimension: bool | None = None
+
+
+@dataclass
+class RLOCfg:
+    particles: int = 20
+    iterations: int = 10
+    epochs: int = 2  # BP epochs per particle and iteration
+    lr: float = 1e-2
+    rho: float = 0.5
+    mode: str = "baldwinian"  # baldwinian | lamarckian | multistart
+    #: local convergence of the winner: L-BFGS iterations (lbfgs) or epochs (adam)
+    final_epochs: int = 500
+    final_optimizer: str = "lbfgs"  # lbfgs | adam
+    final_lr_ratio: float = 0.01  # adam: learning rate decays to lr * this
+    pso: PSOCfg = field(default_factory=PSOCfg)
+
+
+@dataclass
+class ModelCfg:
+    """`NarxPlant`, eq. (28)."""
+
+    u_lags: list[int] = field(default_factory=lambda: [0, 1, 3])
+    y_lags: list[int] = field(default_factory=lambda: [1, 2])
+    hidden: int = 8
+    activation: str = "tanh"
+    S_u: float = 1.0
+    S_y: float = 1.0 / 24.0
+    #: RLO fitness: Xi_2 from the free-run (30) error on validation (true) or one-step (28) (false)
+    val_free_run: bool = True
+    rlo: RLOCfg = field(default_factory=RLOCfg)
+
+
+@dataclass
+class ControllerCfg:
+    """`FuzzyController`, eqs. (6a), (7), (8), trained as an inverse of the plant."""
+
+    p: int = 2
+    q: int = 3
+    n: int = 3
+    M: int = 5
+    width_floor: float = 0.05
+    training: str = "specialized"  # specialized (through the frozen model) | direct (the paper's pairs, eq. (29))
+    rlo: RLOCfg = field(default_factory=RLOCfg)
+
+
 @dataclass
 class TrainOfflineConfig:
     plant: PlantCfg = MISSING
     scenario: ScenarioCfg = MISSING
+    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
+    data: DataCfg = field(default_factory=DataCfg)
+    model: ModelCfg = field(default_factory=ModelCfg)
+    controller: ControllerCfg = field(default_factory=ControllerCfg)
     seed: int = 0
+    #: trained checkpoints are kept under <cache_dir>/<hash of everything above>/
+    cache_dir: str = "outputs/cache"
+    progress: bool = True
 
 
 # -- validation ----------------------------------------------------------------------------

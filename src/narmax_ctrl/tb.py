@@ -19,6 +19,7 @@ from .closed_loop import Trajectory
 ONLINE = "online"
 CTRL = "ctrl"
 FIGURES = "figures"
+OFFLINE = "offline"
 LAYOUT = {
     ONLINE: {
         "output vs reference": ["Multiline", [f"{ONLINE}/y", f"{ONLINE}/r"]],
@@ -72,3 +73,21 @@ def write_run(
             if isinstance(v, int | float | type(None))  # bools count as 0/1
         }
         w.add_hparams(hparams, scalars, run_name=".")
+
+
+def write_offline(log_dir: Path, results: dict[str, Any], figures: dict[str, Figure], hparams: dict[str, Any],
+                  metrics: dict[str, Any]) -> None:  # fmt: skip
+    """Per-epoch losses, fitness per PSO iteration (best and spread), figures, hparams."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    with SummaryWriter(log_dir=str(log_dir)) as w:
+        for name, res in results.items():
+            for epoch, loss in enumerate(res.epoch_losses):
+                w.add_scalar(f"{OFFLINE}/{name}/loss_train", loss, epoch)
+            for h in res.history:
+                for key in ("best_fitness", "mean_fitness", "min_fitness", "max_fitness", "std_fitness"):
+                    w.add_scalar(f"{OFFLINE}/{name}/pso/{key}", h[key], h["iteration"])
+        for tag, fig in figures.items():
+            w.add_figure(f"{FIGURES}/{tag}", fig, close=False)
+        keys = ("one_step_nrmse", "free_run_nrmse", "sum_abs_emod_test", "controller_fit_rmse", "fit_s")
+        w.add_hparams(hparams, {f"hparam/{k}": float(metrics[k]) for k in keys}, run_name=".")

@@ -61,11 +61,6 @@ def test_default_case3_says_it_is_not_available(tmp_path):
     assert "case3" in out and "case=case1" in out and "Traceback" not in out
 
 
-def test_train_offline_is_not_implemented_yet(tmp_path):
-    p = cli("train-offline", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
-    assert p.returncode == 2 and "not implemented yet" in p.stdout + p.stderr
-
-
 @pytest.mark.parametrize(
     "args,message",
     [

@@ -1,0 +1,87 @@
+"""Checkpoints of trained models: tensors and plain Python only, so `torch.load(weights_only=True)` reads them.
+
+A checkpoint holds `format_version`, `kind` (`"plant_model"` or
+`"controller"`), the model's `structure` (lags, width, rules, scalers...),
+`state_dict` (float64), the offline `config` that produced it, its `config_hash`
+(everything the offline stage depends on), the package version, and the
+training metrics. Written atomically (temporary file + rename).
+"""
+
+from __future__ import annotations
+
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from . import __version__
+from .artifacts import _atomic
+
+FORMAT_VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing, unreadable, or does not fit what asks for it."""
+
+
+def save(
+    path: Path,
+    kind: str,
+    model: nn.Module,
+    structure: dict[str, Any],
+    config: dict[str, Any],
+    config_hash: str,
+    metrics: dict[str, Any] | None = None,
+) -> Path:
+    payload = {
+        "format_version": FORMAT_VERSION,
+        "kind": kind,
+        "structure": structure,
+        "state_dict": {k: v.detach().to(torch.float64).cpu() for k, v in model.state_dict().items()},
+        "config": config,
+        "config_hash": config_hash,
+        "version": __version__,
+        "metrics": metrics or {},
+    }
+    return _atomic(Path(path), lambda p: torch.save(payload, p))
+
+
+def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_hash: str | None = None) -> dict:
+    """Read and check a checkpoint; raises `CheckpointError` with what is wrong and where."""
+    path = Path(path).expanduser().resolve()
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint at {path}")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        raise CheckpointError(
+            f"{path} holds objects other than tensors and plain data and was refused (weights_only loading): "
+            f"{str(exc).splitlines()[0]}"
+        ) from exc
+    except (RuntimeError, EOFError, zipfile.BadZipFile, OSError) as exc:
+        raise CheckpointError(f"{path} is truncated or not a checkpoint: {str(exc).splitlines()[0]}") from exc
+    if not isinstance(ck, dict) or ck.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{path} is not a narmax-ctrl checkpoint of format {FORMAT_VERSION}")
+    if ck.get("kind") != kind:
+        raise CheckpointError(f"{path} holds a {ck.get('kind')!r}, not a {kind!r}")
+    if structure is not None:
+        for key, want in structure.items():
+            have = ck["structure"].get(key)
+            if have != want:
+                raise CheckpointError(f"{path} was trained with {key} = {have}, but the config asks for {want}")
+    if config_hash is not None and ck.get("config_hash") != config_hash:
+        raise CheckpointError(
+            f"{path} was made by another offline configuration (hash {ck.get('config_hash')}, "
+            f"expected {config_hash}): retrain with train-offline or point to the matching checkpoint"
+        )
+    return ck
+
+
+def restore(model: nn.Module, ck: dict) -> nn.Module:
+    """Load the checkpoint's weights into `model` (keeping the model's dtype)."""
+    dtype = next(model.parameters()).dtype
+    model.load_state_dict({k: v.to(dtype) for k, v in ck["state_dict"].items()})
+    return model

@@ -1,0 +1,87 @@
+"""`FuzzyController`: the NARMAX fuzzy inverse controller `C_F`, eqs. (6a), (7), (8).
+
+Data vector (scaled, eq. (31)): `d = [S_y y_k, ..., S_y y_{k-p}, S_u u_{k-1}, ..., S_u u_{k-q}]`
+in training (the measured `y`, eq. (6b)), with `r` in place of `y` in control
+(eq. (6a)). Then
+
+    z_i   = sum_j C_ij d_j                                   (7), n inputs
+    phi_l = softmax_l( -sum_i ((z_i - zbar_il) / sigma_il)^2 )     M rules
+    u     = sum_l phi_l hbar_l / S_u                         (6a)
+
+The softmax is the normalised product of Gaussian memberships of (6a)
+computed without the 0/0 of far-away inputs. Widths are kept above a floor by
+their parametrisation `sigma = floor + softplus(s)`. The output is a convex
+combination of the singleton consequents `hbar`, so projecting `hbar` onto
+`[u_L, u_U]` (`project_`, after every optimiser step) keeps `u` inside the
+bounds without clipping the gradient.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.nn.functional import softplus
+
+
+class FuzzyController(nn.Module):
+    """Zero-order Takagi-Sugeno controller on linear projections of the data vector."""
+
+    def __init__(
+        self,
+        p: int = 2,
+        q: int = 3,
+        n: int = 3,
+        M: int = 5,
+        S_u: float = 1.0,
+        S_y: float = 1.0 / 24.0,
+        u_bounds: tuple[float, float] = (-1.0, 1.0),
+        width_floor: float = 0.05,
+        generator: torch.Generator | None = None,
+    ) -> None:
+        super().__init__()
+        if p < 0 or q < 1 or n < 1 or M < 1:
+            raise ValueError(f"p, q, n, M must be >= 0, >= 1, >= 1, >= 1 (got p={p}, q={q}, n={n}, M={M})")
+        if not u_bounds[0] < u_bounds[1]:
+            raise ValueError(f"u_bounds must be increasing (got {u_bounds})")
+        if not width_floor > 0:
+            raise ValueError(f"width_floor must be > 0 (got {width_floor})")
+        self.p, self.q, self.n, self.M = p, q, n, M
+        self.S_u, self.S_y = float(S_u), float(S_y)
+        self.u_bounds = (float(u_bounds[0]), float(u_bounds[1]))
+        self.width_floor = float(width_floor)
+        dim = p + 1 + q
+        g = generator
+        self.C = nn.Parameter(torch.randn(n, dim, generator=g) / math.sqrt(dim))  # (7): [c_i0..c_ip, cbar_i1..cbar_iq]
+        self.centers = nn.Parameter(torch.rand(n, M, generator=g) * 2.0 - 1.0)  # zbar_il
+        self.width_raw = nn.Parameter(torch.full((n, M), math.log(math.expm1(0.5))))  # sigma ~ 0.5 + floor
+        lo, hi = self.u_bounds
+        mid, half = 0.5 * (lo + hi), 0.25 * (hi - lo)
+        self.consequents = nn.Parameter(mid + half * (torch.rand(M, generator=g) * 2.0 - 1.0))  # hbar_l
+
+    @property
+    def dim(self) -> int:
+        return self.p + 1 + self.q
+
+    def structure(self) -> dict:
+        return {"p": self.p, "q": self.q, "n": self.n, "M": self.M, "S_u": self.S_u, "S_y": self.S_y,
+                "u_bounds": list(self.u_bounds), "width_floor": self.width_floor}  # fmt: skip
+
+    def widths(self) -> torch.Tensor:
+        return self.width_floor + softplus(self.width_raw)
+
+    def firing(self, d: torch.Tensor) -> torch.Tensor:
+        """Normalised firing strengths `(..., M)` for scaled data vectors `(..., dim)`."""
+        z = d @ self.C.T  # (..., n)
+        dist = ((z.unsqueeze(-1) - self.centers) / self.widths()).pow(2).sum(-2)  # (..., M)
+        return torch.softmax(-dist, dim=-1)
+
+    def forward(self, d: torch.Tensor) -> torch.Tensor:
+        """`(..., dim)` scaled data vectors -> `(...)` control `u_F`."""
+        return self.firing(d) @ self.consequents / self.S_u
+
+    @torch.no_grad()
+    def project_(self) -> None:
+        """Keep the consequents (hence `u`) inside `[u_L, u_U]`."""
+        self.consequents.clamp_(self.u_bounds[0] * self.S_u, self.u_bounds[1] * self.S_u)

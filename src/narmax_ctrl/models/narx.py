@@ -1,0 +1,113 @@
+"""`NarxPlant`: the NARMAX neural model of the plant, eqs. (28) and (30).
+
+An MLP (default 5-8-1, tanh hidden layer, linear output) maps the scaled
+regressor
+
+    x_k = [S_u u_{k-i} for i in u_lags] + [S_y y_{k-j} for j in y_lags]
+
+(u columns first, in the order of `u_lags`; default `u_k, u_{k-1}, u_{k-3},
+y_{k-1}, y_{k-2}`) to `S_y y_k`; `forward` returns `y_k` in plant units.
+Trained series-parallel (28), on measured `y` lags; `free_run` simulates in
+parallel (30), feeding back its own predictions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "sigmoid": nn.Sigmoid}
+
+
+class NarxPlant(nn.Module):
+    """One-step NARX predictor `yhat_k = P(x_k)` (eq. 28)."""
+
+    def __init__(
+        self,
+        u_lags: Sequence[int] = (0, 1, 3),
+        y_lags: Sequence[int] = (1, 2),
+        hidden: int = 8,
+        S_u: float = 1.0,
+        S_y: float = 1.0 / 24.0,
+        activation: str = "tanh",
+    ) -> None:
+        super().__init__()
+        if not u_lags or min(u_lags) < 0 or len(set(u_lags)) != len(u_lags):
+            raise ValueError(f"u_lags must be distinct integers >= 0 (got {list(u_lags)})")
+        if not y_lags or min(y_lags) < 1 or len(set(y_lags)) != len(y_lags):
+            raise ValueError(f"y_lags must be distinct integers >= 1 (got {list(y_lags)})")
+        if hidden < 1:
+            raise ValueError(f"hidden must be >= 1 (got {hidden})")
+        if not (S_u > 0 and S_y > 0):
+            raise ValueError(f"S_u and S_y must be > 0 (got {S_u}, {S_y})")
+        if activation not in ACTIVATIONS:
+            raise ValueError(f"activation must be one of {tuple(ACTIVATIONS)} (got {activation!r})")
+        self.u_lags, self.y_lags = tuple(int(i) for i in u_lags), tuple(int(j) for j in y_lags)
+        self.S_u, self.S_y = float(S_u), float(S_y)
+        self.activation = activation
+        self.hidden = nn.Linear(len(self.u_lags) + len(self.y_lags), hidden)
+        self.act = ACTIVATIONS[activation]()
+        self.out = nn.Linear(hidden, 1)
+
+    @property
+    def max_lag(self) -> int:
+        return max(*self.u_lags, *self.y_lags)
+
+    def structure(self) -> dict:
+        """What a checkpoint must match to be loaded into this model."""
+        return {
+            "u_lags": list(self.u_lags),
+            "y_lags": list(self.y_lags),
+            "hidden": self.hidden.out_features,
+            "S_u": self.S_u,
+            "S_y": self.S_y,
+            "activation": self.activation,
+        }
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """`(..., n_in)` scaled regressors -> `(...)` predictions `y_k` in plant units."""
+        return self.out(self.act(self.hidden(x))).squeeze(-1) / self.S_y
+
+    def predictor(self) -> Callable[[np.ndarray], float]:
+        """A float64 NumPy copy of `forward` for one regressor row (fast in loops)."""
+        W1 = self.hidden.weight.detach().double().numpy()
+        b1 = self.hidden.bias.detach().double().numpy()
+        w2 = self.out.weight.detach().double().numpy()[0]
+        b2 = float(self.out.bias.detach()[0])
+        act = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0.0), "sigmoid": lambda v: 1 / (1 + np.exp(-v))}
+        f, S_y = act[self.activation], self.S_y
+        return lambda x: float(w2 @ f(W1 @ x + b1) + b2) / S_y
+
+    def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
+        """Parallel simulation (30); see `simulate_parallel`."""
+        return simulate_parallel(self.predictor(), u, y_init, self.u_lags, self.y_lags, self.S_u, self.S_y)
+
+
+def simulate_parallel(
+    predict: Callable[[np.ndarray], float],
+    u: np.ndarray,
+    y_init: np.ndarray,
+    u_lags: Sequence[int],
+    y_lags: Sequence[int],
+    S_u: float,
+    S_y: float,
+) -> np.ndarray:
+    """Run a one-step predictor in parallel mode (30), its own predictions fed back.
+
+    `y_init` holds the measured outputs before the first prediction (at least
+    `max(y_lags)` of them, newest last); the result has `len(u)` entries:
+    `y_init` first, then `yhat_k` for the remaining `k`.
+    """
+    u = np.asarray(u, dtype=float)
+    m = len(y_init)
+    if m < max(y_lags) or m < max(u_lags):
+        raise ValueError(f"need at least max lag = {max(*u_lags, *y_lags)} initial outputs (got {m})")
+    y = np.empty(len(u))
+    y[:m] = y_init
+    for k in range(m, len(u)):
+        x = np.array([S_u * u[k - i] for i in u_lags] + [S_y * y[k - j] for j in y_lags])
+        y[k] = predict(x)
+    return y

@@ -1,0 +1,273 @@
+"""RLO: PSO-seeded back-propagation restarts (text after eqs. (32)-(33)).
+
+A swarm of `H` particles, each a full parameter vector of one model. Every
+iteration each particle is refined by a few BP epochs and scored by the
+fitness `1 / (Xi + 0.01)`, `Xi = rho Xi_1 + (1 - rho) Xi_2`, with `Xi_1`,
+`Xi_2` the *mean* absolute errors (in the model's output units: volts for the
+plant model, duty ratio for the controller; the paper says "total", but only
+a mean makes the 0.01 a meaningful floor) on the training and validation
+parts. Personal and global bests follow the fitness; the best refined
+parameters seen win.
+
+- `baldwinian` (default): a particle keeps its PSO position; the refined
+  weights only score it.
+- `lamarckian`: the refined weights are written back into the position.
+- `multistart`: no PSO moves; `H` independent BP runs from random starts (the
+  baseline PSO has to beat).
+
+All particles train at once: the `H` copies are one stacked model evaluated
+with `torch.func.vmap`, so a swarm costs a small multiple of one model.
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+import math
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from torch import nn
+from torch.func import functional_call, stack_module_state, vmap
+from tqdm.auto import tqdm
+
+from .pso import PSOSettings, Swarm
+
+log = logging.getLogger(__name__)
+
+MODES = ("baldwinian", "lamarckian", "multistart")
+
+
+class StackedModules:
+    """`H` models of one architecture as stacked parameters `(H, ...)`, called through `vmap`."""
+
+    def __init__(self, modules: list[nn.Module]) -> None:
+        params, _ = stack_module_state(modules)
+        self.template = copy.deepcopy(modules[0])
+        self.base = copy.deepcopy(modules[0]).to("meta")
+        self.params = {k: v.detach().clone().requires_grad_(True) for k, v in params.items()}
+        self.H = len(modules)
+        self._shapes = {k: v.shape[1:] for k, v in self.params.items()}
+
+    def __call__(self, *args: torch.Tensor) -> torch.Tensor:
+        """The same inputs through every model: `(H, ...)` outputs."""
+
+        def one(p: dict[str, torch.Tensor], *a: torch.Tensor) -> torch.Tensor:
+            return functional_call(self.base, p, a)
+
+        return vmap(one, in_dims=(0, *([None] * len(args))))(self.params, *args)
+
+    def call_each(self, *args: torch.Tensor) -> torch.Tensor:
+        """Per-model inputs with a leading `H` dimension."""
+
+        def one(p: dict[str, torch.Tensor], *a: torch.Tensor) -> torch.Tensor:
+            return functional_call(self.base, p, a)
+
+        return vmap(one, in_dims=(0, *([0] * len(args))))(self.params, *args)
+
+    def flat(self) -> torch.Tensor:
+        """Positions `(H, D)`."""
+        return torch.cat([v.detach().reshape(self.H, -1) for v in self.params.values()], dim=1)
+
+    def load_flat(self, x: torch.Tensor) -> None:
+        i = 0
+        with torch.no_grad():
+            for k, v in self.params.items():
+                n = v[0].numel()
+                v.copy_(x[:, i : i + n].reshape(self.H, *self._shapes[k]))
+                i += n
+
+    def module(self, x: torch.Tensor) -> nn.Module:
+        """A standalone copy of the architecture holding the flat parameter vector `x` `(D,)`."""
+        m = copy.deepcopy(self.template)
+        i = 0
+        with torch.no_grad():
+            for k, shape in self._shapes.items():
+                n = shape.numel()
+                m.get_parameter(k).copy_(x[i : i + n].reshape(shape))
+                i += n
+        return m
+
+
+class Problem(ABC):
+    """What RLO trains: a model family, its mini-batches, loss and errors."""
+
+    @abstractmethod
+    def make(self, generator: torch.Generator) -> nn.Module:
+        """A freshly initialised model."""
+
+    @abstractmethod
+    def batches(self) -> Iterable[Any]:
+        """One epoch of training mini-batches."""
+
+    @abstractmethod
+    def loss(self, models: StackedModules, batch: Any) -> torch.Tensor:
+        """Per-model training loss `(H,)` on one batch."""
+
+    @abstractmethod
+    def mae(self, models: StackedModules, part: str) -> torch.Tensor:
+        """Per-model mean absolute error `(H,)` on `part` in {'train', 'val'}."""
+
+    def project(self, params: dict[str, torch.Tensor]) -> None:  # noqa: B027 - optional hook
+        """Keep parameters feasible after an optimiser step (default: nothing)."""
+
+    def full_batches(self) -> Iterable[tuple[Any, float]]:
+        """The whole training set as `(batch, weight)` pairs whose weighted losses sum to the mean loss
+        (default: the mini-batches, weighted by count)."""
+        batches = list(self.batches())
+        return [(b, 1.0 / len(batches)) for b in batches]
+
+
+@dataclass(frozen=True)
+class RLOSettings:
+    particles: int = 20
+    iterations: int = 10
+    epochs: int = 2  # BP epochs per particle and iteration
+    lr: float = 1e-2
+    #: local convergence of the winner afterwards: full-batch L-BFGS iterations (or Adam epochs, lr decaying
+    #: to lr * final_lr_ratio), in chunks after each of which the best fitness so far is kept
+    final_epochs: int = 0
+    final_optimizer: str = "lbfgs"
+    final_lr_ratio: float = 0.01
+    rho: float = 0.5  # weight of the training error in Xi
+    mode: str = "baldwinian"
+    pso: PSOSettings = field(default_factory=PSOSettings)
+    seed: int = 0
+
+    def check(self) -> None:
+        if self.final_epochs < 0 or not 0 < self.final_lr_ratio <= 1:
+            raise ValueError(
+                f"final_epochs must be >= 0 and final_lr_ratio in (0, 1] (got {self.final_epochs}, "
+                f"{self.final_lr_ratio})"
+            )
+        if self.particles < 1 or self.iterations < 1 or self.epochs < 1:
+            raise ValueError(
+                f"particles, iterations, epochs must be >= 1 (got {self.particles}, {self.iterations}, {self.epochs})"
+            )
+        if not 0.0 <= self.rho <= 1.0:
+            raise ValueError(f"rho must lie in [0, 1] (got {self.rho})")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0 (got {self.lr})")
+        if self.final_optimizer not in ("lbfgs", "adam"):
+            raise ValueError(f"final_optimizer must be 'lbfgs' or 'adam' (got {self.final_optimizer!r})")
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES} (got {self.mode!r})")
+        self.pso.check()
+
+
+@dataclass
+class RLOResult:
+    model: nn.Module  # the best refined parameters
+    fitness: float
+    history: list[dict[str, float]]  # per iteration: best so far and the swarm's spread
+    epoch_losses: list[float]  # mean training loss over the swarm, per epoch
+    fit_s: float
+
+
+def fitness(xi1: torch.Tensor, xi2: torch.Tensor, rho: float) -> torch.Tensor:
+    """`1 / (Xi + 0.01)`, `Xi = rho Xi_1 + (1 - rho) Xi_2`."""
+    return 1.0 / (rho * xi1 + (1.0 - rho) * xi2 + 0.01)
+
+
+def train(problem: Problem, s: RLOSettings, progress: bool = False, name: str = "rlo") -> RLOResult:
+    """Run RLO; returns the best refined model."""
+    s.check()
+    t0 = time.perf_counter()
+    g = torch.Generator().manual_seed(s.seed)
+    models = StackedModules([problem.make(g) for _ in range(s.particles)])
+    with torch.no_grad():
+        problem.project(models.params)  # feasible starting points
+    swarm = Swarm(models.flat(), s.pso, generator=g)
+    best_f, best_x = -float("inf"), models.flat()[0].clone()
+    history: list[dict[str, float]] = []
+    epoch_losses: list[float] = []
+    bar = tqdm(total=s.iterations * s.epochs, desc=name, disable=None if progress else True, leave=False)
+    for it in range(s.iterations):
+        if s.mode != "multistart":
+            models.load_flat(swarm.x)
+            problem.project(models.params)
+        opt = torch.optim.Adam(models.params.values(), lr=s.lr)
+        for _ in range(s.epochs):
+            epoch_losses.append(_epoch(problem, models, opt))
+            bar.update(1)
+        with torch.no_grad():
+            f = fitness(problem.mae(models, "train"), problem.mae(models, "val"), s.rho)
+        f = f.to(swarm.pbest_f.dtype)
+        f = torch.where(torch.isfinite(f), f, torch.zeros_like(f))
+        refined = models.flat()
+        i_best = int(torch.argmax(f))
+        if float(f[i_best]) > best_f:
+            best_f, best_x = float(f[i_best]), refined[i_best].clone()
+        if s.mode == "lamarckian":
+            swarm.x = refined.clone()
+        swarm.tell(f)
+        if s.mode != "multistart":
+            swarm.step()
+        history.append({"iteration": it, "best_fitness": best_f, "mean_fitness": float(f.mean()),
+                        "min_fitness": float(f.min()), "max_fitness": float(f.max()), "std_fitness": float(f.std())
+                        if s.particles > 1 else 0.0})  # fmt: skip
+        log.debug("%s iteration %d: best fitness %.4g", name, it, best_f)
+    bar.close()
+    model = models.module(best_x)
+    if s.final_epochs:
+        model, best_f = _converge(problem, model, best_f, s, epoch_losses)
+    return RLOResult(model, best_f, history, epoch_losses, time.perf_counter() - t0)
+
+
+def _epoch(problem: Problem, models: StackedModules, opt: torch.optim.Optimizer) -> float:
+    total, count = 0.0, 0
+    for batch in problem.batches():
+        opt.zero_grad(set_to_none=True)
+        loss = problem.loss(models, batch)
+        loss.sum().backward()
+        opt.step()
+        with torch.no_grad():
+            problem.project(models.params)
+        total += float(loss.detach().mean())
+        count += 1
+    return total / max(count, 1)
+
+
+def _converge(
+    problem: Problem, model: nn.Module, fit: float, s: RLOSettings, epoch_losses: list[float]
+) -> tuple[nn.Module, float]:
+    """Local BP convergence of the winner; keeps the parameters of the best fitness seen."""
+    one = StackedModules([model])
+    params = list(one.params.values())
+    chunks = max(1, min(20, s.final_epochs))
+    per_chunk = max(1, s.final_epochs // chunks)
+    if s.final_optimizer == "lbfgs":
+        opt: torch.optim.Optimizer = torch.optim.LBFGS(
+            params, lr=1.0, max_iter=per_chunk, history_size=50, line_search_fn="strong_wolfe",
+            tolerance_grad=1e-12, tolerance_change=1e-15,
+        )  # fmt: skip
+        full = list(problem.full_batches())
+
+        def closure() -> torch.Tensor:
+            opt.zero_grad(set_to_none=True)
+            loss = sum(problem.loss(one, b).sum() * w for b, w in full)
+            loss.backward()
+            return loss
+
+    else:
+        opt = torch.optim.Adam(params, lr=s.lr)
+        sched = torch.optim.lr_scheduler.ExponentialLR(opt, s.final_lr_ratio ** (1.0 / s.final_epochs))
+    best_f, best_x = fit, one.flat()[0].clone()
+    for _ in range(chunks):
+        if s.final_optimizer == "lbfgs":
+            epoch_losses.append(float(opt.step(closure).detach()))
+            with torch.no_grad():
+                problem.project(one.params)
+        else:
+            for _ in range(per_chunk):
+                epoch_losses.append(_epoch(problem, one, opt))
+                sched.step()
+        with torch.no_grad():
+            f = float(fitness(problem.mae(one, "train"), problem.mae(one, "val"), s.rho)[0])
+        if math.isfinite(f) and f > best_f:
+            best_f, best_x = f, one.flat()[0].clone()
+    return one.module(best_x), best_f

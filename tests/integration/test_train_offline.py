@@ -1,0 +1,88 @@
+"""train-offline end to end on a small configuration, through the console script."""
+
+import json
+
+import pytest
+import torch
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+from test_cli import cli, scalar_tags
+
+import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl import checkpoint, offline
+from narmax_ctrl.models import FuzzyController, NarxPlant
+
+SMALL = [
+    "excitation.n_samples=6000",
+    "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.epochs=1", "model.rlo.final_epochs=60",
+    "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.epochs=1",
+    "controller.rlo.final_epochs=60",
+]  # fmt: skip
+
+
+def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
+    run_dir = tmp_path / "run"
+    p = cli("train-offline", *SMALL, f"hydra.run.dir={run_dir}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)
+    out = p.stdout + p.stderr
+    assert p.returncode == 0, out
+    m = json.loads((run_dir / "metrics.json").read_text())
+    for key in ("one_step_nrmse", "free_run_nrmse", "sum_abs_emod_test", "controller_fit_rmse", "fit_s",
+                "model_pso_history", "controller_structure", "arx"):  # fmt: skip
+        assert key in m, key
+    assert len(m["model_pso_history"]) == 2 and m["one_step_nrmse"] < 0.2
+    assert m["excitation"]["failures"] == []
+    cache = tmp_path / "cache" / m["config_hash"]
+    for folder in (run_dir, cache):
+        ck = checkpoint.load(folder / "plant_model.pt", "plant_model", NarxPlant().structure(), m["config_hash"])
+        assert ck["version"] and ck["config"]["seed"] == 0
+        checkpoint.load(folder / "controller.pt", "controller", config_hash=m["config_hash"])
+    for fig in ("model_fit", "controller_fit", "fitness"):
+        assert (run_dir / "figures" / f"{fig}.png").stat().st_size > 5000
+    tags, _ = scalar_tags(run_dir / "tb")
+    assert {"offline/model/loss_train", "offline/model/pso/best_fitness", "offline/controller/pso/std_fitness"} <= tags
+    assert str(cache.resolve()) in out  # says where it wrote
+
+
+def load(*overrides):
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        return OmegaConf.to_object(compose("train_offline", overrides=list(overrides)))
+
+
+def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path):
+    cfg = load(*SMALL, f"cache_dir={tmp_path}")
+    assert offline.load_cached(cfg) is None
+    trained = offline.load_or_train(cfg, tmp_path / "run")
+    again = offline.load_or_train(cfg, tmp_path / "run2")
+    assert again.config_hash == trained.config_hash and not (tmp_path / "run2").exists()
+    x = torch.randn(5, 5)
+    with torch.no_grad():
+        assert torch.allclose(again.model(x), trained.model(x).to(again.model(x).dtype))
+    assert isinstance(again.controller, FuzzyController)
+    assert offline.config_hash(load(*SMALL, f"cache_dir={tmp_path}", "seed=1")) != trained.config_hash
+    assert offline.config_hash(load(*SMALL, f"cache_dir={tmp_path / 'elsewhere'}")) == trained.config_hash
+
+
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        ("model.rlo.rho=1.5", "model.rlo.rho must lie in [0, 1]"),
+        ("model.rlo.particles=0", "model.rlo.particles, iterations, epochs must be >= 1"),
+        ("controller.M=0", "controller.p, q, n, M must be"),
+        ("model.y_lags=[0]", "model.y_lags must be distinct integers >= 1"),
+        ("excitation.kind=noise", "unknown excitation kind"),
+    ],
+)
+def test_offline_config_errors_name_the_key(tmp_path, override, message):
+    from narmax_ctrl.config import ConfigError
+
+    with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        offline.train_offline(load(*SMALL, override, f"cache_dir={tmp_path}"), tmp_path / "run")
+
+
+def test_plain_aprbs_is_refused_for_missing_input_coverage(tmp_path):
+    """A plain APRBS whose output spans the reference covers too little of the input range it needs."""
+    from narmax_ctrl.config import ConfigError
+
+    cfg = load("excitation.kind=aprbs", "excitation.lo=-0.13", "excitation.hi=0.26", f"cache_dir={tmp_path}")
+    with pytest.raises(ConfigError, match="excitation.lo"):
+        offline.train_offline(cfg, tmp_path / "run")
