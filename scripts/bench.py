@@ -3,9 +3,11 @@
     python scripts/bench.py            # table
     python scripts/bench.py --json     # the same as JSON
 
-Sections: the plant's step (zoh against the solve_ivp reference), and the
+Sections: the plant's step (zoh against the solve_ivp reference); the
 closed loop's real-time factor (simulated seconds per wall second of the loop
-alone) for Case 1.
+alone) for Case 1; the offline stage: the default RLO of the plant model, and
+a swarm of 20 against one model for the same epochs (the batched swarm's
+cost ratio).
 """
 
 from __future__ import annotations
@@ -57,6 +59,42 @@ def case1_loop(Ts: float, duration: float, repeats: int) -> dict[str, float]:
             "spread_s": max(walls) - min(walls)}  # fmt: skip
 
 
+def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
+    """Default RLO of the plant model on the default data; swarm of 20 vs one model, same Adam epochs."""
+    import dataclasses
+
+    import torch
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    import narmax_ctrl.cli  # noqa: F401  registers the schemas
+    from narmax_ctrl import offline, rlo
+
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("train_offline"))
+    plant = offline.make_plant(cfg.plant, cfg.plant.Ts, cfg.seed)
+    t0 = time.perf_counter()
+    d = offline.identification_data(cfg, plant, offline.make_reference(cfg.scenario.reference),
+                                    np.random.default_rng(cfg.seed))  # fmt: skip
+    data_s = time.perf_counter() - t0
+    problem = offline.narx_problem(cfg, d)
+    s = offline.rlo_settings(cfg.model.rlo, cfg.seed, "model.rlo")
+    torch.set_num_threads(1)
+    default = [rlo.train(problem, s).fit_s for _ in range(max(1, repeats // 2))]
+    epochs = 10
+    swarm = dataclasses.replace(s, iterations=1, epochs=epochs, final_epochs=0, mode="multistart")
+    one = dataclasses.replace(swarm, particles=1)
+    t_swarm = statistics.median(rlo.train(problem, swarm).fit_s for _ in range(repeats))
+    t_one = statistics.median(rlo.train(problem, one).fit_s for _ in range(repeats))
+    return {
+        "offline_data_s": {"us_per_step": data_s / cfg.excitation.n_samples * 1e6, "seconds": data_s},
+        "rlo_default_model": {"us_per_step": float("nan"), "seconds": statistics.median(default),
+                              "particles": s.particles, "iterations": s.iterations, "target_s": 30.0},
+        "swarm20_vs_single": {"us_per_step": float("nan"), "swarm_s": t_swarm, "single_s": t_one,
+                              "ratio": t_swarm / t_one, "epochs": epochs, "target_ratio": 3.0},
+    }  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -70,6 +108,7 @@ def main() -> None:
         "loop_case1_Ts1e-4": case1_loop(1e-4, 1.0, args.repeats),
         "loop_case1_Ts1e-5": case1_loop(1e-5, 0.2, args.repeats),
     }
+    res |= offline_rlo(args.repeats)
     ref = res["plant_solve_ivp_full"]["us_per_step"]
     for key in ("plant_zoh_full", "plant_zoh_nominal"):
         res[key]["speedup_vs_solve_ivp"] = ref / res[key]["us_per_step"]

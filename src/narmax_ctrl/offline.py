@@ -170,8 +170,8 @@ def free_run_stacked(params: dict[str, torch.Tensor], u: np.ndarray, y: np.ndarr
 class DirectInverseProblem(rlo.Problem):
     """The paper's inverse fit (29): `u_k` from `[y_k, ..., y_{k-p}, u_{k-1}, ..., u_{k-q}]`."""
 
-    def __init__(self, make_ctrl, D: dict[str, torch.Tensor], U: dict[str, torch.Tensor], loader) -> None:
-        self.make_ctrl, self.D, self.U, self.loader = make_ctrl, D, U, loader
+    def __init__(self, make_ctrl, u_bounds, D: dict[str, torch.Tensor], U: dict[str, torch.Tensor], loader) -> None:
+        self.make_ctrl, self.u_bounds, self.D, self.U, self.loader = make_ctrl, u_bounds, D, U, loader
 
     def make(self, generator: torch.Generator) -> nn.Module:
         return self.make_ctrl(generator)
@@ -190,12 +190,12 @@ class DirectInverseProblem(rlo.Problem):
         return (models(self.D[part]) - self.U[part]).abs().mean(-1)
 
     def project(self, params: dict[str, torch.Tensor]) -> None:
-        _project_consequents(params, self.make_ctrl)
+        _project_consequents(params, self.u_bounds)
 
 
-def _project_consequents(params: dict[str, torch.Tensor], make_ctrl) -> None:
-    lo, hi = make_ctrl.u_bounds
-    params["consequents"].data.clamp_(lo, hi)
+def _project_consequents(params: dict[str, torch.Tensor], u_bounds: tuple[float, float]) -> None:
+    """Consequents onto `[u_L, u_U]` (with `S_u = 1`; `FuzzyController.project_` for one model)."""
+    params["consequents"].data.clamp_(*u_bounds)
 
 
 class SpecializedInverseProblem(rlo.Problem):
@@ -211,9 +211,10 @@ class SpecializedInverseProblem(rlo.Problem):
     volts.
     """
 
-    def __init__(self, make_ctrl, model: NarxPlant, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
+    def __init__(self, make_ctrl, u_bounds, model: NarxPlant, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
                  Y: dict[str, torch.Tensor], loader) -> None:  # fmt: skip
-        self.make_ctrl, self.model, self.D, self.X, self.Y, self.loader = make_ctrl, model, D, X, Y, loader
+        self.make_ctrl, self.u_bounds, self.model, self.loader = make_ctrl, u_bounds, model, loader
+        self.D, self.X, self.Y = D, X, Y
         for p in model.parameters():
             p.requires_grad_(False)
         self.i_u0 = model.u_lags.index(0)
@@ -240,7 +241,7 @@ class SpecializedInverseProblem(rlo.Problem):
         return self.errors(models, self.D[part], self.X[part], self.Y[part]).abs().mean(-1)
 
     def project(self, params: dict[str, torch.Tensor]) -> None:
-        _project_consequents(params, self.make_ctrl)
+        _project_consequents(params, self.u_bounds)
 
 
 # -- evaluation --------------------------------------------------------------------------------------
@@ -309,6 +310,56 @@ def inverse_structure(ctrl: FuzzyController, model: NarxPlant, D: torch.Tensor, 
 
 # -- the pipeline ------------------------------------------------------------------------------------
 @dataclass
+class IdentificationData:
+    """The record of Step 1 and the model's regressors, split in time order."""
+
+    u: np.ndarray
+    y: np.ndarray
+    r: np.ndarray  # one period of the reference the data were checked against
+    u_needed: np.ndarray
+    levels: tuple[float, float]
+    report: data.ExcitationReport
+    lags: data.Lags
+    X: np.ndarray
+    Y: np.ndarray
+    k: np.ndarray
+    parts: dict[str, slice]
+    Xs: dict[str, torch.Tensor]
+    Ys: dict[str, torch.Tensor]
+
+
+def identification_data(cfg: TrainOfflineConfig, plant, reference, rng: np.random.Generator) -> IdentificationData:
+    """Step 1: excite the plant, check condition (27) and the input coverage, build the regressors (28)."""
+    Ts, u_bounds = cfg.plant.Ts, (cfg.scenario.u_min, cfg.scenario.u_max)
+    period = reference.period or cfg.excitation.n_samples * Ts
+    r = reference(np.arange(1, round(period / Ts) + 1) * Ts)
+    u_needed = np.asarray(plant.steady_input(r))
+    ex = cfg.excitation
+    lo = ex.lo if ex.lo is not None else max(u_bounds[0], float(u_needed.min()) - ex.margin)
+    hi = ex.hi if ex.hi is not None else min(u_bounds[1], float(u_needed.max()) + ex.margin)
+    u, y = data.collect(plant, excitation_signal(ex, rng, Ts, (lo, hi)))
+    try:
+        report = data.check_excitation(u, y, r, u_needed, u_bounds, y_tol_frac=cfg.data.y_tol_frac,
+                                       u_tol=cfg.data.u_tol)  # fmt: skip
+    except data.DataCoverageError as exc:
+        raise ConfigError(f"excitation: {exc}") from exc
+    log.info("excitation %s in [%.3f, %.3f]: y in [%.2f, %.2f] V", ex.kind, lo, hi, y.min(), y.max())
+    lags = data.Lags(tuple(cfg.model.u_lags), tuple(cfg.model.y_lags))
+    X, Y, k = data.regressors(u, y, lags, cfg.model.S_u, cfg.model.S_y)
+    parts = dict(zip(("train", "val", "test"), data.split(len(k), cfg.data.split), strict=True))
+    Xs, Ys = _tensors({p: X[s] for p, s in parts.items()}), _tensors({p: Y[s] for p, s in parts.items()})
+    return IdentificationData(u, y, r, u_needed, (lo, hi), report, lags, X, Y, k, parts, Xs, Ys)
+
+
+def narx_problem(cfg: TrainOfflineConfig, d: IdentificationData) -> NarxProblem:
+    """Step 2 as an RLO problem: shuffled training pairs, validation free run."""
+    loader = data.make_loader(d.X[d.parts["train"]], d.Y[d.parts["train"]], cfg.data.batch_size, cfg.seed)
+    kv, m = d.k[d.parts["val"]], d.lags.max_lag
+    val_run = (d.u[kv[0] - m : kv[-1] + 1], d.y[kv[0] - m : kv[-1] + 1])
+    return NarxProblem(cfg.model, d.Xs, d.Ys, loader, val_run if cfg.model.val_free_run else None)
+
+
+@dataclass
 class OfflineResult:
     model: NarxPlant
     controller: FuzzyController
@@ -347,38 +398,12 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
     artifacts.check_writable(cache)
 
     # Step 1: excitation and data ---------------------------------------------------------------------
-    period = reference.period or cfg.excitation.n_samples * Ts
-    r = reference(np.arange(1, round(period / Ts) + 1) * Ts)
-    u_needed = np.asarray(plant.steady_input(r))
-    lo = (
-        cfg.excitation.lo
-        if cfg.excitation.lo is not None
-        else max(u_bounds[0], float(u_needed.min()) - cfg.excitation.margin)
-    )
-    hi = (
-        cfg.excitation.hi
-        if cfg.excitation.hi is not None
-        else min(u_bounds[1], float(u_needed.max()) + cfg.excitation.margin)
-    )
-    u_exc = excitation_signal(cfg.excitation, rng, Ts, (lo, hi))
-    u, y = data.collect(plant, u_exc)
-    try:
-        report = data.check_excitation(u, y, r, u_needed, u_bounds, y_tol_frac=cfg.data.y_tol_frac,
-                                       u_tol=cfg.data.u_tol)  # fmt: skip
-    except data.DataCoverageError as exc:
-        raise ConfigError(f"excitation: {exc}") from exc
-    log.info("excitation %s in [%.3f, %.3f]: y in [%.2f, %.2f] V", cfg.excitation.kind, lo, hi, y.min(), y.max())
+    d = identification_data(cfg, plant, reference, rng)
+    u, y, X, Y, k, parts, Xs = d.u, d.y, d.X, d.Y, d.k, d.parts, d.Xs
 
     # Step 2: plant model ------------------------------------------------------------------------------
-    lags = data.Lags(tuple(cfg.model.u_lags), tuple(cfg.model.y_lags))
-    X, Y, k = data.regressors(u, y, lags, cfg.model.S_u, cfg.model.S_y)
-    parts = dict(zip(("train", "val", "test"), data.split(len(k), cfg.data.split), strict=True))
-    Xs, Ys = _tensors({p: X[s] for p, s in parts.items()}), _tensors({p: Y[s] for p, s in parts.items()})
-    loader = data.make_loader(X[parts["train"]], Y[parts["train"]], cfg.data.batch_size, cfg.seed)
     log.info("plant model: RLO with %d particles x %d iterations", model_rlo.particles, model_rlo.iterations)
-    kv = k[parts["val"]]
-    val_run = (u[kv[0] - lags.max_lag : kv[-1] + 1], y[kv[0] - lags.max_lag : kv[-1] + 1])
-    problem_m = NarxProblem(cfg.model, Xs, Ys, loader, val_run if cfg.model.val_free_run else None)
+    problem_m = narx_problem(cfg, d)
     res_m = rlo.train(problem_m, model_rlo, cfg.progress, "plant model")
     model: NarxPlant = res_m.model
     mm = model_metrics(model, u, y, k[parts["test"]], Xs["test"])
@@ -399,13 +424,12 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
     def new_ctrl(generator: torch.Generator | None = None) -> FuzzyController:
         return make_controller(c, cfg.model.S_u, cfg.model.S_y, u_bounds, generator)
 
-    new_ctrl.u_bounds = u_bounds  # type: ignore[attr-defined]
     D, Uk, kd = data.inverse_pairs(u, y, c.p, c.q, cfg.model.S_u, cfg.model.S_y)
     dparts = dict(zip(("train", "val", "test"), data.split(len(kd), cfg.data.split), strict=True))
     Ds, Us = _tensors({p: D[s] for p, s in dparts.items()}), _tensors({p: Uk[s] for p, s in dparts.items()})
     if c.training == "direct":
         dl = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], cfg.data.batch_size, cfg.seed)
-        problem: rlo.Problem = DirectInverseProblem(new_ctrl, Ds, Us, dl)
+        problem: rlo.Problem = DirectInverseProblem(new_ctrl, u_bounds, Ds, Us, dl)
     else:  # align the controller's data vectors with the model's regressors on the same k
         k_common = np.intersect1d(k, kd)
         Dc, Xc, Yc = D[np.searchsorted(kd, k_common)], X[np.searchsorted(k, k_common)], y[k_common]
@@ -415,7 +439,7 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
             torch.utils.data.TensorDataset(Dt["train"], Xt["train"], Yt["train"]), batch_size=cfg.data.batch_size,
             shuffle=True, generator=torch.Generator().manual_seed(cfg.seed),
         )  # fmt: skip
-        problem = SpecializedInverseProblem(new_ctrl, model, Dt, Xt, Yt, loader_c)
+        problem = SpecializedInverseProblem(new_ctrl, u_bounds, model, Dt, Xt, Yt, loader_c)
     log.info(
         "controller (%s): RLO with %d particles x %d iterations", c.training, ctrl_rlo.particles, ctrl_rlo.iterations
     )
@@ -436,7 +460,7 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
 
     metrics: dict[str, Any] = {
         "config_hash": h,
-        "excitation": report.as_dict() | {"lo": lo, "hi": hi},
+        "excitation": d.report.as_dict() | {"lo": d.levels[0], "hi": d.levels[1]},
         "model": {k_: v for k_, v in mm.items() if not k_.startswith("_")},
         "arx": {k_: v for k_, v in am.items() if not k_.startswith("_")},
         "one_step_nrmse": mm["one_step_nrmse"],

@@ -1,0 +1,47 @@
+"""Pieces of the offline pipeline against independent computations."""
+
+import numpy as np
+import pytest
+import torch
+
+from narmax_ctrl.models import FuzzyController, NarxPlant
+from narmax_ctrl.offline import LinearARX, inverse_structure
+
+
+def test_inverse_structure_by_finite_differences():
+    torch.manual_seed(0)
+    ctrl = FuzzyController(generator=torch.Generator().manual_seed(1)).double()
+    model = NarxPlant().double()
+    D = torch.tensor(np.random.default_rng(0).normal(0, 0.3, (9, 6)))
+    X = torch.tensor(np.random.default_rng(1).normal(0, 0.3, (9, 5)))
+    s = inverse_structure(ctrl, model, D, X)
+    h = 1e-6
+
+    def fd(f, A, j):
+        E = torch.zeros_like(A)
+        E[:, j] = h
+        with torch.no_grad():
+            return (f(A + E) - f(A - E)) / (2 * h)
+
+    du_dy = fd(ctrl, D, 0) / 24  # d/d(S_y y_k) * S_y
+    S = sum(fd(ctrl, D, j) for j in (3, 4, 5))
+    b0 = fd(model, X, 0)
+    assert s["du_dy"] == pytest.approx(float(du_dy.median()), rel=1e-6)
+    assert s["sum_past_u_sensitivity"] == pytest.approx(float(S.median()), rel=1e-6, abs=1e-9)
+    assert s["b0"] == pytest.approx(float(b0.median()), rel=1e-6)
+    assert s["inverse_gain_ratio"] == pytest.approx(s["du_dy"] * s["b0"])
+    assert s["accepted"] == (s["sum_past_u_sensitivity"] < 1 and 0.5 <= s["inverse_gain_ratio"] <= 2)
+
+
+def test_arx_recovers_a_linear_system_exactly():
+    """Data from y_k = 1.3 y_{k-1} - 0.5 y_{k-2} + 2 u_k + 0.4 u_{k-1} - 0.1 u_{k-3} + 0.2."""
+    rng = np.random.default_rng(0)
+    u = rng.uniform(-1, 1, 400)
+    y = np.zeros(400)
+    for k in range(3, 400):
+        y[k] = 1.3 * y[k - 1] - 0.5 * y[k - 2] + 2 * u[k] + 0.4 * u[k - 1] - 0.1 * u[k - 3] + 0.2
+    k = np.arange(3, 400)
+    X = np.stack([u[k], u[k - 1], u[k - 3], y[k - 1] / 24, y[k - 2] / 24], 1)
+    arx = LinearARX(X, y[k], NarxPlant())
+    assert arx.theta == pytest.approx([2.0, 0.4, -0.1, 1.3 * 24, -0.5 * 24, 0.2], abs=1e-9)
+    assert arx.free_run(u[200:], y[200:203]) == pytest.approx(y[200:], abs=1e-8)
