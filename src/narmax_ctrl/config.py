@@ -108,6 +108,34 @@ class Case1Cfg(CaseCfg):
 
 
 @dataclass
+class Case2Cfg(CaseCfg):
+    """Eq. (39): adaptive single neuron; our gradient law for a, b, phi (see controllers/case2.py)."""
+
+    name: str = "case2"
+    eta: float = 1.0
+    P2: float = 1200.0
+    a0: float = 1.0
+    b0: float = 1.0
+    phi0: float = 0.0
+
+
+@dataclass
+class PICfg(CaseCfg):
+    """The practitioner's discrete PI on the latest measured error, with conditional integration."""
+
+    name: str = "pi"
+    Kp: float = 0.04
+    Ki: float = 100.0
+
+
+@dataclass
+class OracleCfg(CaseCfg):
+    """The exact quasi-static inverse of the known plant as pure feed-forward (a reference line)."""
+
+    name: str = "oracle"
+
+
+@dataclass
 class Case3Cfg(CaseCfg):
     """The paper's two-stage adaptive predictive controller (online stage to come)."""
 
@@ -292,4 +320,7 @@ def register_configs() -> None:
     cs.store(group="plant", name="base_buck", node=BuckCfg)
     cs.store(group="scenario", name="base_scenario", node=ScenarioCfg)
     cs.store(group="case", name="base_case1", node=Case1Cfg)
+    cs.store(group="case", name="base_case2", node=Case2Cfg)
+    cs.store(group="case", name="base_pi", node=PICfg)
+    cs.store(group="case", name="base_oracle", node=OracleCfg)
     cs.store(group="case", name="base_case3", node=Case3Cfg)

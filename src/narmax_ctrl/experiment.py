@@ -12,8 +12,20 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__, artifacts, closed_loop, plots, tb
-from .config import BuckCfg, Case1Cfg, CaseCfg, ConfigError, PlantCfg, ReferenceCfg, RunOnlineConfig, validate
-from .controllers import Controller, TSFuzzyIntegral
+from .config import (
+    BuckCfg,
+    Case1Cfg,
+    Case2Cfg,
+    CaseCfg,
+    ConfigError,
+    OracleCfg,
+    PICfg,
+    PlantCfg,
+    ReferenceCfg,
+    RunOnlineConfig,
+    validate,
+)
+from .controllers import Controller, DiscretePI, QuasiStaticInverse, SingleNeuron, TSFuzzyIntegral
 from .metrics import tracking_metrics
 from .plants import BuckConverter, BuckParams, Plant
 from .signals import Reference, Sine, Step, Tabulated
@@ -51,13 +63,27 @@ def make_plant(cfg: PlantCfg, Ts: float, seed: int) -> Plant:
         raise _as_config_error("plant", exc) from exc
 
 
-def make_controller(cfg: CaseCfg, Ts: float) -> Controller:
-    """The controller of the chosen case, acting every `Ts`."""
+def make_controller(
+    cfg: CaseCfg,
+    Ts: float,
+    u_bounds: tuple[float, float] = (-1.0, 1.0),
+    plant: Plant | None = None,
+    reference: Reference | None = None,
+) -> Controller:
+    """The controller of the chosen case, acting every `Ts` (the oracle also needs the plant and reference)."""
     try:
         if isinstance(cfg, Case1Cfg):
             return TSFuzzyIntegral(
                 Ts, K1=cfg.K1, K2=cfg.K2, premise=cfg.premise, premise_lo=cfg.premise_lo, premise_hi=cfg.premise_hi
             )
+        if isinstance(cfg, Case2Cfg):
+            return SingleNeuron(Ts, cfg.eta, cfg.P2, cfg.a0, cfg.b0, cfg.phi0)
+        if isinstance(cfg, PICfg):
+            return DiscretePI(Ts, cfg.Kp, cfg.Ki, u_bounds)
+        if isinstance(cfg, OracleCfg):
+            if not isinstance(plant, BuckConverter) or reference is None:
+                raise ConfigError("case=oracle needs the buck converter plant (it inverts its known equations)")
+            return QuasiStaticInverse(Ts, plant, reference)
     except ValueError as exc:
         raise _as_config_error("case", exc) from exc
     if cfg.name == "case3":
@@ -95,8 +121,9 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     except ValueError as exc:
         raise ConfigError(f"report_dt: {exc}") from exc
     reference = make_reference(cfg.scenario.reference)
-    controller = make_controller(cfg.case, Ts)
     plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed)
+    u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
+    controller = make_controller(cfg.case, Ts, u_bounds, plant, reference)
     artifacts.check_writable(out_dir)
     settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
 
