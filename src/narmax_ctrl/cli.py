@@ -36,14 +36,14 @@ def _to_object(cfg: DictConfig):
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="run_online")
 def run_online(cfg: DictConfig) -> float | None:
     """Run one closed-loop experiment; returns `sum_abs_e` (for sweepers)."""
-    from .experiment import NotAvailableError  # after Hydra set up logging
-    from .experiment import run_online as run
+    from .checkpoint import CheckpointError
+    from .experiment import run_online as run  # after Hydra set up logging
 
     c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
     try:
         m = run(c, out)
-    except (ConfigError, NotAvailableError, PermissionError) as exc:
+    except (ConfigError, CheckpointError, PermissionError) as exc:
         log.error("%s", exc)
         sys.exit(EXIT_USAGE)
     except KeyboardInterrupt:  # outside the loop (which saves its partial run itself)

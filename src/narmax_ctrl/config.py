@@ -137,9 +137,32 @@ class OracleCfg(CaseCfg):
 
 @dataclass
 class Case3Cfg(CaseCfg):
-    """The paper's two-stage adaptive predictive controller (online stage to come)."""
+    """The paper's two-stage adaptive predictive controller (`narmax_ctrl.online.Case3Settings`)."""
 
     name: str = "case3"
+    adapt_model: bool = True
+    adapt_controller: bool = True
+    alpha_P: float = 0.1  # safety factors of the learning-rate bounds (14), (23), (24)
+    alpha_C: float = 0.1
+    alpha_X: float = 0.1
+    eta_bar_P: float = 10.0
+    eta_bar_C: float = 10.0
+    eta_bar_X: float = 10.0
+    eps: float = 1e-8
+    predictive: str = "p"  # p: u_X = K1 e (the paper's C_X) | pi: Kp_X e + Ki_X sum(e) Ts
+    K1: float = 0.1
+    Kp_X: float = 0.02
+    Ki_X: float = 50.0
+    switch_s: bool = True  # the paper's switch s from two model predictions; false: u_X always applied
+    controller_error: str = "plant"  # plant | model
+    ctrl_hist: str = "applied"  # applied | u_F
+    plant_jacobian: str = "backprop"  # backprop | difference
+    theorem4: bool = False
+    model_switch: bool = True
+    switch_k: float = 5.0
+    switch_back_steps: int = 100
+    b0_guard: bool = True
+    b0_band: list[float] = field(default_factory=lambda: [0.5, 2.0])
 
 
 # -- logging and the run ---------------------------------------------------------------
@@ -149,21 +172,6 @@ class LogCfg:
     tb_every: int = 100  # reporting samples between TensorBoard points
     figures: bool = True
     progress: bool = True  # progress bar (only shown on a terminal)
-
-
-@dataclass
-class RunOnlineConfig:
-    plant: PlantCfg = MISSING
-    scenario: ScenarioCfg = MISSING
-    case: CaseCfg = MISSING
-    duration: float = 1.0  # simulated time [s]
-    report_dt: float = 1e-4  # grid of every metric and saved trajectory [s]
-    seed: int = 0
-    #: |y| beyond this counts as divergence [V]
-    y_bound: float = 500.0
-    #: metrics skip the first reference period; None: the reference's own period (0 if aperiodic)
-    settle_s: float | None = None
-    log: LogCfg = field(default_factory=LogCfg)
 
 
 # -- offline stage ------------------------------------------------------------------------------
@@ -269,6 +277,27 @@ class TrainOfflineConfig:
     #: trained checkpoints are kept under <cache_dir>/<hash of everything above>/
     cache_dir: str = "outputs/cache"
     progress: bool = True
+
+
+@dataclass
+class RunOnlineConfig:
+    plant: PlantCfg = MISSING
+    scenario: ScenarioCfg = MISSING
+    case: CaseCfg = MISSING
+    #: the offline stage Case 3 starts from (found in the cache by its hash, or trained first)
+    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
+    data: DataCfg = field(default_factory=DataCfg)
+    model: ModelCfg = field(default_factory=ModelCfg)
+    controller: ControllerCfg = field(default_factory=ControllerCfg)
+    cache_dir: str = "outputs/cache"
+    duration: float = 1.0  # simulated time [s]
+    report_dt: float = 1e-4  # grid of every metric and saved trajectory [s]
+    seed: int = 0
+    #: |y| beyond this counts as divergence [V]
+    y_bound: float = 500.0
+    #: metrics skip the first reference period; None: the reference's own period (0 if aperiodic)
+    settle_s: float | None = None
+    log: LogCfg = field(default_factory=LogCfg)
 
 
 # -- validation ----------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from .config import (
     BuckCfg,
     Case1Cfg,
     Case2Cfg,
+    Case3Cfg,
     CaseCfg,
     ConfigError,
     OracleCfg,
@@ -23,6 +24,7 @@ from .config import (
     PlantCfg,
     ReferenceCfg,
     RunOnlineConfig,
+    TrainOfflineConfig,
     validate,
 )
 from .controllers import Controller, DiscretePI, QuasiStaticInverse, SingleNeuron, TSFuzzyIntegral
@@ -31,10 +33,6 @@ from .plants import BuckConverter, BuckParams, Plant
 from .signals import Reference, Sine, Step, Tabulated
 
 log = logging.getLogger(__name__)
-
-
-class NotAvailableError(RuntimeError):
-    """The configuration asks for a part of the method that is not built yet."""
 
 
 def _as_config_error(group: str, exc: Exception) -> ConfigError:
@@ -86,12 +84,34 @@ def make_controller(
             return QuasiStaticInverse(Ts, plant, reference)
     except ValueError as exc:
         raise _as_config_error("case", exc) from exc
-    if cfg.name == "case3":
-        raise NotAvailableError(
-            "case3 (the paper's two-stage adaptive predictive controller) needs the offline and online "
-            "stages, which are not implemented yet; run `run-online case=case1` for now"
-        )
     raise ConfigError(f"case.name: unknown case {cfg.name!r}")
+
+
+def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
+    """The offline stage a Case 3 run starts from: identified at the controller's own period."""
+    return TrainOfflineConfig(
+        plant=dataclasses.replace(cfg.plant, Ts=Ts), scenario=cfg.scenario, excitation=cfg.excitation, data=cfg.data,
+        model=cfg.model, controller=cfg.controller, seed=cfg.seed, cache_dir=cfg.cache_dir, progress=cfg.log.progress,
+    )  # fmt: skip
+
+
+def make_case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> Controller:
+    """Case 3 around the cached offline stage (trained first when absent)."""
+    from .offline import load_or_train
+    from .online import AdaptivePredictive, Case3Settings
+
+    c: Case3Cfg = cfg.case  # type: ignore[assignment]
+    names = {f.name for f in dataclasses.fields(Case3Settings)}
+    try:
+        settings = Case3Settings(**{k: getattr(c, k) for k in names if k != "b0_band"}, b0_band=tuple(c.b0_band))
+        settings.check()
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"case.{exc}") from exc
+    off = load_or_train(offline_config(cfg, Ts), out_dir / "offline")
+    rmse = off.metrics["model"]["one_step_rmse"]
+    b0 = off.metrics["controller_structure"]["b0"]
+    u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
+    return AdaptivePredictive(Ts, off.model, off.controller, settings, u_bounds, rmse, b0)
 
 
 def make_reference(cfg: ReferenceCfg) -> Reference:
@@ -123,8 +143,11 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     reference = make_reference(cfg.scenario.reference)
     plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
-    controller = make_controller(cfg.case, Ts, u_bounds, plant, reference)
     artifacts.check_writable(out_dir)
+    if isinstance(cfg.case, Case3Cfg):
+        controller = make_case3(cfg, Ts, out_dir)
+    else:
+        controller = make_controller(cfg.case, Ts, u_bounds, plant, reference)
     settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
 
     log.info(
@@ -156,6 +179,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "interrupted": traj.interrupted,
         "stop_reason": traj.stop_reason,
         "steps_completed": traj.steps_completed,
+        "controller": controller.summary(),
         "seed": cfg.seed,
         "version": __version__,
     }

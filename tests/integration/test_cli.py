@@ -54,11 +54,21 @@ def test_case1_run_writes_complete_results(tmp_path):
     assert "sum|e|" in p.stderr + p.stdout
 
 
-def test_default_case3_says_it_is_not_available(tmp_path):
-    p = cli("run-online", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
-    assert p.returncode == 2
-    out = p.stdout + p.stderr
-    assert "case3" in out and "case=case1" in out and "Traceback" not in out
+def test_default_run_is_case3_with_its_offline_stage(tmp_path):
+    """`run-online` alone: Case 3 on the paper scenario, training the (small) offline stage into the cache."""
+    run_dir, cache = tmp_path / "run", tmp_path / "cache"
+    small = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
+             "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
+             "controller.rlo.final_epochs=60"]  # fmt: skip
+    p = cli("run-online", *small, "duration=0.05", f"cache_dir={cache}", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    m = json.loads((run_dir / "metrics.json").read_text())
+    assert m["case"] == "case3" and m["scenario"] == "paper" and m["steps_completed"] == 500
+    assert m["controller"]["model_updates"] > 0 and "sum|e|" in p.stdout + p.stderr
+    assert len(list(cache.glob("*/plant_model.pt"))) == 1
+    again = cli("run-online", *small, "duration=0.05", f"cache_dir={cache}", f"hydra.run.dir={tmp_path / 'r2'}",
+                cwd=tmp_path)  # fmt: skip
+    assert again.returncode == 0 and "reusing" in again.stdout + again.stderr
 
 
 @pytest.mark.parametrize(

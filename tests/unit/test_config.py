@@ -7,7 +7,7 @@ from omegaconf import OmegaConf
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl.config import BuckCfg, Case1Cfg, ConfigError, RunOnlineConfig, validate
-from narmax_ctrl.experiment import NotAvailableError, make_controller, make_plant, make_reference
+from narmax_ctrl.experiment import make_case3, make_controller, make_plant, make_reference
 
 
 def load(*overrides: str) -> RunOnlineConfig:
@@ -25,7 +25,7 @@ def test_defaults_compose_to_typed_objects():
 
 @pytest.mark.parametrize("scenario", ["paper", "physical"])
 def test_every_case_and_scenario_composes(scenario):
-    for case in ("case1", "case3"):
+    for case in ("case1", "case2", "case3", "pi", "oracle"):
         c = load(f"case={case}", f"scenario={scenario}")
         validate(c)
         assert c.case.name == case and c.scenario.name == scenario
@@ -38,9 +38,15 @@ def test_case1_config_builds_the_papers_controller():
     assert ctrl.K1[0] == (0.0476, 0.9348)
 
 
-def test_case3_is_reported_as_not_available():
-    with pytest.raises(NotAvailableError, match="case=case1"):
-        make_controller(load().case, 1e-4)
+@pytest.mark.parametrize(
+    "override,message",
+    [("case.alpha_P=1.5", "case.alpha_P must lie in"), ("case.predictive=pid", "case.predictive must be one of"),
+     ("case.b0_band=[2.0,3.0]", "case.b0_band must be")],
+)  # fmt: skip
+def test_case3_settings_are_checked_before_any_training(tmp_path, override, message):
+    with pytest.raises(ConfigError, match=message):
+        make_case3(load(override, f"cache_dir={tmp_path}"), 1e-4, tmp_path)
+    assert not any(tmp_path.iterdir())  # nothing trained
 
 
 @pytest.mark.parametrize("override", ["case.kpp=1", "plant.Tss=1e-4", "duraton=2"])

@@ -46,3 +46,7 @@ class Controller(ABC):
     def signals(self) -> tuple[float, ...]:
         """Values of `signal_names` after the latest step."""
         return ()
+
+    def summary(self) -> dict[str, float | int]:
+        """Run statistics for `metrics.json` (counts of events, final parameters...)."""
+        return {}

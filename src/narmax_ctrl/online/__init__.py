@@ -1,0 +1,6 @@
+"""The online stage (Section 3.2, Steps 4-5): Case 3's adaptive predictive controller."""
+
+from .case3 import AdaptivePredictive, Case3Settings
+from .jacobians import FuzzyJacobian, NarxJacobian
+
+__all__ = ["AdaptivePredictive", "Case3Settings", "FuzzyJacobian", "NarxJacobian"]

@@ -1,0 +1,325 @@
+"""Case 3 online: the adaptive predictive NARMAX fuzzy controller (Section 3.2 Steps 4-5, Theorems 2-4).
+
+One period `k`, in the order of DESIGN section 4. At its start the controller
+knows `y_{k-1}` (measured), its own prediction `yhat_{k-1}`, the applied
+inputs `u_{k-1}, u_{k-2}, ...` and the carried sensitivities; all start at 0.
+
+1. Model update, Theorem 2 (14): `e_P = yhat_{k-1} - y_{k-1}`,
+   `g_P = d yhat_{k-1} / d W_P` (eq. (34), carried by real-time recurrent
+   learning, `du/dW_P = 0`), `eta_P = min(eta_bar, alpha_P 2 / (|g_P|^2 + eps))`,
+   `W_P -= eta_P e_P g_P`; rejected if it moves the input gain `b0` out of its
+   band; a-posteriori check (21)-(22) counted. The model switch (Step 4) feeds
+   measured outputs (28) instead of its own (30) while `|e_P|` is large.
+2. Controller update, Theorem 3 (23): `e_C = yhat_{k-1} - r_{k-1}` (or
+   `y_{k-1} - r_{k-1}`), `g_C = d yhat_{k-1} / d W_C` (eqs. (35)-(36)),
+   `W_C -= eta_C e_C g_C`; a-posteriori check counted.
+3. `u_F = C_F(r_k, ..., r_{k-p}, u_{k-1}, ..., u_{k-q})` (31).
+4. Predictive term (3)-(4), (25): `u_X = C_X(e_{k-1})`; the switch `s` keeps
+   it when the model predicts it helps.
+5. `u_k = sat(u_F + s u_X)`.
+6. Theorem 4 (24) (optional): nudge `C_F` toward the corrected control.
+7. Predict `yhat_k` (30), advance the sensitivities.
+
+Everything is float64 NumPy with closed-form Jacobians (`jacobians.py`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..controllers.base import Controller, Observation
+from ..models import FuzzyController, NarxPlant
+from .jacobians import FuzzyJacobian, NarxJacobian
+
+
+@dataclass(frozen=True)
+class Case3Settings:
+    adapt_model: bool = True
+    adapt_controller: bool = True
+    alpha_P: float = 0.1
+    alpha_C: float = 0.1
+    alpha_X: float = 0.1
+    eta_bar_P: float = 10.0
+    eta_bar_C: float = 10.0
+    eta_bar_X: float = 10.0
+    eps: float = 1e-8
+    predictive: str = "p"  # p: u_X = K1 e (the paper) | pi: u_X = Kp_X e + Ki_X sum(e) Ts
+    K1: float = 0.1
+    Kp_X: float = 0.02
+    Ki_X: float = 50.0
+    switch_s: bool = True  # the paper's switch s (False: s = 1 every step)
+    controller_error: str = "plant"  # plant: y_{k-1} - r_{k-1} | model: yhat_{k-1} - r_{k-1}
+    ctrl_hist: str = "applied"  # recursive inputs of C_F: applied u | u_F
+    plant_jacobian: str = "backprop"  # backprop | difference (the paper's secant for d yhat / d u_k)
+    theorem4: bool = False
+    model_switch: bool = True
+    switch_k: float = 5.0  # switch to (28) when |e_P| > switch_k * offline one-step RMSE
+    switch_back_steps: int = 100  # back to (30) after this many steps with |e_P| below that RMSE
+    b0_guard: bool = True
+    b0_band: tuple[float, float] = (0.5, 2.0)  # allowed b0 / b0_offline
+
+    def check(self) -> None:
+        for name in ("alpha_P", "alpha_C", "alpha_X"):
+            v = getattr(self, name)
+            if not 0.0 < v < 1.0:
+                raise ValueError(f"{name} must lie in (0, 1) (got {v})")
+        for name in ("eta_bar_P", "eta_bar_C", "eta_bar_X", "eps"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0 (got {getattr(self, name)})")
+        choices = {"predictive": ("p", "pi"), "controller_error": ("plant", "model"),
+                   "ctrl_hist": ("applied", "u_F"), "plant_jacobian": ("backprop", "difference")}  # fmt: skip
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {allowed} (got {getattr(self, name)!r})")
+        if not (self.switch_k > 0 and self.switch_back_steps >= 1):
+            raise ValueError(f"switch_k must be > 0 and switch_back_steps >= 1 (got {self.switch_k}, "
+                             f"{self.switch_back_steps})")  # fmt: skip
+        if not 0 < self.b0_band[0] < 1 < self.b0_band[1]:
+            raise ValueError(f"b0_band must be [lo, hi] with 0 < lo < 1 < hi (got {list(self.b0_band)})")
+
+
+SIGNALS = (
+    "u_F", "u_X", "s", "yhat", "e_mod", "eta_P", "bound_P", "eta_C", "bound_C", "b0", "switched",
+    "W_P_sum", "W_C_sum", "post_fail_P", "post_fail_C", "b0_rejected",
+)  # fmt: skip
+
+
+class AdaptivePredictive(Controller):
+    """The paper's Case 3 controller around a trained `NarxPlant` and `FuzzyController`."""
+
+    signal_names = SIGNALS
+
+    def __init__(
+        self,
+        Ts: float,
+        model: NarxPlant,
+        controller: FuzzyController,
+        settings: Case3Settings,
+        u_bounds: tuple[float, float],
+        rmse_one_step: float,
+        b0_offline: float,
+    ) -> None:
+        super().__init__(Ts)
+        settings.check()
+        if not (rmse_one_step > 0 and b0_offline > 0):
+            raise ValueError(f"need the offline one-step RMSE > 0 and b0 > 0 (got {rmse_one_step}, {b0_offline})")
+        if 0 not in model.u_lags:
+            raise ValueError("the plant model must use u_k (u lag 0): the controller acts through it")
+        self.s = settings
+        self.model0, self.ctrl0 = model, controller
+        self.u_lo, self.u_hi = u_bounds
+        self.rmse, self.b0_offline = float(rmse_one_step), float(b0_offline)
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        self.P = NarxJacobian(self.model0)
+        self.C = FuzzyJacobian(self.ctrl0)
+        P, C = self.P, self.C
+        self.Lu = max(C.q, max(P.u_lags))  # applied-input history u_{k-1..k-Lu}
+        self.Ly = max(P.y_lags)
+        self.Lr = C.p  # reference history r_{k-1..k-p}
+        nP, nC = P.theta.size, C.theta.size
+        self.u_hist = np.zeros(self.Lu + 1)  # [u_k (filled in the step), u_{k-1}, ...]
+        self.uF_hist = np.zeros(self.Lu + 1)
+        self.y_hist = np.zeros(self.Ly + 1)  # measured [., y_{k-1}, y_{k-2}, ...]
+        self.yh_hist = np.zeros(self.Ly + 1)  # predicted [yhat_k, yhat_{k-1}, ...]
+        self.r_hist = np.zeros(self.Lr + 1)  # [r_k, r_{k-1}, ...]
+        self.GP = np.zeros((self.Ly + 1, nP))  # d yhat_{k-j} / d W_P
+        self.HU = np.zeros((self.Lu + 1, nC))  # d u_{k-i} / d W_C (applied u: 0 where saturated)
+        self.HF = np.zeros((self.Lu + 1, nC))  # d u_F(k-i) / d W_C (for ctrl_hist: u_F)
+        self.iu_rows = np.array(P.u_lags)
+        self.iy_rows = np.array(P.y_lags)
+        self.HY = np.zeros((self.Ly + 1, nC))  # d yhat_{k-j} / d W_C
+        self.x_prev = None  # regressor that produced yhat_{k-1}
+        self.d_prev = None  # controller input of step k-1
+        self.secant = None  # (yhat_1 - yhat_2) / du of step k-1 (plant_jacobian: difference)
+        self.integral_X = 0.0
+        self.switched = False
+        self.good_steps = 0
+        self.counts = {"steps": 0, "model_updates": 0, "post_fail_P": 0, "controller_updates": 0, "post_fail_C": 0,
+                       "b0_rejected": 0, "switches": 0, "s_on": 0, "s_toggles": 0, "saturated": 0}  # fmt: skip
+        self._s_prev = 0
+        self._sig = np.zeros(len(SIGNALS))
+
+    # -- one period ------------------------------------------------------------------------------------
+    def step(self, obs: Observation) -> float:
+        s, P, C = self.s, self.P, self.C
+        y1, r_k = obs.y_prev, obs.r
+        # histories: index 1 is "k-1"
+        self.y_hist[2:] = self.y_hist[1:-1]
+        self.y_hist[1] = y1
+        self.r_hist[1:] = self.r_hist[:-1]
+        self.r_hist[0] = r_k
+        self.u_hist[1:] = self.u_hist[:-1]
+        self.uF_hist[1:] = self.uF_hist[:-1]
+        self.HU[1:] = self.HU[:-1]
+        self.HF[1:] = self.HF[:-1]
+        self.GP[1:] = self.GP[:-1]
+        self.HY[1:] = self.HY[:-1]
+        self.yh_hist[1:] = self.yh_hist[:-1]
+        yh1 = float(self.yh_hist[1])
+        sig = self._sig
+        sig[:] = 0.0
+        started = self.x_prev is not None
+
+        # 1. model update (Theorem 2) and the model switch ------------------------------------------
+        e_P = yh1 - y1
+        if started and s.model_switch:
+            self._update_switch(abs(e_P))
+        if started and s.adapt_model:
+            g = self.GP[1]
+            bound = 2.0 / (g @ g + s.eps)
+            eta = min(s.eta_bar_P, s.alpha_P * bound)
+            old = P.theta.copy()
+            P.theta -= eta * e_P * g
+            if s.b0_guard and not self._b0_ok(self.x_prev):
+                P.theta[:] = old
+                self.counts["b0_rejected"] += 1
+                sig[15] = 1.0
+            else:
+                self.counts["model_updates"] += 1
+                if abs(P(self.x_prev) - y1) >= abs(e_P):
+                    self.counts["post_fail_P"] += 1
+                    sig[13] = 1.0
+            sig[5], sig[6] = eta, bound
+
+        # 2. controller update (Theorem 3) ---------------------------------------------------------
+        r1 = float(self.r_hist[1])
+        if started and s.adapt_controller:
+            e_C = (y1 if s.controller_error == "plant" else yh1) - r1
+            g = self.HY[1]
+            bound = 2.0 / (g @ g + s.eps)
+            eta = min(s.eta_bar_C, s.alpha_C * bound)
+            x = self.x_prev.copy()
+            before = abs(P(x) - r1)
+            C.theta -= eta * e_C * g
+            C.project()
+            x[self.i_u0] = self._sat(C(self.d_prev) + self._sX_prev) * P.S_u
+            self.counts["controller_updates"] += 1
+            if abs(P(x) - r1) >= before and before > 0:
+                self.counts["post_fail_C"] += 1
+                sig[14] = 1.0
+            sig[7], sig[8] = eta, bound
+
+        # 3. u_F from the reference feed-forward and the recursive inputs (31) ----------------------
+        hist = self.u_hist if s.ctrl_hist == "applied" else self.uF_hist
+        d = np.concatenate((self.r_hist * C.S_y, hist[1 : C.q + 1] * C.S_u))
+        u_F, gd, gth = C.grads(d)
+
+        # 4. predictive term and the switch s (3)-(4), (25) ------------------------------------------
+        e1 = r1 - y1
+        pi = s.predictive == "pi"
+        u_X = s.Kp_X * e1 + self.integral_X + s.Ki_X * self.Ts * e1 if pi else s.K1 * e1
+        xs = self._regressor(0.0, measured=True)
+        u_1, u_2 = self._sat(u_F + u_X), self._sat(u_F)
+        if s.switch_s:
+            xs[self.i_u0] = u_1 * P.S_u
+            yh_1 = P(xs)
+            xs[self.i_u0] = u_2 * P.S_u
+            yh_2 = P(xs)
+            sw = 1 if abs(r_k - yh_1) < abs(r_k - yh_2) else 0
+            self.secant = (yh_1 - yh_2) / (u_1 - u_2) if abs(u_1 - u_2) > 1e-9 else None
+        else:
+            sw = 1
+        winding_up = (u_F + u_X > self.u_hi and e1 > 0) or (u_F + u_X < self.u_lo and e1 < 0)
+        if pi and sw and not winding_up:  # the integral runs while its correction is applied
+            self.integral_X += s.Ki_X * self.Ts * e1
+
+        # 5. saturation ------------------------------------------------------------------------------
+        u_raw = u_F + sw * u_X
+        u = self._sat(u_raw)
+        saturated = u != u_raw
+
+        # 6. Theorem 4: C_F toward the corrected control ---------------------------------------------
+        rec = self.HU if s.ctrl_hist == "applied" else self.HF  # eq. (36) through the recursive inputs
+        du_dW = gth + (gd[C.p + 1 :] * C.S_u) @ rec[1 : C.q + 1]
+        if s.theorem4 and sw and started:
+            bound = 2.0 / (du_dW @ du_dW + s.eps)
+            C.theta += min(s.eta_bar_X, s.alpha_X * bound) * u_X * du_dW
+            C.project()
+
+        # 7. predict yhat_k (30) and advance the sensitivities ---------------------------------------
+        self.u_hist[0], self.uF_hist[0] = u, u_F
+        self.HU[0] = 0.0 if saturated else du_dW
+        self.HF[0] = du_dW
+        x = self._regressor(u, measured=self.switched)
+        yh, gx, gthP = P.grads(x)
+        recurrent = not self.switched
+        nu = len(P.u_lags)
+        gu = gx[:nu] * P.S_u
+        if s.plant_jacobian == "difference" and self.secant is not None:
+            gu[self.i_u0] = self.secant
+        self.GP[0] = gthP
+        self.HY[0] = gu @ self.HU[self.iu_rows]
+        if recurrent:
+            gy = gx[nu:] * P.S_y
+            self.GP[0] += gy @ self.GP[self.iy_rows]
+            self.HY[0] += gy @ self.HY[self.iy_rows]
+        self.yh_hist[0] = yh
+        self.x_prev, self.d_prev = x, d
+        self._sX_prev = sw * u_X
+        self._bookkeeping(sw, saturated)
+        sig[0], sig[1], sig[2], sig[3], sig[4] = u_F, u_X, sw, yh, e_P if started else 0.0
+        sig[9] = gx[self.i_u0] * P.S_u  # b0 at the new regressor
+        sig[10] = float(self.switched)
+        sig[11], sig[12] = float(P.theta.sum()), float(C.theta.sum())
+        return u
+
+    # -- helpers ---------------------------------------------------------------------------------------
+    @property
+    def i_u0(self) -> int:
+        return self.P.u_lags.index(0)
+
+    def _sat(self, u: float) -> float:
+        return min(max(u, self.u_lo), self.u_hi)
+
+    def _regressor(self, u_k: float, measured: bool) -> np.ndarray:
+        """Eq. (28) (`measured`: y lags from the plant) or (30) (the model's own outputs)."""
+        P = self.P
+        ys = self.y_hist if measured else self.yh_hist
+        uu = [u_k if i == 0 else self.u_hist[i] for i in P.u_lags]
+        return np.array([v * P.S_u for v in uu] + [ys[j] * P.S_y for j in P.y_lags])
+
+    def _b0_ok(self, x: np.ndarray) -> bool:
+        """The model's input gain `b0 = d yhat / d u_k` at `x` stays in its band around the offline value."""
+        b0 = self.P.input_gain(x, self.i_u0) * self.P.S_u
+        lo, hi = self.s.b0_band
+        return lo * self.b0_offline <= b0 <= hi * self.b0_offline
+
+    _sX_prev: float = 0.0
+
+    def _update_switch(self, err: float) -> None:
+        """Step 4: to (28) when the recurrent model is far off, back to (30) after enough good steps."""
+        if not self.switched and err > self.s.switch_k * self.rmse:
+            self.switched, self.good_steps = True, 0
+            self.GP[1:] = 0.0  # the yhat-lag terms of the sensitivities restart from zero
+            self.HY[1:] = 0.0
+            self.yh_hist[1:] = self.y_hist[1:]
+            self.counts["switches"] += 1
+        elif self.switched:
+            self.good_steps = self.good_steps + 1 if err < self.rmse else 0
+            if self.good_steps >= self.s.switch_back_steps:
+                self.switched = False
+
+    def _bookkeeping(self, sw: int, saturated: bool) -> None:
+        c = self.counts
+        c["steps"] += 1
+        c["s_on"] += sw
+        c["s_toggles"] += sw != self._s_prev
+        c["saturated"] += saturated
+        self._s_prev = sw
+
+    def signals(self) -> tuple[float, ...]:
+        return tuple(self._sig.tolist())
+
+    def summary(self) -> dict[str, float | int]:
+        c: dict[str, float | int] = {k: int(v) for k, v in self.counts.items()}
+        n = max(c["steps"], 1)
+        c["s_on_fraction"] = c["s_on"] / n
+        c["s_toggle_fraction"] = c["s_toggles"] / n
+        c["post_fail_P_fraction"] = c["post_fail_P"] / max(c["model_updates"], 1)
+        c["post_fail_C_fraction"] = c["post_fail_C"] / max(c["controller_updates"], 1)
+        return c

@@ -1,0 +1,116 @@
+"""Closed-form forward passes and derivatives of the offline models on float64 NumPy arrays.
+
+The online loop cannot afford eager autograd per step (DESIGN section 7);
+these compute, for one input vector, the output, its derivative with respect
+to the input, and with respect to the flat parameter vector `theta`, whose
+layout is that of the `nn.Module`'s `parameters()` (so a `theta` maps back onto
+the module with `vector_to_parameters`). Checked against `torch.autograd` in
+the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..models import FuzzyController, NarxPlant
+
+
+def _flat(module: torch.nn.Module) -> np.ndarray:
+    return torch.nn.utils.parameters_to_vector(module.parameters()).detach().double().numpy().copy()
+
+
+class NarxJacobian:
+    """`NarxPlant` (tanh hidden layer): `yhat = (w2 . tanh(W1 x + b1) + b2) / S_y`."""
+
+    def __init__(self, model: NarxPlant) -> None:
+        if model.activation != "tanh":
+            raise ValueError("the online stage's closed-form Jacobians support the tanh hidden layer only")
+        self.h, self.n = model.hidden.out_features, model.hidden.in_features
+        self.S_u, self.S_y = model.S_u, model.S_y
+        self.u_lags, self.y_lags = model.u_lags, model.y_lags
+        self.theta = _flat(model)
+        self._views()
+
+    def _views(self) -> None:
+        h, n, t = self.h, self.n, self.theta
+        self.W1 = t[: h * n].reshape(h, n)
+        self.b1 = t[h * n : h * n + h]
+        self.w2 = t[h * n + h : h * n + 2 * h]
+        self.b2 = t[h * n + 2 * h :]
+
+    def set_theta(self, theta: np.ndarray) -> None:
+        self.theta[:] = theta
+
+    def __call__(self, x: np.ndarray) -> float:
+        return (float(self.w2 @ np.tanh(self.W1 @ x + self.b1)) + float(self.b2[0])) / self.S_y
+
+    def grads(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """`(yhat, d yhat/dx, d yhat/d theta)`."""
+        hd = np.tanh(self.W1 @ x + self.b1)
+        inv = 1.0 / self.S_y
+        yhat = (float(self.w2 @ hd) + float(self.b2[0])) * inv
+        delta = self.w2 * (1.0 - hd * hd) * inv
+        g_theta = np.concatenate((np.outer(delta, x).ravel(), delta, hd * inv, (inv,)))
+        return yhat, delta @ self.W1, g_theta
+
+    def input_gain(self, x: np.ndarray, col: int) -> float:
+        """`d yhat / d x[col]`."""
+        hd = np.tanh(self.W1 @ x + self.b1)
+        return float((self.w2 * (1.0 - hd * hd)) @ self.W1[:, col]) / self.S_y
+
+
+class FuzzyJacobian:
+    """`FuzzyController`: softmax rule weights of Gaussian distances, singleton consequents (eq. 6a)."""
+
+    def __init__(self, ctrl: FuzzyController) -> None:
+        self.n, self.M, self.dim = ctrl.n, ctrl.M, ctrl.dim
+        self.p, self.q = ctrl.p, ctrl.q
+        self.S_u, self.S_y = ctrl.S_u, ctrl.S_y
+        self.floor = ctrl.width_floor
+        self.u_bounds = ctrl.u_bounds
+        self.theta = _flat(ctrl)
+        n, M, dim, t = self.n, self.M, self.dim, self.theta
+        i = 0
+        self.C = t[i : i + n * dim].reshape(n, dim)
+        i += n * dim
+        self.centers = t[i : i + n * M].reshape(n, M)
+        i += n * M
+        self.width_raw = t[i : i + n * M].reshape(n, M)
+        i += n * M
+        self.h = t[i : i + M]
+
+    def project(self) -> None:
+        """Consequents inside `[u_L, u_U]` (so is `u`, a convex combination of them)."""
+        np.clip(self.h, self.u_bounds[0] * self.S_u, self.u_bounds[1] * self.S_u, out=self.h)
+
+    def __call__(self, d: np.ndarray) -> float:
+        return self.grads(d, need_theta=False)[0]
+
+    def grads(self, d: np.ndarray, need_theta: bool = True) -> tuple[float, np.ndarray, np.ndarray | None]:
+        """`(u, du/dd, du/dtheta)`; `du/dtheta` is None unless `need_theta`."""
+        raw = self.width_raw
+        sig = self.floor + np.logaddexp(0.0, raw)  # floor + softplus
+        z = self.C @ d
+        diff = (z[:, None] - self.centers) / sig  # (n, M)
+        s = -(diff * diff).sum(0)
+        s -= s.max()
+        e = np.exp(s)
+        phi = e / e.sum()
+        ubar = float(phi @ self.h)
+        g = -phi * (self.h - ubar) / self.S_u  # du / d dist_l
+        A = (2.0 * g) * diff / sig  # du/dz_i through rule l
+        dz = A.sum(1)
+        gd = dz @ self.C
+        if not need_theta:
+            return ubar / self.S_u, gd, None
+        sigmoid = 1.0 / (1.0 + np.exp(-raw))
+        g_theta = np.concatenate((np.outer(dz, d).ravel(), -A.ravel(), (-A * diff * sigmoid).ravel(), phi / self.S_u))
+        return ubar / self.S_u, gd, g_theta
+
+
+def to_module(theta: np.ndarray, module: torch.nn.Module) -> torch.nn.Module:
+    """Write a flat parameter vector back into `module`."""
+    p = next(module.parameters())
+    torch.nn.utils.vector_to_parameters(torch.as_tensor(theta, dtype=p.dtype), module.parameters())
+    return module
