@@ -85,6 +85,9 @@ class ScenarioCfg:
     u_min: float = -1.0
     u_max: float = 1.0
     reference: ReferenceCfg = field(default_factory=ReferenceCfg)
+    #: plant changes the offline data never saw, applied online only: [time, new value] or null
+    load_step: list[float] | None = None  # load R_nom -> value [Ohm]
+    vin_step: list[float] | None = None  # supply V_in -> value [V]
 
 
 # -- cases ---------------------------------------------------------------------------

@@ -24,6 +24,7 @@ from .config import (
     PlantCfg,
     ReferenceCfg,
     RunOnlineConfig,
+    ScenarioCfg,
     TrainOfflineConfig,
     validate,
 )
@@ -39,8 +40,8 @@ def _as_config_error(group: str, exc: Exception) -> ConfigError:
     return ConfigError(f"{group}.{exc}")
 
 
-def make_plant(cfg: PlantCfg, Ts: float, seed: int) -> Plant:
-    """The plant named by `cfg`, stepped every `Ts`."""
+def make_plant(cfg: PlantCfg, Ts: float, seed: int, scenario: ScenarioCfg | None = None) -> Plant:
+    """The plant named by `cfg`, stepped every `Ts`, with the scenario's online-only changes when given."""
     if not isinstance(cfg, BuckCfg):
         raise ConfigError(f"plant.name: unknown plant {cfg.name!r}")
     params = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(BuckParams)}
@@ -55,6 +56,8 @@ def make_plant(cfg: PlantCfg, Ts: float, seed: int) -> Plant:
             history_dt=cfg.history_dt,
             delay_rtol=cfg.delay_rtol,
             x0=cfg.x0,
+            load_step=scenario.load_step if scenario else None,
+            vin_step=scenario.vin_step if scenario else None,
             **params,
         )
     except ValueError as exc:
@@ -89,8 +92,9 @@ def make_controller(
 
 def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
     """The offline stage a Case 3 run starts from: identified at the controller's own period."""
+    scenario = dataclasses.replace(cfg.scenario, load_step=None, vin_step=None)  # changes the data never see
     return TrainOfflineConfig(
-        plant=dataclasses.replace(cfg.plant, Ts=Ts), scenario=cfg.scenario, excitation=cfg.excitation, data=cfg.data,
+        plant=dataclasses.replace(cfg.plant, Ts=Ts), scenario=scenario, excitation=cfg.excitation, data=cfg.data,
         model=cfg.model, controller=cfg.controller, seed=cfg.seed, cache_dir=cfg.cache_dir, progress=cfg.log.progress,
     )  # fmt: skip
 
@@ -141,7 +145,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     except ValueError as exc:
         raise ConfigError(f"report_dt: {exc}") from exc
     reference = make_reference(cfg.scenario.reference)
-    plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed)
+    plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
     artifacts.check_writable(out_dir)
     if isinstance(cfg.case, Case3Cfg):

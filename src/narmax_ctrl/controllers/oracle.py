@@ -35,8 +35,8 @@ class QuasiStaticInverse(Controller):
         s = t - plant.tau(t)
         r_delayed = float(self.reference(s)) if s >= 0 else 0.0
         self.w = obs.r - plant.zeta * r_delayed
-        R = plant.load(t)
-        return (self.w * (R + p.R_L) + R * p.V_D) / (R * (p.V_in + p.V_D) - self.w * p.R_M)
+        R, V_in = plant.load(t), plant.vin(t)
+        return (self.w * (R + p.R_L) + R * p.V_D) / (R * (V_in + p.V_D) - self.w * p.R_M)
 
     def signals(self) -> tuple[float, ...]:
         return (self.w,)

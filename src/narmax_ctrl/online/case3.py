@@ -132,6 +132,8 @@ class AdaptivePredictive(Controller):
         self.HF = np.zeros((self.Lu + 1, nC))  # d u_F(k-i) / d W_C (for ctrl_hist: u_F)
         self.iu_rows = np.array(P.u_lags)
         self.iy_rows = np.array(P.y_lags)
+        self.i_u0 = P.u_lags.index(0)
+        self._x = np.zeros(len(P.u_lags) + len(P.y_lags))
         self.HY = np.zeros((self.Ly + 1, nC))  # d yhat_{k-j} / d W_C
         self.x_prev = None  # regressor that produced yhat_{k-1}
         self.d_prev = None  # controller input of step k-1
@@ -269,19 +271,17 @@ class AdaptivePredictive(Controller):
         return u
 
     # -- helpers ---------------------------------------------------------------------------------------
-    @property
-    def i_u0(self) -> int:
-        return self.P.u_lags.index(0)
-
     def _sat(self, u: float) -> float:
         return min(max(u, self.u_lo), self.u_hi)
 
     def _regressor(self, u_k: float, measured: bool) -> np.ndarray:
-        """Eq. (28) (`measured`: y lags from the plant) or (30) (the model's own outputs)."""
-        P = self.P
-        ys = self.y_hist if measured else self.yh_hist
-        uu = [u_k if i == 0 else self.u_hist[i] for i in P.u_lags]
-        return np.array([v * P.S_u for v in uu] + [ys[j] * P.S_y for j in P.y_lags])
+        """Eq. (28) (`measured`: y lags from the plant) or (30) (the model's own outputs); a new array."""
+        P, nu = self.P, len(self.P.u_lags)
+        x = self._x
+        np.multiply(self.u_hist[self.iu_rows], P.S_u, out=x[:nu])
+        x[self.i_u0] = u_k * P.S_u
+        np.multiply((self.y_hist if measured else self.yh_hist)[self.iy_rows], P.S_y, out=x[nu:])
+        return x.copy()
 
     def _b0_ok(self, x: np.ndarray) -> bool:
         """The model's input gain `b0 = d yhat / d u_k` at `x` stays in its band around the offline value."""

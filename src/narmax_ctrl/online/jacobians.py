@@ -79,34 +79,39 @@ class FuzzyJacobian:
         self.width_raw = t[i : i + n * M].reshape(n, M)
         i += n * M
         self.h = t[i : i + M]
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Recompute what depends on the widths only; call after every change of `theta`."""
+        raw = self.width_raw
+        self.inv_sig = 1.0 / (self.floor + np.logaddexp(0.0, raw))  # 1 / (floor + softplus)
+        self.sigmoid = 1.0 / (1.0 + np.exp(-raw))  # d softplus / d raw
 
     def project(self) -> None:
-        """Consequents inside `[u_L, u_U]` (so is `u`, a convex combination of them)."""
+        """Consequents inside `[u_L, u_U]` (so is `u`, a convex combination of them); refreshes the caches."""
         np.clip(self.h, self.u_bounds[0] * self.S_u, self.u_bounds[1] * self.S_u, out=self.h)
+        self.refresh()
+
+    def _firing(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        diff = (self.C @ d)[:, None] - self.centers
+        diff *= self.inv_sig  # (n, M): (z_i - zbar_il) / sigma_il
+        s = np.add.reduce(diff * diff, 0)
+        e = np.exp(np.minimum.reduce(s) - s)
+        return diff, e / np.add.reduce(e)
 
     def __call__(self, d: np.ndarray) -> float:
-        return self.grads(d, need_theta=False)[0]
+        return float(self._firing(d)[1] @ self.h) / self.S_u
 
-    def grads(self, d: np.ndarray, need_theta: bool = True) -> tuple[float, np.ndarray, np.ndarray | None]:
-        """`(u, du/dd, du/dtheta)`; `du/dtheta` is None unless `need_theta`."""
-        raw = self.width_raw
-        sig = self.floor + np.logaddexp(0.0, raw)  # floor + softplus
-        z = self.C @ d
-        diff = (z[:, None] - self.centers) / sig  # (n, M)
-        s = -(diff * diff).sum(0)
-        s -= s.max()
-        e = np.exp(s)
-        phi = e / e.sum()
+    def grads(self, d: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """`(u, du/dd, du/dtheta)`."""
+        diff, phi = self._firing(d)
         ubar = float(phi @ self.h)
-        g = -phi * (self.h - ubar) / self.S_u  # du / d dist_l
-        A = (2.0 * g) * diff / sig  # du/dz_i through rule l
-        dz = A.sum(1)
-        gd = dz @ self.C
-        if not need_theta:
-            return ubar / self.S_u, gd, None
-        sigmoid = 1.0 / (1.0 + np.exp(-raw))
-        g_theta = np.concatenate((np.outer(dz, d).ravel(), -A.ravel(), (-A * diff * sigmoid).ravel(), phi / self.S_u))
-        return ubar / self.S_u, gd, g_theta
+        A = phi * (ubar - self.h) * (2.0 / self.S_u) * diff * self.inv_sig  # du/dz_i through rule l
+        dz = np.add.reduce(A, 1)
+        g_theta = np.concatenate(
+            (np.outer(dz, d).ravel(), -A.ravel(), (-A * diff * self.sigmoid).ravel(), phi / self.S_u)
+        )
+        return ubar / self.S_u, dz @ self.C, g_theta
 
 
 def to_module(theta: np.ndarray, module: torch.nn.Module) -> torch.nn.Module:

@@ -118,6 +118,8 @@ class BuckConverter(Plant):
         ivp_method: str = "DOP853",
         ivp_rtol: float = 1e-12,
         ivp_atol: float = 1e-12,
+        load_step: tuple[float, float] | None = None,
+        vin_step: tuple[float, float] | None = None,
         params: BuckParams | None = None,
         **overrides: float,
     ) -> None:
@@ -143,6 +145,12 @@ class BuckConverter(Plant):
         self.noise_std = float(noise_std)
         self.seed = seed
         self.x0 = (float(x0[0]), float(x0[1]))
+        # changes the identification data never saw (the mismatch scenario): (time, new value)
+        for name, step in (("load_step", load_step), ("vin_step", vin_step)):
+            if step is not None and not (len(step) == 2 and step[0] >= 0 and step[1] > 0):
+                raise ValueError(f"{name} must be [time >= 0, value > 0] (got {list(step)})")
+        self.load_step = None if load_step is None else (float(load_step[0]), float(load_step[1]))
+        self.vin_step = None if vin_step is None else (float(vin_step[0]), float(vin_step[1]))
         self.ivp = {"method": ivp_method, "rtol": ivp_rtol, "atol": ivp_atol}
         # fine history grid: an integer number of points per period
         self.n_sub = max(1, math.ceil(self.Ts / history_dt - 1e-9))
@@ -153,20 +161,26 @@ class BuckConverter(Plant):
 
     # -- time-varying parameters -------------------------------------------------
     def load(self, t: float) -> float:
-        """`R(t) = R_nom + Delta(t)` (just `R_nom` without uncertainty)."""
+        """`R(t) = R_nom + Delta(t)` (just `R_nom` without uncertainty; `R_nom` steps with `load_step`)."""
         p = self.p
+        R = p.R_nom if self.load_step is None or t < self.load_step[0] else self.load_step[1]
         if not self.uncertainty:
-            return p.R_nom
-        return p.R_nom + p.delta_amp * math.sin(2.0 * math.pi * t / p.delta_period)
+            return R
+        return R + p.delta_amp * math.sin(2.0 * math.pi * t / p.delta_period)
+
+    def vin(self, t: float) -> float:
+        """Supply voltage `V_in(t)` (steps with `vin_step`)."""
+        return self.p.V_in if self.vin_step is None or t < self.vin_step[0] else self.vin_step[1]
 
     def tau(self, t: float) -> float:
         """Output delay `tau(t)` [s]."""
         return self.p.tau0 * (1.0 + math.sin(self.p.tau_omega * t))
 
     # -- model pieces --------------------------------------------------------------
-    def system(self, R: float, u: float) -> tuple[np.ndarray, np.ndarray]:
+    def system(self, R: float, u: float, V_in: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """`A(R, u)`, `b(u)` of `dx/dt = A x + b` for a constant input `u`."""
         p = self.p
+        V_in = p.V_in if V_in is None else V_in
         den = R + p.R_C
         A = np.array(
             [
@@ -174,7 +188,7 @@ class BuckConverter(Plant):
                 [R / (p.C * den), -1.0 / (p.C * den)],
             ]
         )
-        b = np.array([((p.V_in + p.V_D) * u - p.V_D) / p.L, 0.0])
+        b = np.array([((V_in + p.V_D) * u - p.V_D) / p.L, 0.0])
         return A, b
 
     def output_map(self, R: float) -> np.ndarray:
@@ -184,7 +198,7 @@ class BuckConverter(Plant):
 
     def f(self, t: float, x: np.ndarray, u: float) -> np.ndarray:
         """Right-hand side `dx/dt` of eq. (1b) at time `t` (continuous `R(t)`)."""
-        A, b = self.system(self.load(t), u)
+        A, b = self.system(self.load(t), u, self.vin(t))
         return A @ x + b
 
     def steady_output(self, u: np.ndarray | float, R: float | None = None) -> np.ndarray | float:
@@ -232,13 +246,15 @@ class BuckConverter(Plant):
     def _step_zoh(self, u: float) -> None:
         """Exact step of the affine system with `R` frozen at mid-interval."""
         p, h, hist = self.p, self.h, self._hist
-        R = self.load((self._k + 0.5) * self.Ts)
+        t_mid = (self._k + 0.5) * self.Ts
+        R = self.load(t_mid)
+        V_in = self.vin(t_mid) if self.vin_step is not None else p.V_in
         den = R + p.R_C
         a11 = -(p.R_L + R * p.R_C / den + p.R_M * u) / p.L
         a12 = -R / (p.L * den)
         a21 = R / (p.C * den)
         a22 = -1.0 / (p.C * den)
-        b1 = ((p.V_in + p.V_D) * u - p.V_D) / p.L
+        b1 = ((V_in + p.V_D) * u - p.V_D) / p.L
         det = a11 * a22 - a12 * a21
         xs1, xs2 = -a22 * b1 / det, a21 * b1 / det  # x_ss = -A^{-1} [b1, 0]
         e11, e12, e21, e22 = expm2(a11 * h, a12 * h, a21 * h, a22 * h)
