@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")  # headless: figures go to files and TensorBoard
 
@@ -84,4 +85,72 @@ def fitness_figure(histories: dict[str, list[dict[str, float]]]) -> Figure:
         ax.set_ylabel("fitness $1/(\\Xi + 0.01)$")
         ax.grid(alpha=0.3)
         ax.legend()
+    return fig
+
+
+def comparison_figure(runs: list[tuple[str, dict]], detail: tuple[float, float] = (0.45, 0.55)) -> Figure:
+    """Fig. 5: outputs against the reference, a detail view, the error, the running sum of |e|."""
+    fig, axes = plt.subplots(4, 1, figsize=(9, 11), layout="constrained")
+    ax_y, ax_d, ax_e, ax_s = axes
+    t0, r0 = runs[0][1]["t"], runs[0][1]["r"]
+    ax_y.plot(t0, r0, "k--", lw=1, label="reference")
+    sel = (t0 >= detail[0]) & (t0 <= detail[1])
+    ax_d.plot(t0[sel], r0[sel], "k--", lw=1)
+    for label, tr in runs:
+        t, y, e = tr["t"], tr["y"], tr["r"] - tr["y"]
+        ok = np.isfinite(y)
+        ax_y.plot(t[ok], y[ok], lw=0.9, label=label)
+        sel = ok & (t >= detail[0]) & (t <= detail[1])
+        ax_d.plot(t[sel], y[sel], lw=0.9)
+        ax_e.plot(t[ok], e[ok], lw=0.7)
+        ax_s.plot(t[ok], np.cumsum(np.abs(e[ok])), lw=1)
+    ax_y.set_ylabel("$y$ [V]")
+    ax_y.legend(fontsize=7, loc="upper right")
+    ax_d.set_ylabel("detail [V]")
+    ax_e.set_ylabel("$e_k = r_k - y_k$ [V]")
+    ax_s.set_ylabel("$\\sum |e_k|$")
+    ax_s.set_yscale("log")
+    ax_s.set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def case3_figure(tr: dict, title: str) -> Figure:
+    """Fig. 3: sums of W_P and W_C, tracking, model error, u_X, total u."""
+    t = tr["t"]
+    fig, axes = plt.subplots(3, 2, figsize=(10, 8), layout="constrained", sharex=True)
+    panels = [
+        ("(a) $\\sum W_P$", tr["ctrl_W_P_sum"]),
+        ("(b) $\\sum W_C$", tr["ctrl_W_C_sum"]),
+        ("(c) $e_k = r_k - y_k$ [V]", tr["r"] - tr["y"]),
+        ("(d) $\\hat y_k - y_k$ [V]", tr["ctrl_yhat"] - tr["y"]),
+        ("(e) $u_X$", tr["ctrl_u_X"] * tr["ctrl_s"]),
+        ("(f) total $u$", tr["u"]),
+    ]
+    for ax, (name, v) in zip(axes.ravel(), panels, strict=True):
+        ax.plot(t, v, lw=0.8)
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def case2_figure(tr: dict, title: str) -> Figure:
+    """Fig. 4: Case 2's tracking and its adaptive parameters."""
+    t = tr["t"]
+    fig, (ax_y, ax_p) = plt.subplots(2, 1, figsize=(8, 6), layout="constrained", sharex=True)
+    ax_y.plot(t, tr["r"], "k--", lw=1, label="reference")
+    ax_y.plot(t, tr["y"], lw=0.9, label="output")
+    ax_y.set_ylabel("[V]")
+    ax_y.legend(fontsize=8)
+    for name, tex in (("phi", "$\\phi$"), ("a", "$a$"), ("b", "$b$")):
+        ax_p.plot(t, tr[f"ctrl_{name}"], lw=0.9, label=tex)
+    ax_p.set_xlabel("t [s]")
+    ax_p.legend(fontsize=8)
+    for ax in (ax_y, ax_p):
+        ax.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=10)
     return fig

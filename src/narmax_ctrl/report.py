@@ -1,0 +1,150 @@
+"""`compare`: gather finished runs (a multirun folder, or several) into one table and the paper's figures.
+
+    compare outputs/multirun/run_online/<date>_<time> [more folders] [--out DIR]
+
+Every folder below the given ones that holds a `metrics.json` is one run. The
+table ranks runs by `sum |e_k|`; a run that diverged or stopped early ranks
+last whatever its partial sum (it has none: `sum_abs_e` is null). Figures:
+
+- `fig5_comparison.png`: outputs against the reference, a detail view, `e_k`
+  and the running `sum |e_k|` of every run (Fig. 5);
+- `fig3_case3_<run>.png`: Case 3's six panels: sums of `W_P` and `W_C`, the
+  tracking, the model error, `u_X` and the total `u` (Fig. 3);
+- `fig4_case2_<run>.png`: Case 2's tracking and its parameters `phi, a, b` (Fig. 4).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+COLUMNS = ("rank", "run", "case", "scenario", "Ts", "duration_s", "sum_abs_e", "rms_e",
+           "max_abs_e_after_first_period", "u_saturated_fraction", "diverged", "realtime_factor")  # fmt: skip
+
+
+@dataclass
+class Run:
+    folder: Path
+    label: str
+    metrics: dict
+    traj: dict[str, np.ndarray]
+
+    @property
+    def sort_key(self) -> tuple[int, float]:
+        s = self.metrics.get("sum_abs_e")
+        return (0, s) if s is not None else (1, math.inf)
+
+
+def _overrides(folder: Path) -> list[str]:
+    f = folder / ".hydra" / "overrides.yaml"
+    if not f.is_file():
+        return []
+    return [ln[2:].strip() for ln in f.read_text().splitlines() if ln.startswith("- ")]
+
+
+def find_runs(folders: list[Path]) -> list[Run]:
+    """Every run below `folders` (a folder holding `metrics.json`), best first, stopped runs last."""
+    runs = []
+    for root in folders:
+        if not root.exists():
+            raise FileNotFoundError(f"no such folder: {root.resolve()}")
+        for mf in sorted(root.rglob("metrics.json")):
+            folder = mf.parent
+            if folder.name == "offline" or not (folder / "trajectory.npz").is_file():
+                continue  # an offline stage trained along the way, or an unfinished run
+            m = json.loads(mf.read_text())
+            ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case="))]
+            label = f"{m['case']} Ts={m['Ts']:g}" + (f" ({', '.join(ov)})" if ov else "")
+            with np.load(folder / "trajectory.npz") as z:
+                runs.append(Run(folder, label, m, {k: z[k] for k in z.files}))
+    if not runs:
+        raise FileNotFoundError(f"no finished runs (metrics.json + trajectory.npz) below {[str(f) for f in folders]}")
+    return sorted(runs, key=lambda r: r.sort_key)
+
+
+def table(runs: list[Run]) -> list[dict]:
+    rows = []
+    for i, r in enumerate(runs, 1):
+        m = r.metrics
+        rows.append({"rank": i, "run": r.label, **{k: m.get(k) for k in COLUMNS[2:]}})
+    return rows
+
+
+def _fmt(v: object) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    lines += ["| " + " | ".join(_fmt(row[c]) for c in COLUMNS) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def figures(runs: list[Run], out: Path) -> list[Path]:
+    from . import plots
+
+    written = []
+    fig = plots.comparison_figure([(r.label, r.traj) for r in runs])
+    written.append(out / "fig5_comparison.png")
+    fig.savefig(written[-1], dpi=120)
+    plots.close(fig)
+    for i, r in enumerate(runs, 1):
+        case = r.metrics["case"]
+        if case == "case3" and "ctrl_W_P_sum" in r.traj:
+            fig = plots.case3_figure(r.traj, r.label)
+        elif case == "case2" and "ctrl_a" in r.traj:
+            fig = plots.case2_figure(r.traj, r.label)
+        else:
+            continue
+        written.append(out / f"fig{3 if case == 'case3' else 4}_{case}_{i}.png")
+        fig.savefig(written[-1], dpi=120)
+        plots.close(fig)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("folders", nargs="+", type=Path, help="multirun or run folders")
+    ap.add_argument("--out", type=Path, default=None, help="where to write (default: the first folder)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        runs = find_runs(args.folders)
+    except FileNotFoundError as exc:
+        log.error("compare: %s", exc)
+        return 2
+    out = args.out or args.folders[0]
+    out.mkdir(parents=True, exist_ok=True)
+    rows = table(runs)
+    md = markdown(rows)
+    (out / "comparison.md").write_text(md)
+    with open(out / "comparison.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    figs = figures(runs, out)
+    sys.stdout.write(md)
+    log.info("wrote %s, %s and %d figures in %s", "comparison.md", "comparison.csv", len(figs), out.resolve())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
