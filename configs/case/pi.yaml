@@ -4,5 +4,5 @@ defaults:
   - _self_
 
 Ts: null
-Kp: 0.04
+Kp: 0.03            # from scripts/tune_pi.py (grid search, paper scenario, Ts = 1e-4)
 Ki: 100.0

@@ -127,7 +127,7 @@ class PICfg(CaseCfg):
     """The practitioner's discrete PI on the latest measured error, with conditional integration."""
 
     name: str = "pi"
-    Kp: float = 0.04
+    Kp: float = 0.03  # scripts/tune_pi.py: grid search on the simulated plant
     Ki: float = 100.0
 
 

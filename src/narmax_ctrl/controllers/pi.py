@@ -12,7 +12,7 @@ from .base import Controller, Observation
 class DiscretePI(Controller):
     signal_names = ("integral",)
 
-    def __init__(self, Ts: float, Kp: float = 0.04, Ki: float = 100.0,
+    def __init__(self, Ts: float, Kp: float = 0.03, Ki: float = 100.0,
                  u_bounds: tuple[float, float] = (-1.0, 1.0)) -> None:  # fmt: skip
         super().__init__(Ts)
         if not (Kp >= 0 and Ki >= 0):
