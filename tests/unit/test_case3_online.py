@@ -1,0 +1,90 @@
+"""Case 3's online step: reduces to the offline controller, the switch s, the bounds, the counters."""
+
+import numpy as np
+import pytest
+import torch
+
+from narmax_ctrl.closed_loop import TimeGrid, run
+from narmax_ctrl.models import FuzzyController, NarxPlant
+from narmax_ctrl.online import AdaptivePredictive, Case3Settings
+from narmax_ctrl.plants import BuckConverter
+from narmax_ctrl.signals import Sine
+
+Ts, N = 1e-4, 300
+
+
+def models():
+    torch.manual_seed(3)
+    model = NarxPlant().double()
+    with torch.no_grad():
+        model.hidden.weight.mul_(0.3)
+    return model, FuzzyController(generator=torch.Generator().manual_seed(4)).double()
+
+
+def closed_loop(settings, n=N):
+    model, ctrl = models()
+    c3 = AdaptivePredictive(Ts, model, ctrl, settings, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
+    traj = run(BuckConverter(Ts), c3, Sine(), TimeGrid(Ts, Ts, n * Ts), -1.0, 1.0, 1e3)
+    return c3, traj, model, ctrl
+
+
+def replay_inputs(traj):
+    """The data vectors the controller saw: d_k = [S_y r_k, S_y r_{k-1}, S_y r_{k-2}, u_{k-1}, u_{k-2}, u_{k-3}]."""
+    r = Sine()(np.arange(len(traj.u) + 1) * Ts)
+    u = np.concatenate(([0.0, 0.0, 0.0], traj.u))
+    rows = []
+    for k in range(len(traj.u)):
+        rk = [r[k + 1], r[k] if k >= 1 else 0.0, r[k - 1] if k >= 2 else 0.0]
+        rows.append([v / 24 for v in rk] + [u[k + 2], u[k + 1], u[k]])
+    return torch.tensor(rows, dtype=torch.float64)
+
+
+def test_without_adaptation_and_correction_it_is_the_offline_controller():
+    s = Case3Settings(adapt_model=False, adapt_controller=False, switch_s=False, K1=0.0, model_switch=False)
+    c3, traj, _, ctrl = closed_loop(s)
+    with torch.no_grad():
+        u_offline = ctrl(replay_inputs(traj)).clamp(-1.0, 1.0).numpy()
+    assert np.max(np.abs(traj.u - u_offline)) < 1e-12
+    assert c3.counts["model_updates"] == 0 and c3.counts["controller_updates"] == 0
+
+
+def test_switch_s_keeps_the_correction_when_the_model_predicts_it_helps():
+    s = Case3Settings(adapt_model=False, adapt_controller=False, model_switch=False, K1=0.05)
+    c3, traj, model, _ = closed_loop(s)
+    names = c3.signal_names
+    uF, uX, sw = (traj.signals[:, names.index(k)] for k in ("u_F", "u_X", "s"))
+    y = np.concatenate(([0.0, 0.0], traj.y))  # y_{k-1} = y[k + 1], y_{k-2} = y[k]
+    u = np.concatenate(([0.0, 0.0, 0.0], traj.u))
+    r = Sine()(np.arange(1, N + 1) * Ts)
+    checked = 0
+    for k in range(1, N):
+        if abs(uX[k]) < 1e-9:
+            continue
+        base = [u[k + 2], u[k], y[k + 1] / 24, y[k] / 24]  # u_{k-1}, u_{k-3}, y_{k-1}, y_{k-2}
+        with torch.no_grad():
+            y1 = float(model(torch.tensor([np.clip(uF[k] + uX[k], -1, 1), *base])))
+            y2 = float(model(torch.tensor([np.clip(uF[k], -1, 1), *base])))
+        assert sw[k] == float(abs(r[k] - y1) < abs(r[k] - y2)), k
+        checked += 1
+    assert checked > N // 2 and 0 < sw.mean() < 1
+
+
+def test_learning_rates_respect_their_bounds_and_counters_add_up():
+    s = Case3Settings(alpha_P=0.2, alpha_C=0.05, eta_bar_P=10.0, eta_bar_C=10.0, K1=0.05)
+    c3, traj, _, _ = closed_loop(s)
+    names = c3.signal_names
+    sig = {k: traj.signals[1:, names.index(k)] for k in ("eta_P", "bound_P", "eta_C", "bound_C")}
+    updated = sig["bound_P"] > 0
+    assert updated.mean() > 0.9
+    assert np.all(sig["eta_P"][updated] <= np.minimum(10.0, 0.2 * sig["bound_P"][updated]) * (1 + 1e-12))
+    assert np.all(sig["eta_C"] <= np.minimum(10.0, 0.05 * sig["bound_C"]) * (1 + 1e-12) + 1e-300)
+    summary = c3.summary()
+    assert summary["steps"] == N and summary["model_updates"] + summary["b0_rejected"] == N - 1
+    assert 0.0 <= summary["post_fail_P_fraction"] <= 1.0 and summary["s_on"] <= N
+
+
+def test_settings_are_checked():
+    with pytest.raises(ValueError, match="alpha_C"):
+        Case3Settings(alpha_C=1.0).check()
+    with pytest.raises(ValueError, match="plant_jacobian"):
+        Case3Settings(plant_jacobian="secant").check()
