@@ -122,19 +122,21 @@ class AdaptivePredictive(Controller):
         self.Ly = max(P.y_lags)
         self.Lr = C.p  # reference history r_{k-1..k-p}
         nP, nC = P.theta.size, C.theta.size
-        self.u_hist = np.zeros(self.Lu + 1)  # [u_k (filled in the step), u_{k-1}, ...]
-        self.uF_hist = np.zeros(self.Lu + 1)
-        self.y_hist = np.zeros(self.Ly + 1)  # measured [., y_{k-1}, y_{k-2}, ...]
-        self.yh_hist = np.zeros(self.Ly + 1)  # predicted [yhat_k, yhat_{k-1}, ...]
-        self.r_hist = np.zeros(self.Lr + 1)  # [r_k, r_{k-1}, ...]
-        self.GP = np.zeros((self.Ly + 1, nP))  # d yhat_{k-j} / d W_P
-        self.HU = np.zeros((self.Lu + 1, nC))  # d u_{k-i} / d W_C (applied u: 0 where saturated)
-        self.HF = np.zeros((self.Lu + 1, nC))  # d u_F(k-i) / d W_C (for ctrl_hist: u_F)
+        L = max(self.Lu, self.Ly, self.Lr)
+        # row i holds lag i (row 0: this step); one shift per step moves every history at once
+        self.hist = np.zeros((L + 1, 5))
+        self.u_hist, self.uF_hist = self.hist[:, 0], self.hist[:, 1]  # applied u, u_F
+        self.y_hist, self.yh_hist = self.hist[:, 2], self.hist[:, 3]  # measured y (row 1: y_{k-1}), yhat
+        self.r_hist = self.hist[: self.Lr + 1, 4]  # r_k, r_{k-1}, ..., r_{k-p}
+        self.sens = np.zeros((L + 1, nP + 3 * nC))
+        self.GP = self.sens[:, :nP]  # d yhat_{k-j} / d W_P
+        self.HU = self.sens[:, nP : nP + nC]  # d u_{k-i} / d W_C (applied u: 0 where saturated)
+        self.HF = self.sens[:, nP + nC : nP + 2 * nC]  # d u_F(k-i) / d W_C (for ctrl_hist: u_F)
+        self.HY = self.sens[:, nP + 2 * nC :]  # d yhat_{k-j} / d W_C
         self.iu_rows = np.array(P.u_lags)
         self.iy_rows = np.array(P.y_lags)
         self.i_u0 = P.u_lags.index(0)
         self._x = np.zeros(len(P.u_lags) + len(P.y_lags))
-        self.HY = np.zeros((self.Ly + 1, nC))  # d yhat_{k-j} / d W_C
         self.x_prev = None  # regressor that produced yhat_{k-1}
         self.d_prev = None  # controller input of step k-1
         self.secant = None  # (yhat_1 - yhat_2) / du of step k-1 (plant_jacobian: difference)
@@ -150,18 +152,10 @@ class AdaptivePredictive(Controller):
     def step(self, obs: Observation) -> float:
         s, P, C = self.s, self.P, self.C
         y1, r_k = obs.y_prev, obs.r
-        # histories: index 1 is "k-1"
-        self.y_hist[2:] = self.y_hist[1:-1]
-        self.y_hist[1] = y1
-        self.r_hist[1:] = self.r_hist[:-1]
-        self.r_hist[0] = r_k
-        self.u_hist[1:] = self.u_hist[:-1]
-        self.uF_hist[1:] = self.uF_hist[:-1]
-        self.HU[1:] = self.HU[:-1]
-        self.HF[1:] = self.HF[:-1]
-        self.GP[1:] = self.GP[:-1]
-        self.HY[1:] = self.HY[:-1]
-        self.yh_hist[1:] = self.yh_hist[:-1]
+        # histories and sensitivities: row 1 becomes "k-1"
+        self.hist[1:] = self.hist[:-1]
+        self.sens[1:] = self.sens[:-1]
+        self.y_hist[1], self.r_hist[0] = y1, r_k
         yh1 = float(self.yh_hist[1])
         sig = self._sig
         sig[:] = 0.0
@@ -169,6 +163,7 @@ class AdaptivePredictive(Controller):
 
         # 1. model update (Theorem 2) and the model switch ------------------------------------------
         e_P = yh1 - y1
+        yh1_post = yh1  # yhat_{k-1} under the (possibly updated) model
         if started and s.model_switch:
             self._update_switch(abs(e_P))
         if started and s.adapt_model:
@@ -177,13 +172,16 @@ class AdaptivePredictive(Controller):
             eta = min(s.eta_bar_P, s.alpha_P * bound)
             old = P.theta.copy()
             P.theta -= eta * e_P * g
-            if s.b0_guard and not self._b0_ok(self.x_prev):
-                P.theta[:] = old
+            y_post, b0 = P.value_and_gain(self.x_prev, self.i_u0)
+            lo, hi = s.b0_band
+            if s.b0_guard and not lo * self.b0_offline <= b0 * P.S_u <= hi * self.b0_offline:
+                P.theta[:] = old  # the update would move the control direction out of its band
                 self.counts["b0_rejected"] += 1
                 sig[15] = 1.0
             else:
+                yh1_post = y_post
                 self.counts["model_updates"] += 1
-                if abs(P(self.x_prev) - y1) >= abs(e_P):
+                if abs(y_post - y1) >= abs(e_P):
                     self.counts["post_fail_P"] += 1
                     sig[13] = 1.0
             sig[5], sig[6] = eta, bound
@@ -196,7 +194,7 @@ class AdaptivePredictive(Controller):
             bound = 2.0 / (g @ g + s.eps)
             eta = min(s.eta_bar_C, s.alpha_C * bound)
             x = self.x_prev.copy()
-            before = abs(P(x) - r1)
+            before = abs(yh1_post - r1)
             C.theta -= eta * e_C * g
             C.project()
             x[self.i_u0] = self._sat(C(self.d_prev) + self._sX_prev) * P.S_u
@@ -216,7 +214,8 @@ class AdaptivePredictive(Controller):
         pi = s.predictive == "pi"
         u_X = s.Kp_X * e1 + self.integral_X + s.Ki_X * self.Ts * e1 if pi else s.K1 * e1
         xs = self._regressor(0.0, measured=True)
-        u_1, u_2 = self._sat(u_F + u_X), self._sat(u_F)
+        lo_u, hi_u = self.u_lo, self.u_hi
+        u_1, u_2 = min(max(u_F + u_X, lo_u), hi_u), min(max(u_F, lo_u), hi_u)
         if s.switch_s:
             xs[self.i_u0] = u_1 * P.S_u
             yh_1 = P(xs)
@@ -232,7 +231,7 @@ class AdaptivePredictive(Controller):
 
         # 5. saturation ------------------------------------------------------------------------------
         u_raw = u_F + sw * u_X
-        u = self._sat(u_raw)
+        u = min(max(u_raw, lo_u), hi_u)
         saturated = u != u_raw
 
         # 6. Theorem 4: C_F toward the corrected control ---------------------------------------------
@@ -282,12 +281,6 @@ class AdaptivePredictive(Controller):
         x[self.i_u0] = u_k * P.S_u
         np.multiply((self.y_hist if measured else self.yh_hist)[self.iy_rows], P.S_y, out=x[nu:])
         return x.copy()
-
-    def _b0_ok(self, x: np.ndarray) -> bool:
-        """The model's input gain `b0 = d yhat / d u_k` at `x` stays in its band around the offline value."""
-        b0 = self.P.input_gain(x, self.i_u0) * self.P.S_u
-        lo, hi = self.s.b0_band
-        return lo * self.b0_offline <= b0 <= hi * self.b0_offline
 
     _sX_prev: float = 0.0
 

@@ -51,13 +51,20 @@ class NarxJacobian:
         inv = 1.0 / self.S_y
         yhat = (float(self.w2 @ hd) + float(self.b2[0])) * inv
         delta = self.w2 * (1.0 - hd * hd) * inv
-        g_theta = np.concatenate((np.outer(delta, x).ravel(), delta, hd * inv, (inv,)))
+        g_theta = np.concatenate((np.multiply.outer(delta, x).ravel(), delta, hd * inv, (inv,)))
         return yhat, delta @ self.W1, g_theta
 
     def input_gain(self, x: np.ndarray, col: int) -> float:
         """`d yhat / d x[col]`."""
+        return self.value_and_gain(x, col)[1]
+
+    def value_and_gain(self, x: np.ndarray, col: int) -> tuple[float, float]:
+        """`(yhat, d yhat / d x[col])` from one pass."""
         hd = np.tanh(self.W1 @ x + self.b1)
-        return float((self.w2 * (1.0 - hd * hd)) @ self.W1[:, col]) / self.S_y
+        inv = 1.0 / self.S_y
+        return (float(self.w2 @ hd) + float(self.b2[0])) * inv, float(
+            (self.w2 * (1.0 - hd * hd)) @ self.W1[:, col]
+        ) * inv
 
 
 class FuzzyJacobian:
@@ -109,7 +116,7 @@ class FuzzyJacobian:
         A = phi * (ubar - self.h) * (2.0 / self.S_u) * diff * self.inv_sig  # du/dz_i through rule l
         dz = np.add.reduce(A, 1)
         g_theta = np.concatenate(
-            (np.outer(dz, d).ravel(), -A.ravel(), (-A * diff * self.sigmoid).ravel(), phi / self.S_u)
+            (np.multiply.outer(dz, d).ravel(), -A.ravel(), (-A * diff * self.sigmoid).ravel(), phi / self.S_u)
         )
         return ubar / self.S_u, dz @ self.C, g_theta
 
