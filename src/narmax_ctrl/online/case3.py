@@ -188,36 +188,39 @@ class AdaptivePredictive(Controller):
 
         # 2. controller update (Theorem 3) ---------------------------------------------------------
         r1 = float(self.r_hist[1])
-        if started and s.adapt_controller:
+        check_C = started and s.adapt_controller
+        if check_C:
             e_C = (y1 if s.controller_error == "plant" else yh1) - r1
             g = self.HY[1]
             bound = 2.0 / (g @ g + s.eps)
             eta = min(s.eta_bar_C, s.alpha_C * bound)
-            x = self.x_prev.copy()
-            before = abs(yh1_post - r1)
             C.theta -= eta * e_C * g
             C.project()
-            x[self.i_u0] = self._sat(C(self.d_prev) + self._sX_prev) * P.S_u
             self.counts["controller_updates"] += 1
-            if abs(P(x) - r1) >= before and before > 0:
-                self.counts["post_fail_C"] += 1
-                sig[14] = 1.0
             sig[7], sig[8] = eta, bound
 
-        # 3. u_F from the reference feed-forward and the recursive inputs (31) ----------------------
+        # 3. u_F from the reference feed-forward and the recursive inputs (31); and u_{k-1} recomputed
+        # with the new W_C on its old inputs, for the a-posteriori check
         hist = self.u_hist if s.ctrl_hist == "applied" else self.uF_hist
         d = np.concatenate((self.r_hist * C.S_y, hist[1 : C.q + 1] * C.S_u))
         u_F, gd, gth = C.grads(d)
+        u_prev_new = C(self.d_prev) if check_C else 0.0
 
-        # 4. predictive term and the switch s (3)-(4), (25) ------------------------------------------
+        # 4. predictive term and the switch s (3)-(4), (25)
         e1 = r1 - y1
         pi = s.predictive == "pi"
         u_X = s.Kp_X * e1 + self.integral_X + s.Ki_X * self.Ts * e1 if pi else s.K1 * e1
-        xs = self._regressor(0.0, measured=True)
         lo_u, hi_u = self.u_lo, self.u_hi
         u_1, u_2 = min(max(u_F + u_X, lo_u), hi_u), min(max(u_F, lo_u), hi_u)
+        if check_C:
+            x = self.x_prev.copy()
+            x[self.i_u0] = min(max(u_prev_new + self._sX_prev, lo_u), hi_u) * P.S_u
+            before = abs(yh1_post - r1)
+            if abs(P(x) - r1) >= before and before > 0:
+                self.counts["post_fail_C"] += 1
+                sig[14] = 1.0
         if s.switch_s:
-            xs[self.i_u0] = u_1 * P.S_u
+            xs = self._regressor(u_1, measured=True)
             yh_1 = P(xs)
             xs[self.i_u0] = u_2 * P.S_u
             yh_2 = P(xs)
@@ -270,9 +273,6 @@ class AdaptivePredictive(Controller):
         return u
 
     # -- helpers ---------------------------------------------------------------------------------------
-    def _sat(self, u: float) -> float:
-        return min(max(u, self.u_lo), self.u_hi)
-
     def _regressor(self, u_k: float, measured: bool) -> np.ndarray:
         """Eq. (28) (`measured`: y lags from the plant) or (30) (the model's own outputs); a new array."""
         P, nu = self.P, len(self.P.u_lags)

@@ -4,8 +4,10 @@ The online loop cannot afford eager autograd per step (DESIGN section 7);
 these compute, for one input vector, the output, its derivative with respect
 to the input, and with respect to the flat parameter vector `theta`, whose
 layout is that of the `nn.Module`'s `parameters()` (so a `theta` maps back onto
-the module with `vector_to_parameters`). Checked against `torch.autograd` in
-the tests.
+the module with `vector_to_parameters`). The arithmetic is in compiled
+kernels (`kernels.py`); `theta` is a NumPy vector the online updates change in
+place (the named blocks are views into it). Checked against `torch.autograd`
+in the tests.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import numpy as np
 import torch
 
 from ..models import FuzzyController, NarxPlant
+from . import kernels
 
 
 def _flat(module: torch.nn.Module) -> np.ndarray:
@@ -30,29 +33,25 @@ class NarxJacobian:
         self.S_u, self.S_y = model.S_u, model.S_y
         self.u_lags, self.y_lags = model.u_lags, model.y_lags
         self.theta = _flat(model)
-        self._views()
-
-    def _views(self) -> None:
         h, n, t = self.h, self.n, self.theta
         self.W1 = t[: h * n].reshape(h, n)
         self.b1 = t[h * n : h * n + h]
         self.w2 = t[h * n + h : h * n + 2 * h]
         self.b2 = t[h * n + 2 * h :]
-
-    def set_theta(self, theta: np.ndarray) -> None:
-        self.theta[:] = theta
+        self._hd = np.zeros(h)
 
     def __call__(self, x: np.ndarray) -> float:
-        return (float(self.w2 @ np.tanh(self.W1 @ x + self.b1)) + float(self.b2[0])) / self.S_y
+        return kernels.narx_forward(self.W1, self.b1, self.w2, self.b2[0], self.S_y, x, self._hd)
+
+    def batch(self, X: np.ndarray) -> list[float]:
+        """Predictions for the rows of `X`."""
+        return [self(x) for x in X]
 
     def grads(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """`(yhat, d yhat/dx, d yhat/d theta)`."""
-        hd = np.tanh(self.W1 @ x + self.b1)
-        inv = 1.0 / self.S_y
-        yhat = (float(self.w2 @ hd) + float(self.b2[0])) * inv
-        delta = self.w2 * (1.0 - hd * hd) * inv
-        g_theta = np.concatenate((np.multiply.outer(delta, x).ravel(), delta, hd * inv, (inv,)))
-        return yhat, delta @ self.W1, g_theta
+        gx, gth = np.empty(self.n), np.empty(self.theta.size)
+        y = kernels.narx_grads(self.W1, self.b1, self.w2, self.b2[0], self.S_y, x, self._hd, gx, gth)
+        return y, gx, gth
 
     def input_gain(self, x: np.ndarray, col: int) -> float:
         """`d yhat / d x[col]`."""
@@ -60,11 +59,7 @@ class NarxJacobian:
 
     def value_and_gain(self, x: np.ndarray, col: int) -> tuple[float, float]:
         """`(yhat, d yhat / d x[col])` from one pass."""
-        hd = np.tanh(self.W1 @ x + self.b1)
-        inv = 1.0 / self.S_y
-        return (float(self.w2 @ hd) + float(self.b2[0])) * inv, float(
-            (self.w2 * (1.0 - hd * hd)) @ self.W1[:, col]
-        ) * inv
+        return kernels.narx_value_gain(self.W1, self.b1, self.w2, self.b2[0], self.S_y, x, col, self._hd)
 
 
 class FuzzyJacobian:
@@ -78,47 +73,34 @@ class FuzzyJacobian:
         self.u_bounds = ctrl.u_bounds
         self.theta = _flat(ctrl)
         n, M, dim, t = self.n, self.M, self.dim, self.theta
-        i = 0
-        self.C = t[i : i + n * dim].reshape(n, dim)
-        i += n * dim
-        self.centers = t[i : i + n * M].reshape(n, M)
-        i += n * M
-        self.width_raw = t[i : i + n * M].reshape(n, M)
-        i += n * M
-        self.h = t[i : i + M]
+        self.C = t[: n * dim].reshape(n, dim)
+        self.centers = t[n * dim : n * dim + n * M].reshape(n, M)
+        self.width_raw = t[n * dim + n * M : n * dim + 2 * n * M].reshape(n, M)
+        self.h = t[n * dim + 2 * n * M :]
+        self.inv_sig, self.sigmoid = np.empty((n, M)), np.empty((n, M))
+        self._z, self._diff, self._phi, self._dz = np.empty(n), np.empty((n, M)), np.empty(M), np.empty(n)
         self.refresh()
 
     def refresh(self) -> None:
         """Recompute what depends on the widths only; call after every change of `theta`."""
-        raw = self.width_raw
-        self.inv_sig = 1.0 / (self.floor + np.logaddexp(0.0, raw))  # 1 / (floor + softplus)
-        self.sigmoid = 1.0 / (1.0 + np.exp(-raw))  # d softplus / d raw
+        kernels.fuzzy_refresh(self.width_raw, self.floor, self.inv_sig, self.sigmoid)
 
     def project(self) -> None:
         """Consequents inside `[u_L, u_U]` (so is `u`, a convex combination of them); refreshes the caches."""
         np.clip(self.h, self.u_bounds[0] * self.S_u, self.u_bounds[1] * self.S_u, out=self.h)
         self.refresh()
 
-    def _firing(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        diff = (self.C @ d)[:, None] - self.centers
-        diff *= self.inv_sig  # (n, M): (z_i - zbar_il) / sigma_il
-        s = np.add.reduce(diff * diff, 0)
-        e = np.exp(np.minimum.reduce(s) - s)
-        return diff, e / np.add.reduce(e)
-
     def __call__(self, d: np.ndarray) -> float:
-        return float(self._firing(d)[1] @ self.h) / self.S_u
+        return kernels.fuzzy_value(
+            self.C, self.centers, self.inv_sig, self.h, self.S_u, d, self._z, self._diff, self._phi
+        )
 
     def grads(self, d: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """`(u, du/dd, du/dtheta)`."""
-        diff, phi = self._firing(d)
-        ubar = float(phi @ self.h)
-        A = phi * (ubar - self.h) * (2.0 / self.S_u) * diff * self.inv_sig  # du/dz_i through rule l
-        dz = np.add.reduce(A, 1)
-        g_theta = np.concatenate(
-            (np.multiply.outer(dz, d).ravel(), -A.ravel(), (-A * diff * self.sigmoid).ravel(), phi / self.S_u)
-        )
-        return ubar / self.S_u, dz @ self.C, g_theta
+        gd, gth = np.empty(self.dim), np.empty(self.theta.size)
+        u = kernels.fuzzy_grads(self.C, self.centers, self.inv_sig, self.sigmoid, self.h, self.S_u, d, self._z, self._diff,
+                          self._phi, self._dz, gd, gth)  # fmt: skip
+        return u, gd, gth
 
 
 def to_module(theta: np.ndarray, module: torch.nn.Module) -> torch.nn.Module:

@@ -1,0 +1,145 @@
+"""Compiled (numba) kernels of the online step's forward passes and Jacobians.
+
+A Case 3 step evaluates two small networks and their Jacobians a few times;
+as NumPy calls each costs a microsecond of dispatch for a few dozen flops, so
+the hot ones are compiled loops. `cache=True` keeps the machine code under
+`__pycache__` so only the first run on a machine pays the compilation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def narx_forward(W1, b1, w2, b2, S_y, x, hd):
+    """`yhat = (w2 . tanh(W1 x + b1) + b2) / S_y`; writes the hidden layer into `hd`."""
+    acc = b2
+    for j in range(W1.shape[0]):
+        a = b1[j]
+        for i in range(W1.shape[1]):
+            a += W1[j, i] * x[i]
+        hd[j] = math.tanh(a)
+        acc += w2[j] * hd[j]
+    return acc / S_y
+
+
+@njit(cache=True)
+def narx_grads(W1, b1, w2, b2, S_y, x, hd, gx, gth):
+    """`yhat`; `gx = d yhat/dx`, `gth = d yhat/d theta` (layout W1, b1, w2, b2)."""
+    y = narx_forward(W1, b1, w2, b2, S_y, x, hd)
+    h, n = W1.shape
+    inv = 1.0 / S_y
+    for i in range(n):
+        gx[i] = 0.0
+    for j in range(h):
+        delta = w2[j] * (1.0 - hd[j] * hd[j]) * inv
+        for i in range(n):
+            gth[j * n + i] = delta * x[i]
+            gx[i] += delta * W1[j, i]
+        gth[h * n + j] = delta
+        gth[h * n + h + j] = hd[j] * inv
+    gth[h * n + 2 * h] = inv
+    return y
+
+
+@njit(cache=True)
+def narx_value_gain(W1, b1, w2, b2, S_y, x, col, hd):
+    """`(yhat, d yhat / d x[col])`."""
+    y = narx_forward(W1, b1, w2, b2, S_y, x, hd)
+    g = 0.0
+    for j in range(W1.shape[0]):
+        g += w2[j] * (1.0 - hd[j] * hd[j]) * W1[j, col]
+    return y, g / S_y
+
+
+@njit(cache=True)
+def fuzzy_refresh(width_raw, floor, inv_sig, sigmoid):
+    """`1 / (floor + softplus(raw))` and `sigmoid(raw)` (the widths' parametrisation)."""
+    n, M = width_raw.shape
+    for i in range(n):
+        for m in range(M):
+            r = width_raw[i, m]
+            sp = r + math.log1p(math.exp(-r)) if r > 0 else math.log1p(math.exp(r))
+            inv_sig[i, m] = 1.0 / (floor + sp)
+            sigmoid[i, m] = 1.0 / (1.0 + math.exp(-r))
+
+
+@njit(cache=True)
+def fuzzy_firing(C, centers, inv_sig, d, z, diff, phi):
+    """Scaled distances into `diff` (n, M), normalised firing strengths into `phi` (M) (a stable softmax)."""
+    n, dim = C.shape
+    M = centers.shape[1]
+    for i in range(n):
+        a = 0.0
+        for j in range(dim):
+            a += C[i, j] * d[j]
+        z[i] = a
+    smin = 1e300
+    for m in range(M):
+        s = 0.0
+        for i in range(n):
+            v = (z[i] - centers[i, m]) * inv_sig[i, m]
+            diff[i, m] = v
+            s += v * v
+        phi[m] = s
+        smin = min(smin, s)
+    tot = 0.0
+    for m in range(M):
+        phi[m] = math.exp(smin - phi[m])
+        tot += phi[m]
+    for m in range(M):
+        phi[m] /= tot
+
+
+@njit(cache=True)
+def fuzzy_value(C, centers, inv_sig, h, S_u, d, z, diff, phi):
+    fuzzy_firing(C, centers, inv_sig, d, z, diff, phi)
+    u = 0.0
+    for m in range(h.shape[0]):
+        u += phi[m] * h[m]
+    return u / S_u
+
+
+@njit(cache=True)
+def fuzzy_grads(C, centers, inv_sig, sigmoid, h, S_u, d, z, diff, phi, dz, gd, gth):
+    """`u`; `gd = du/dd`, `gth = du/dtheta` (layout C, centers, width_raw, consequents)."""
+    fuzzy_firing(C, centers, inv_sig, d, z, diff, phi)
+    n, dim = C.shape
+    M = h.shape[0]
+    ubar = 0.0
+    for m in range(M):
+        ubar += phi[m] * h[m]
+    k_c, k_w, k_h = n * dim, n * dim + n * M, n * dim + 2 * n * M
+    for i in range(n):
+        dz[i] = 0.0
+        for m in range(M):
+            a = phi[m] * (ubar - h[m]) * (2.0 / S_u) * diff[i, m] * inv_sig[i, m]  # du/dz_i through rule m
+            dz[i] += a
+            gth[k_c + i * M + m] = -a
+            gth[k_w + i * M + m] = -a * diff[i, m] * sigmoid[i, m]
+    for j in range(dim):
+        gd[j] = 0.0
+    for i in range(n):
+        for j in range(dim):
+            gth[i * dim + j] = dz[i] * d[j]
+            gd[j] += dz[i] * C[i, j]
+    for m in range(M):
+        gth[k_h + m] = phi[m] / S_u
+    return ubar / S_u
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel once."""
+    W1, b1, w2 = np.zeros((2, 3)), np.zeros(2), np.zeros(2)
+    x, hd, gx, gth = np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(11)
+    narx_grads(W1, b1, w2, 0.0, 1.0, x, hd, gx, gth)
+    narx_value_gain(W1, b1, w2, 0.0, 1.0, x, 0, hd)
+    C, cen, inv, sg = np.zeros((2, 3)), np.zeros((2, 2)), np.ones((2, 2)), np.zeros((2, 2))
+    fuzzy_refresh(cen, 0.1, inv, sg)
+    z, diff, phi, dz, gd = np.zeros(2), np.zeros((2, 2)), np.zeros(2), np.zeros(2), np.zeros(3)
+    fuzzy_value(C, cen, inv, np.zeros(2), 1.0, x, z, diff, phi)
+    fuzzy_grads(C, cen, inv, sg, np.zeros(2), 1.0, x, z, diff, phi, dz, gd, np.zeros(6 + 8 + 2))
