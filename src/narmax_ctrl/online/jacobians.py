@@ -98,8 +98,10 @@ class FuzzyJacobian:
     def grads(self, d: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """`(u, du/dd, du/dtheta)`."""
         gd, gth = np.empty(self.dim), np.empty(self.theta.size)
-        u = kernels.fuzzy_grads(self.C, self.centers, self.inv_sig, self.sigmoid, self.h, self.S_u, d, self._z, self._diff,
-                          self._phi, self._dz, gd, gth)  # fmt: skip
+        u = kernels.fuzzy_grads(
+            self.C, self.centers, self.inv_sig, self.sigmoid, self.h, self.S_u, d, self._z, self._diff, self._phi,
+            self._dz, gd, gth,
+        )  # fmt: skip
         return u, gd, gth
 
 
