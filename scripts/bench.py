@@ -7,7 +7,9 @@ Sections: the plant's step (zoh against the solve_ivp reference); the
 closed loop's real-time factor (simulated seconds per wall second of the loop
 alone) for Case 1; the offline stage: the default RLO of the plant model, and
 a swarm of 20 against one model for the same epochs (the batched swarm's
-cost ratio).
+cost ratio); the online Case 3 loop at Ts = 1e-4 with the plant, and the
+parts of its step called alone (the cached offline stage of the default
+configuration is used, trained first when absent).
 """
 
 from __future__ import annotations
@@ -95,6 +97,45 @@ def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
     }  # fmt: skip
 
 
+def online_case3(repeats: int) -> dict[str, dict[str, float]]:
+    """The Case 3 loop at Ts = 1e-4 (plant included), and its parts called alone."""
+    from pathlib import Path
+    from tempfile import TemporaryDirectory
+
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    import narmax_ctrl.cli  # noqa: F401  registers the schemas
+    from narmax_ctrl import experiment
+
+    with TemporaryDirectory() as tmp, initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("run_online", overrides=[f"cache_dir={Path.cwd() / 'outputs' / 'cache'}"]))
+        ctrl = experiment.make_case3(cfg, 1e-4, Path(tmp))
+    plant = BuckConverter(1e-4)
+    grid = TimeGrid(1e-4, 1e-4, 1.0)
+    walls = [run(plant, ctrl, Sine(), grid, -1.0, 1.0, 500.0).wall_s for _ in range(repeats)]
+    med = statistics.median(walls)
+    out = {"loop_case3_Ts1e-4": {"us_per_step": med / 1e4 * 1e6, "realtime_factor": 1.0 / med, "target_us": 100.0}}
+    P, C = ctrl.P, ctrl.C
+    x, d = ctrl.x_prev.copy(), ctrl.d_prev.copy()
+    parts = {
+        "model_grads": lambda: P.grads(x),
+        "model_forward": lambda: P(x),
+        "model_value_and_gain": lambda: P.value_and_gain(x, 0),
+        "controller_grads": lambda: C.grads(d),
+        "controller_forward": lambda: C(d),
+        "controller_project": C.project,
+        "plant_step": lambda: plant.step(0.3),
+    }
+    for name, fn in parts.items():
+        n = 20_000
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        out[f"case3_part_{name}"] = {"us_per_step": (time.perf_counter() - t0) / n * 1e6}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -109,6 +150,7 @@ def main() -> None:
         "loop_case1_Ts1e-5": case1_loop(1e-5, 0.2, args.repeats),
     }
     res |= offline_rlo(args.repeats)
+    res |= online_case3(args.repeats)
     ref = res["plant_solve_ivp_full"]["us_per_step"]
     for key in ("plant_zoh_full", "plant_zoh_nominal"):
         res[key]["speedup_vs_solve_ivp"] = ref / res[key]["us_per_step"]
