@@ -90,9 +90,9 @@ def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
     t_one = statistics.median(rlo.train(problem, one).fit_s for _ in range(repeats))
     return {
         "offline_data_s": {"us_per_step": data_s / cfg.excitation.n_samples * 1e6, "seconds": data_s},
-        "rlo_default_model": {"us_per_step": float("nan"), "seconds": statistics.median(default),
+        "rlo_default_model": {"seconds": statistics.median(default),
                               "particles": s.particles, "iterations": s.iterations, "target_s": 30.0},
-        "swarm20_vs_single": {"us_per_step": float("nan"), "swarm_s": t_swarm, "single_s": t_one,
+        "swarm20_vs_single": {"swarm_s": t_swarm, "single_s": t_one,
                               "ratio": t_swarm / t_one, "epochs": epochs, "target_ratio": 3.0},
     }  # fmt: skip
 
@@ -156,13 +156,13 @@ def main() -> None:
         res[key]["speedup_vs_solve_ivp"] = ref / res[key]["us_per_step"]
     res["plant_zoh_full"]["target_us"] = 20.0
     if args.json:
-        print(json.dumps(res, indent=2))
+        print(json.dumps(res, indent=2, allow_nan=False))
         return
-    print(f"{'section':26s} {'us/step':>10s} {'spread':>9s}  other")
+    print(f"{'section':32s} {'us/step':>10s} {'spread':>9s}  other")
     for key, r in res.items():
         spread = r.get("spread_us", float("nan"))
         other = ", ".join(f"{k} {v:.4g}" for k, v in r.items() if k not in ("us_per_step", "spread_us"))
-        print(f"{key:26s} {r['us_per_step']:10.2f} {spread:9.2f}  {other}")
+        print(f"{key:32s} {r.get('us_per_step', float('nan')):10.2f} {spread:9.2f}  {other}")
 
 
 if __name__ == "__main__":
