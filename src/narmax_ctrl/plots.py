@@ -89,23 +89,41 @@ def fitness_figure(histories: dict[str, list[dict[str, float]]]) -> Figure:
 
 
 def comparison_figure(runs: list[tuple[str, dict]], detail: tuple[float, float] = (0.45, 0.55)) -> Figure:
-    """Fig. 5: outputs against the reference, a detail view, the error, the running sum of |e|."""
+    """Fig. 5: outputs against the reference, a detail view, the error, the running sum of |e|.
+
+    Runs come best first and are drawn last (on top); runs whose error leaves the reference's span
+    (unstable, limit cycles) appear in the running sum only, so the others stay readable.
+    """
     fig, axes = plt.subplots(4, 1, figsize=(9, 11), layout="constrained")
     ax_y, ax_d, ax_e, ax_s = axes
     t0, r0 = runs[0][1]["t"], runs[0][1]["r"]
+    span = float(np.ptp(r0)) or 1.0
     ax_y.plot(t0, r0, "k--", lw=1, label="reference")
-    sel = (t0 >= detail[0]) & (t0 <= detail[1])
-    ax_d.plot(t0[sel], r0[sel], "k--", lw=1)
-    for label, tr in runs:
+    sel0 = (t0 >= detail[0]) & (t0 <= detail[1])
+    ax_d.plot(t0[sel0], r0[sel0], "k--", lw=1)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    e_lim = 0.0
+    for i, (label, tr) in reversed(list(enumerate(runs))):
         t, y, e = tr["t"], tr["y"], tr["r"] - tr["y"]
         ok = np.isfinite(y)
-        ax_y.plot(t[ok], y[ok], lw=0.9, label=label)
+        wild = not ok.all() or np.max(np.abs(e[ok])) > 0.5 * span
+        colour = colours[i % len(colours)]
+        ax_s.plot(t[ok], np.cumsum(np.abs(e[ok])), lw=1, color=colour, label=label + (" (unstable)" if wild else ""))
+        if wild:
+            continue
+        e_lim = max(e_lim, float(np.max(np.abs(e[t > 0.1 * t[-1]]))))
+        ax_y.plot(t[ok], y[ok], lw=0.9, color=colour)
         sel = ok & (t >= detail[0]) & (t <= detail[1])
-        ax_d.plot(t[sel], y[sel], lw=0.9)
-        ax_e.plot(t[ok], e[ok], lw=0.7)
-        ax_s.plot(t[ok], np.cumsum(np.abs(e[ok])), lw=1)
+        ax_d.plot(t[sel], y[sel], lw=0.9, color=colour)
+        ax_e.plot(t[ok], e[ok], lw=0.7, color=colour)
+    lims = (float(r0.min()) - 0.5 * span, float(r0.max()) + 0.5 * span)
+    ax_y.set_ylim(*lims)
+    ax_d.set_ylim(*lims)
+    if e_lim > 0:
+        ax_e.set_ylim(-1.5 * e_lim, 1.5 * e_lim)
+    handles, labels = ax_s.get_legend_handles_labels()
+    ax_s.legend(handles[::-1], labels[::-1], fontsize=6, loc="lower right")
     ax_y.set_ylabel("$y$ [V]")
-    ax_y.legend(fontsize=7, loc="upper right")
     ax_d.set_ylabel("detail [V]")
     ax_e.set_ylabel("$e_k = r_k - y_k$ [V]")
     ax_s.set_ylabel("$\\sum |e_k|$")

@@ -63,7 +63,7 @@ def find_runs(folders: list[Path]) -> list[Run]:
             if folder.name == "offline" or not (folder / "trajectory.npz").is_file():
                 continue  # an offline stage trained along the way, or an unfinished run
             m = json.loads(mf.read_text())
-            ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case="))]
+            ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case=", "duration="))]
             label = f"{m['case']} Ts={m['Ts']:g}" + (f" ({', '.join(ov)})" if ov else "")
             with np.load(folder / "trajectory.npz") as z:
                 runs.append(Run(folder, label, m, {k: z[k] for k in z.files}))
