@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -36,6 +37,21 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> Path:
             np.savez_compressed(f, **arrays)
 
     return _atomic(path, write)
+
+
+def replace_folder(folder: Path, fill: Callable[[Path], None]) -> Path:
+    """Fill a temporary sibling folder, then rename it to `folder` (replacing an old one)."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
+    try:
+        fill(tmp)
+        if folder.exists():
+            shutil.rmtree(folder)
+        os.replace(tmp, folder)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
 
 
 def check_writable(folder: Path) -> None:

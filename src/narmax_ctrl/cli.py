@@ -80,7 +80,7 @@ def train_offline(cfg: DictConfig) -> float | None:
         log.error("%s", exc)
         sys.exit(EXIT_USAGE)
     except KeyboardInterrupt:
-        log.error("interrupted; nothing was written to the cache")
+        log.error("train-offline interrupted; what was trained is in %s, nothing in the cache", out)
         sys.exit(EXIT_INTERRUPTED)
     m, s = res.metrics, res.metrics["controller_structure"]
     log.info(

@@ -293,6 +293,9 @@ class RunOnlineConfig:
     model: ModelCfg = field(default_factory=ModelCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     cache_dir: str = "outputs/cache"
+    #: Case 3: take the offline checkpoints from this folder (a train-offline run or a cache entry) instead
+    #: of the cache; they must match the offline configuration
+    offline_dir: str | None = None
     duration: float = 1.0  # simulated time [s]
     report_dt: float = 1e-4  # grid of every metric and saved trajectory [s]
     seed: int = 0

@@ -11,6 +11,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import __version__, artifacts, closed_loop, plots, tb
 from .config import (
     BuckCfg,
@@ -101,7 +103,7 @@ def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
 
 def make_case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> Controller:
     """Case 3 around the cached offline stage (trained first when absent)."""
-    from .offline import load_or_train
+    from .offline import load_checkpoints, load_or_train
     from .online import AdaptivePredictive, Case3Settings
 
     c: Case3Cfg = cfg.case  # type: ignore[assignment]
@@ -111,7 +113,12 @@ def make_case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> Controller:
         settings.check()
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"case.{exc}") from exc
-    off = load_or_train(offline_config(cfg, Ts), out_dir / "offline")
+    ocfg = offline_config(cfg, Ts)
+    if cfg.offline_dir:
+        off = load_checkpoints(ocfg, Path(cfg.offline_dir))
+        log.info("offline stage: checkpoints from %s", off.cache_dir)
+    else:
+        off = load_or_train(ocfg, out_dir / "offline")
     rmse = off.metrics["model"]["one_step_rmse"]
     b0 = off.metrics["controller_structure"]["b0"]
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
@@ -136,6 +143,35 @@ def make_reference(cfg: ReferenceCfg) -> Reference:
     raise ConfigError(f"{key}.kind must be one of ('sine', 'step', 'table', 'file') (got {cfg.kind!r})")
 
 
+def check_sampling(Ts: float, reference: Reference, key: str) -> None:
+    """A controller period longer than a quarter of the reference's period cannot follow it."""
+    if reference.period is not None and Ts > reference.period / 4:
+        raise ConfigError(
+            f"{key} = {Ts:g} s is longer than a quarter of the reference period ({reference.period:.4g} s): "
+            "the controller would see fewer than 4 samples per period"
+        )
+
+
+def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, float], duration: float,
+                    dt: float) -> None:  # fmt: skip
+    """Refuse, before any work, a reference whose steady-state inputs lie outside the input bounds."""
+    try:
+        t = np.arange(1, round(min(duration, reference.period or duration) / dt) + 1) * dt
+        need = np.asarray(plant.steady_input(reference(t)), dtype=float)
+    except NotImplementedError:
+        return  # a plant without a steady-state inverse: nothing to check against
+    lo, hi = u_bounds
+    bad = (need < lo - 1e-9) | (need > hi + 1e-9) | ~np.isfinite(need)
+    if bad.any():
+        r = reference(t)
+        raise ConfigError(
+            f"scenario: the reference is out of reach: it needs u from {np.nanmin(need):.3f} to {np.nanmax(need):.3f} "
+            f"at steady state, but u is bounded to [{lo:g}, {hi:g}]; the samples from r = {r[bad].min():.3g} to "
+            f"{r[bad].max():.3g} V cannot be held. Use a reachable reference (scenario=physical) or widen "
+            "scenario.u_min / scenario.u_max"
+        )
+
+
 def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     """Run one closed-loop experiment and write its results into `out_dir`; returns the metrics."""
     validate(cfg)
@@ -147,6 +183,8 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     reference = make_reference(cfg.scenario.reference)
     plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
+    check_sampling(Ts, reference, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
+    check_reachable(plant, reference, u_bounds, cfg.duration, cfg.report_dt)
     artifacts.check_writable(out_dir)
     if isinstance(cfg.case, Case3Cfg):
         controller = make_case3(cfg, Ts, out_dir)

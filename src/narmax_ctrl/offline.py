@@ -397,7 +397,7 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
     artifacts.check_writable(out_dir)
     h = config_hash(cfg)
     cache = Path(cfg.cache_dir).expanduser() / h
-    artifacts.check_writable(cache)
+    artifacts.check_writable(cache.parent)
 
     # Step 1: excitation and data ---------------------------------------------------------------------
     d = identification_data(cfg, plant, reference, rng)
@@ -408,6 +408,8 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
     problem_m = narx_problem(cfg, d)
     res_m = rlo.train(problem_m, model_rlo, cfg.progress, "plant model")
     model: NarxPlant = res_m.model
+    if res_m.interrupted:
+        _save_partial(out_dir, cfg, h, {"model": res_m}, {PLANT_MODEL: model})
     mm = model_metrics(model, u, y, k[parts["test"]], Xs["test"])
     arx = LinearARX(X[parts["train"]], Y[parts["train"]], model)
     am = model_metrics(arx, u, y, k[parts["test"]], Xs["test"], predict=arx)
@@ -447,6 +449,9 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
     )
     res_c = rlo.train(problem, ctrl_rlo, cfg.progress, "controller")
     ctrl: FuzzyController = res_c.model
+    if res_c.interrupted:
+        _save_partial(out_dir, cfg, h, {"model": res_m, "controller": res_c},
+                      {PLANT_MODEL: model, CONTROLLER: ctrl}, {"model": mm, "arx": am})  # fmt: skip
     for p in model.parameters():
         p.requires_grad_(True)
     with torch.no_grad():
@@ -478,17 +483,39 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
         "model_pso_history": res_m.history,
         "controller_pso_history": res_c.history,
     }
+    metrics["fit_s"] = time.perf_counter() - t_start
     cfg_dict = dataclasses.asdict(cfg)
-    for folder in (cache, out_dir):
+
+    def write(folder: Path) -> None:
         checkpoint.save(
             folder / f"{PLANT_MODEL}.pt", PLANT_MODEL, model, model.structure(), cfg_dict, h, metrics["model"]
         )
         checkpoint.save(folder / f"{CONTROLLER}.pt", CONTROLLER, ctrl, ctrl.structure(), cfg_dict, h, structure)
-    metrics["fit_s"] = time.perf_counter() - t_start
-    artifacts.write_json(cache / "metrics.json", metrics)
+        artifacts.write_json(folder / "metrics.json", metrics)
+
+    write(out_dir)
+    artifacts.replace_folder(cache, write)  # the cache entry appears whole or not at all
     _write_offline_outputs(out_dir, cfg, metrics, res_m, res_c, y, k[parts["test"]], mm, Uk[dparts["test"]], u_fit,
                            writer)  # fmt: skip
     return OfflineResult(model, ctrl, metrics, cache, h)
+
+
+def _save_partial(out_dir: Path, cfg: TrainOfflineConfig, h: str, results: dict[str, rlo.RLOResult],
+                  models: dict[str, nn.Module], metrics: dict[str, Any] | None = None) -> None:  # fmt: skip
+    """Ctrl-C: keep what was trained (best so far) in the run folder, never in the cache; then stop."""
+    from . import tb
+
+    cfg_dict = dataclasses.asdict(cfg)
+    for kind, m in models.items():
+        checkpoint.save(out_dir / f"{kind}.pt", kind, m, m.structure(), cfg_dict, h, {"interrupted": True})
+    partial = {"interrupted": True, "config_hash": h, "finished": [k for k, r in results.items() if not r.interrupted],
+               "pso_history": {k: r.history for k, r in results.items()}}  # fmt: skip
+    for part, m in (metrics or {}).items():
+        partial[part] = {k: v for k, v in m.items() if not k.startswith("_")}
+    tb.write_offline(out_dir / "tb", results, {}, tb.flatten(cfg), None)
+    artifacts.write_json(out_dir / "metrics.json", partial)
+    log.warning("interrupted: the partial offline stage is in %s (not cached)", out_dir.resolve())
+    raise KeyboardInterrupt
 
 
 def _write_offline_outputs(out_dir, cfg, metrics, res_m, res_c, y, k_test, mm, u_test, u_fit, writer) -> None:
@@ -509,26 +536,45 @@ def _write_offline_outputs(out_dir, cfg, metrics, res_m, res_c, y, k_test, mm, u
     artifacts.write_json(out_dir / "metrics.json", metrics)
 
 
-def load_cached(cfg: TrainOfflineConfig) -> OfflineResult | None:
-    """The checkpoints of this exact offline configuration from the cache, or None when absent."""
+def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
+    """The offline stage saved in `folder`, checked against `cfg` (structure and configuration hash)."""
     h = config_hash(cfg)
-    cache = Path(cfg.cache_dir).expanduser() / h
-    if not (cache / f"{PLANT_MODEL}.pt").is_file() or not (cache / f"{CONTROLLER}.pt").is_file():
-        return None
+    folder = Path(folder).expanduser().resolve()
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
     model = make_model(cfg.model)
     ctrl = make_controller(cfg.controller, cfg.model.S_u, cfg.model.S_y, u_bounds)
-    ck_m = checkpoint.load(cache / f"{PLANT_MODEL}.pt", PLANT_MODEL, model.structure(), h)
-    ck_c = checkpoint.load(cache / f"{CONTROLLER}.pt", CONTROLLER, ctrl.structure(), h)
-    metrics = json.loads((cache / "metrics.json").read_text()) if (cache / "metrics.json").is_file() else {}
-    return OfflineResult(checkpoint.restore(model, ck_m), checkpoint.restore(ctrl, ck_c), metrics, cache, h)
+    ck_m = checkpoint.load(folder / f"{PLANT_MODEL}.pt", PLANT_MODEL, model.structure(), h)
+    ck_c = checkpoint.load(folder / f"{CONTROLLER}.pt", CONTROLLER, ctrl.structure(), h)
+    mfile = folder / "metrics.json"
+    metrics = json.loads(mfile.read_text()) if mfile.is_file() else {}
+    if "model" not in metrics:  # a bare pair of checkpoints: their own metrics suffice
+        metrics = {"model": ck_m["metrics"], "controller_structure": ck_c["metrics"]}
+    return OfflineResult(checkpoint.restore(model, ck_m), checkpoint.restore(ctrl, ck_c), metrics, folder, h)
+
+
+def load_cached(cfg: TrainOfflineConfig) -> OfflineResult | None:
+    """The checkpoints of this exact offline configuration from the cache, or None when absent."""
+    cache = Path(cfg.cache_dir).expanduser() / config_hash(cfg)
+    if not (cache / f"{PLANT_MODEL}.pt").is_file() or not (cache / f"{CONTROLLER}.pt").is_file():
+        return None
+    return load_checkpoints(cfg, cache)
 
 
 def load_or_train(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
-    """The cached offline stage of this configuration, trained first when it is not there."""
-    cached = load_cached(cfg)
-    if cached is not None:
-        log.info("offline stage: reusing %s", cached.cache_dir)
-        return cached
-    log.info("offline stage: no cached checkpoints for hash %s; training", config_hash(cfg))
-    return train_offline(cfg, out_dir)
+    """The cached offline stage of this configuration, trained first when it is not there.
+
+    A lock file in the cache folder makes concurrent runs that need the same
+    stage wait for the one that trains it, then reuse its checkpoints.
+    """
+    from filelock import FileLock
+
+    cache_root = Path(cfg.cache_dir).expanduser()
+    cache_root.mkdir(parents=True, exist_ok=True)
+    h = config_hash(cfg)
+    with FileLock(str(cache_root / f".{h}.lock")):
+        cached = load_cached(cfg)
+        if cached is not None:
+            log.info("offline stage: reusing %s", cached.cache_dir.resolve())
+            return cached
+        log.info("offline stage: no cached checkpoints for hash %s; training", h)
+        return train_offline(cfg, out_dir)

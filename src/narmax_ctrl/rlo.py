@@ -166,6 +166,7 @@ class RLOResult:
     history: list[dict[str, float]]  # per iteration: best so far and the swarm's spread
     epoch_losses: list[float]  # mean training loss over the swarm, per epoch
     fit_s: float
+    interrupted: bool = False  # Ctrl-C: the best parameters up to then
 
 
 def fitness(xi1: torch.Tensor, xi2: torch.Tensor, rho: float) -> torch.Tensor:
@@ -182,10 +183,43 @@ def train(problem: Problem, s: RLOSettings, progress: bool = False, name: str = 
     with torch.no_grad():
         problem.project(models.params)  # feasible starting points
     swarm = Swarm(models.flat(), s.pso, generator=g)
-    best_f, best_x = -float("inf"), models.flat()[0].clone()
     history: list[dict[str, float]] = []
     epoch_losses: list[float] = []
     bar = tqdm(total=s.iterations * s.epochs, desc=name, disable=None if progress else True, leave=False)
+    best = _Best(-float("inf"), models.flat()[0].clone())
+    try:
+        _iterate(problem, s, models, swarm, best, history, epoch_losses, bar, name)
+        interrupted = False
+    except KeyboardInterrupt:
+        interrupted = True
+        log.warning("%s: interrupted after %d of %d iterations", name, len(history), s.iterations)
+    bar.close()
+    model, best_f = models.module(best.x), best.f
+    if s.final_epochs and not interrupted:
+        model, best_f = _converge(problem, model, best_f, s, epoch_losses)
+    return RLOResult(model, best_f, history, epoch_losses, time.perf_counter() - t0, interrupted)
+
+
+@dataclass
+class _Best:
+    """The best refined parameters seen so far and their fitness."""
+
+    f: float
+    x: torch.Tensor
+
+
+def _iterate(
+    problem: Problem,
+    s: RLOSettings,
+    models: StackedModules,
+    swarm: Swarm,
+    best: _Best,
+    history: list[dict[str, float]],
+    epoch_losses: list[float],
+    bar: Any,
+    name: str,
+) -> None:
+    """The PSO iterations (32)-(33), each particle refined by BP and scored."""
     for it in range(s.iterations):
         if s.mode != "multistart":
             models.load_flat(swarm.x)
@@ -200,22 +234,17 @@ def train(problem: Problem, s: RLOSettings, progress: bool = False, name: str = 
         f = torch.where(torch.isfinite(f), f, torch.zeros_like(f))
         refined = models.flat()
         i_best = int(torch.argmax(f))
-        if float(f[i_best]) > best_f:
-            best_f, best_x = float(f[i_best]), refined[i_best].clone()
+        if float(f[i_best]) > best.f:
+            best.f, best.x = float(f[i_best]), refined[i_best].clone()
         if s.mode == "lamarckian":
             swarm.x = refined.clone()
         swarm.tell(f)
         if s.mode != "multistart":
             swarm.step()
-        history.append({"iteration": it, "best_fitness": best_f, "mean_fitness": float(f.mean()),
+        history.append({"iteration": it, "best_fitness": best.f, "mean_fitness": float(f.mean()),
                         "min_fitness": float(f.min()), "max_fitness": float(f.max()), "std_fitness": float(f.std())
                         if s.particles > 1 else 0.0})  # fmt: skip
-        log.debug("%s iteration %d: best fitness %.4g", name, it, best_f)
-    bar.close()
-    model = models.module(best_x)
-    if s.final_epochs:
-        model, best_f = _converge(problem, model, best_f, s, epoch_losses)
-    return RLOResult(model, best_f, history, epoch_losses, time.perf_counter() - t0)
+        log.debug("%s iteration %d: best fitness %.4g", name, it, best.f)
 
 
 def _epoch(problem: Problem, models: StackedModules, opt: torch.optim.Optimizer) -> float:

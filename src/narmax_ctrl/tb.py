@@ -76,7 +76,7 @@ def write_run(
 
 
 def write_offline(log_dir: Path, results: dict[str, Any], figures: dict[str, Figure], hparams: dict[str, Any],
-                  metrics: dict[str, Any]) -> None:  # fmt: skip
+                  metrics: dict[str, Any] | None) -> None:  # fmt: skip
     """Per-epoch losses, fitness per PSO iteration (best and spread), figures, hparams."""
     from torch.utils.tensorboard import SummaryWriter
 
@@ -89,5 +89,6 @@ def write_offline(log_dir: Path, results: dict[str, Any], figures: dict[str, Fig
                     w.add_scalar(f"{OFFLINE}/{name}/pso/{key}", h[key], h["iteration"])
         for tag, fig in figures.items():
             w.add_figure(f"{FIGURES}/{tag}", fig, close=False)
-        keys = ("one_step_nrmse", "free_run_nrmse", "sum_abs_emod_test", "controller_fit_rmse", "fit_s")
-        w.add_hparams(hparams, {f"hparam/{k}": float(metrics[k]) for k in keys}, run_name=".")
+        if metrics is not None:  # a finished stage
+            keys = ("one_step_nrmse", "free_run_nrmse", "sum_abs_emod_test", "controller_fit_rmse", "fit_s")
+            w.add_hparams(hparams, {f"hparam/{k}": float(metrics[k]) for k in keys}, run_name=".")
