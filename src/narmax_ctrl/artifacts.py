@@ -61,4 +61,4 @@ def check_writable(folder: Path) -> None:
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-test-"):
             pass
     except OSError as exc:
-        raise PermissionError(f"output folder {folder.resolve()} is not writable: {exc.strerror}") from exc
+        raise PermissionError(f"folder {folder.resolve()} cannot be written: {exc.strerror}") from exc

@@ -100,5 +100,34 @@ def train_offline(cfg: DictConfig) -> float | None:
     return m["free_run_nrmse"]
 
 
+def _output_dirs_writable(argv: list[str]) -> bool:
+    """Before Hydra starts: the run or sweep folder asked for (or ./outputs) can be created and written."""
+    from .artifacts import check_writable
+
+    dirs = [a.split("=", 1)[1] for a in argv if a.startswith(("hydra.run.dir=", "hydra.sweep.dir="))]
+    for d in dirs or ["outputs"]:
+        try:
+            check_writable(Path(d))
+        except PermissionError as exc:
+            print(f"error: the output {exc}; choose another with hydra.run.dir=... (or hydra.sweep.dir=...)",
+                  file=sys.stderr)  # fmt: skip
+            return False
+    return True
+
+
+def run_online_main() -> None:
+    """Console entry point of `run-online`."""
+    if not _output_dirs_writable(sys.argv[1:]):
+        sys.exit(EXIT_USAGE)
+    run_online()
+
+
+def train_offline_main() -> None:
+    """Console entry point of `train-offline`."""
+    if not _output_dirs_writable(sys.argv[1:]):
+        sys.exit(EXIT_USAGE)
+    train_offline()
+
+
 def _fmt(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.4g}"

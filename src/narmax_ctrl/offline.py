@@ -569,7 +569,7 @@ def load_or_train(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     from filelock import FileLock
 
     cache_root = Path(cfg.cache_dir).expanduser()
-    cache_root.mkdir(parents=True, exist_ok=True)
+    artifacts.check_writable(cache_root)
     h = config_hash(cfg)
     with FileLock(str(cache_root / f".{h}.lock")):
         cached = load_cached(cfg)

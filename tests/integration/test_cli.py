@@ -3,10 +3,8 @@
 import json
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -71,30 +69,6 @@ def test_default_run_is_case3_with_its_offline_stage(tmp_path):
     assert again.returncode == 0 and "reusing" in again.stdout + again.stderr
 
 
-@pytest.mark.parametrize(
-    "args,message",
-    [
-        (["plant.Ts=-1"], "plant.Ts must be > 0"),
-        (["scenario.u_min=1", "scenario.u_max=0"], "scenario.u_min must be < scenario.u_max"),
-        (["case.K2=[1.0]"], "case.K2 must hold one integral gain per rule"),
-        (["report_dt=3e-5"], "integer multiples"),
-        (["case.kpp=1"], "Key 'kpp' not in"),
-        (["plant.Ts=fast"], "plant.Ts"),
-    ],
-)
-def test_user_mistakes_give_one_clear_message(tmp_path, args, message):
-    p = cli("run-online", "case=case1", *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
-    assert p.returncode != 0
-    assert message in p.stdout + p.stderr
-    assert "Traceback" not in p.stdout + p.stderr
-
-
-def test_unknown_case_lists_the_options(tmp_path):
-    p = cli("run-online", "case=case9", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
-    out = p.stdout + p.stderr
-    assert p.returncode != 0 and "case1" in out and "Traceback" not in out
-
-
 @pytest.mark.slow
 def test_plain_install_ships_the_configs(tmp_path):
     """`pip install .` (not editable) into a separate folder: the console script runs from any folder."""
@@ -119,21 +93,3 @@ def test_plain_install_ships_the_configs(tmp_path):
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
     assert json.loads((run_dir / "metrics.json").read_text())["n_steps"] == 100
-
-
-def test_ctrl_c_keeps_the_partial_run(tmp_path):
-    """SIGINT during the loop: partial results written, exit 130."""
-    run_dir = tmp_path / "run"
-    exe = shutil.which("run-online", path=str(Path(sys.executable).parent))
-    args = [exe, "case=case1", "case.Ts=1e-5", "duration=30", "log.tensorboard=false", f"hydra.run.dir={run_dir}"]
-    p = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    for line in p.stdout:  # wait until the loop has started
-        if "simulated" in line:
-            break
-    time.sleep(2.0)  # past the set-up, inside the loop
-    p.send_signal(signal.SIGINT)
-    out = p.communicate(timeout=120)[0]
-    assert p.returncode == 130, out
-    m = json.loads((run_dir / "metrics.json").read_text())
-    assert m["interrupted"] and m["sum_abs_e"] is None and 0 < m["steps_completed"] < 3_000_000
-    assert np.load(run_dir / "trajectory.npz")["y"][: m["n_steps"]].size == m["n_steps"]

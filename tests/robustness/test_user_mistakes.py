@@ -1,0 +1,58 @@
+"""Config mistakes and unreachable references: one clear line, a non-zero exit, no traceback, no work done."""
+
+import pytest
+from test_cli import cli
+
+RUN_ONLINE = [
+    (["case.kpp=1"], "Key 'kpp' not in"),  # unknown key
+    (["plant.Ts=fast"], "plant.Ts"),  # wrong type
+    (["plant.Ts=-1"], "plant.Ts must be > 0"),
+    (["plant.Ts=0.06", "report_dt=0.06"], "longer than a quarter of the reference period"),
+    (["scenario.u_min=1", "scenario.u_max=0"], "scenario.u_min must be < scenario.u_max"),
+    (["plant.L=nan"], "plant.L must be a finite number"),
+    (["case=case9"], "Could not find 'case/case9'"),
+    (["plant=boost"], "Could not find 'plant/boost'"),
+    (["scenario=lunar"], "Could not find 'scenario/lunar'"),
+    (["case=case1", "case.K2=[1.0]"], "case.K2 must hold one integral gain per rule"),
+    (["report_dt=3e-5"], "integer multiples"),
+    (["scenario.u_min=0"], "the reference is out of reach"),  # the paper's sine with u in [0, 1]
+]
+TRAIN_OFFLINE = [
+    (["model.rlo.rho=1.5"], "model.rlo.rho must lie in [0, 1]"),
+    (["model.rlo.particles=0"], "model.rlo.particles, iterations, epochs must be >= 1"),
+    (["model.u_lags=[-1,0]"], "model.u_lags must be distinct integers >= 0"),
+    (["controller.M=0"], "controller.p, q, n, M must be"),
+    (["excitation.kind=noise"], "unknown excitation kind"),
+    (["scenario.u_min=0"], "no excitation"),  # unreachable: said before any training
+]
+
+
+def check(p, message):
+    out = p.stdout + p.stderr
+    assert p.returncode not in (0, 130), out
+    assert message in out, out
+    assert "Traceback" not in out
+
+
+@pytest.mark.parametrize("args,message", RUN_ONLINE)
+def test_run_online_mistakes(tmp_path, args, message):
+    case = [] if any(a.startswith("case=") for a in args) else ["case=pi"]
+    p = cli("run-online", *case, *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    check(p, message)
+    assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("args,message", TRAIN_OFFLINE)
+def test_train_offline_mistakes(tmp_path, args, message):
+    p = cli("train-offline", *args, f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'c'}", cwd=tmp_path)
+    check(p, message)
+    assert not list((tmp_path / "run").glob("*.pt"))
+
+
+def test_unwritable_output_folder_is_reported_before_any_work(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    p = cli("run-online", "case=pi", f"hydra.run.dir={blocker / 'run'}", cwd=tmp_path)
+    assert p.returncode == 2 and "cannot be written" in p.stderr and "Traceback" not in p.stdout + p.stderr
+    p = cli("run-online", f"cache_dir={blocker / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    check(p, "cannot be written")
