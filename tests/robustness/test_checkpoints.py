@@ -1,0 +1,75 @@
+"""Checkpoints given with `offline_dir`: missing, truncated, another structure, another configuration, a pickle."""
+
+import pickle
+import shutil
+
+import pytest
+from conftest import SMALL_OFFLINE
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+from test_cli import cli
+
+import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl import offline
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("offline")
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("train_offline", overrides=[*SMALL_OFFLINE, f"cache_dir={root / 'cache'}"]))
+    offline.train_offline(cfg, root / "run")
+    return root / "run"
+
+
+def run_with(tmp_path, folder, *extra):
+    args = [*SMALL_OFFLINE, "duration=0.02", "log.tensorboard=false", f"offline_dir={folder}"]
+    return cli("run-online", *args, f"cache_dir={tmp_path / 'cache'}", *extra, f"hydra.run.dir={tmp_path / 'run'}",
+               cwd=tmp_path)  # fmt: skip
+
+
+def refused(p, message):
+    out = p.stdout + p.stderr
+    assert p.returncode == 2, out
+    assert message in out and "Traceback" not in out, out
+
+
+def test_matching_checkpoints_run(tmp_path, trained):
+    p = run_with(tmp_path, trained)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "checkpoints from" in p.stdout + p.stderr and not (tmp_path / "cache").exists()
+
+
+def test_missing(tmp_path, trained):
+    refused(run_with(tmp_path, tmp_path / "nowhere"), "no checkpoint at")
+
+
+def test_truncated(tmp_path, trained):
+    bad = tmp_path / "bad"
+    shutil.copytree(trained, bad)
+    data = (bad / "plant_model.pt").read_bytes()
+    (bad / "plant_model.pt").write_bytes(data[: len(data) // 2])
+    refused(run_with(tmp_path, bad), "truncated or not a checkpoint")
+
+
+def test_other_structure(tmp_path, trained):
+    refused(run_with(tmp_path, trained, "model.hidden=12"), "trained with hidden = 8, but the config asks for 12")
+
+
+def test_other_configuration(tmp_path, trained):
+    refused(run_with(tmp_path, trained, "seed=1"), "made by another offline configuration")
+
+
+class Evil:
+    def __reduce__(self):
+        return (print, ("this must never run",))
+
+
+def test_code_in_a_pickle_is_refused(tmp_path, trained):
+    bad = tmp_path / "evil"
+    shutil.copytree(trained, bad)
+    with open(bad / "plant_model.pt", "wb") as f:
+        pickle.dump({"format_version": 1, "x": Evil()}, f)
+    p = run_with(tmp_path, bad)
+    refused(p, "was refused")
+    assert "this must never run" not in p.stdout

@@ -1,0 +1,43 @@
+"""Same seed, same numbers; another seed, other numbers; sweep jobs do not depend on the order they ran in."""
+
+import json
+
+from conftest import SMALL_OFFLINE
+from test_cli import cli
+
+TIMINGS = {"wall_s", "realtime_factor", "fit_s", "model_fit_s", "controller_fit_s"}
+
+
+def numbers(path):
+    m = json.loads(path.read_text())
+    return {k: v for k, v in m.items() if k not in TIMINGS}
+
+
+def test_train_offline_same_seed_same_metrics(tmp_path):
+    def train(name, *extra):
+        p = cli("train-offline", *SMALL_OFFLINE, *extra, f"cache_dir={tmp_path / name / 'cache'}",
+                f"hydra.run.dir={tmp_path / name}", cwd=tmp_path)  # fmt: skip
+        assert p.returncode == 0, p.stdout + p.stderr
+        return numbers(tmp_path / name / "metrics.json")
+
+    a, b, c = train("a"), train("b"), train("c", "seed=2")
+    assert a == b
+    assert a["free_run_nrmse"] != c["free_run_nrmse"] and a["config_hash"] != c["config_hash"]
+
+
+def test_sweep_jobs_do_not_depend_on_their_order(tmp_path):
+    """One process runs the jobs in turn: state must not leak from one into the next."""
+
+    def sweep(name, seeds):
+        p = cli("run-online", "-m", "case=pi", f"seed={seeds}", "plant.noise_std=0.05", "duration=0.05",
+                "log.tensorboard=false", f"hydra.sweep.dir={tmp_path / name}", cwd=tmp_path)  # fmt: skip
+        assert p.returncode == 0, p.stdout + p.stderr
+        out = {}
+        for f in (tmp_path / name).glob("*/metrics.json"):
+            m = numbers(f)
+            out[m["seed"]] = m
+        return out
+
+    forward, backward = sweep("fwd", "0,1,2"), sweep("bwd", "2,1,0")
+    assert forward == backward
+    assert forward[0]["sum_abs_e"] != forward[1]["sum_abs_e"]  # the seed drives the measurement noise

@@ -1,0 +1,66 @@
+"""Runtime faults: divergence keeps the partial run; Ctrl-C in both commands writes what it has and exits 130."""
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from conftest import SMALL_OFFLINE
+from test_cli import cli
+
+
+def test_divergence_stops_with_step_and_cause_and_keeps_the_partial_run(tmp_path):
+    run = tmp_path / "run"
+    p = cli("run-online", "case=case1", "y_bound=30", "log.tensorboard=false", f"hydra.run.dir={run}", cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr  # a diverging controller is a result, not an error
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["diverged"] and m["sum_abs_e"] is None and "beyond y_bound" in m["stop_reason"]
+    assert "step" in m["stop_reason"] and 0 < m["steps_completed"] < 10_000
+    traj = np.load(run / "trajectory.npz")
+    assert np.isfinite(traj["y"][: m["n_steps"]]).all() and np.isnan(traj["y"][m["n_steps"] :]).all()
+    assert (run / "figures" / "response.png").is_file() and "diverged" in p.stdout + p.stderr
+
+
+def interrupt(args, cwd, after, wait=2.0):
+    exe = shutil.which(args[0], path=str(Path(sys.executable).parent))
+    p = subprocess.Popen([exe, *args[1:]], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    for line in p.stdout:
+        if after in line:
+            break
+    time.sleep(wait)
+    p.send_signal(signal.SIGINT)
+    return p, p.communicate(timeout=120)[0]
+
+
+def test_ctrl_c_in_run_online(tmp_path):
+    run = tmp_path / "run"
+    args = ["run-online", "case=case1", "case.Ts=1e-5", "duration=30", "log.tensorboard=false", f"hydra.run.dir={run}"]
+    p, out = interrupt(args, tmp_path, "simulated")
+    assert p.returncode == 130, out
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["interrupted"] and m["sum_abs_e"] is None and 0 < m["steps_completed"] < 3_000_000
+    assert np.load(run / "trajectory.npz")["t"].size == 300_000
+
+
+def test_ctrl_c_in_train_offline(tmp_path):
+    run, cache = tmp_path / "run", tmp_path / "cache"
+    p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"cache_dir={cache}"], tmp_path, "RLO with")
+    assert p.returncode == 130, out
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["interrupted"] and m["pso_history"]["model"]  # the iterations done so far
+    assert (run / "plant_model.pt").is_file() and (run / "tb").is_dir()
+    assert not list(cache.glob("*/plant_model.pt"))  # nothing half-done in the cache
+    assert "nothing in the cache" in out
+
+
+def test_a_small_offline_stage_is_reused_not_retrained(tmp_path):
+    cache = tmp_path / "cache"
+    common = [*SMALL_OFFLINE, "duration=0.01", "log.tensorboard=false", f"cache_dir={cache}"]
+    first = cli("run-online", *common, f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
+    second = cli("run-online", *common, f"hydra.run.dir={tmp_path / 'b'}", cwd=tmp_path)
+    assert first.returncode == second.returncode == 0
+    assert "training" in first.stdout + first.stderr and "reusing" in second.stdout + second.stderr
