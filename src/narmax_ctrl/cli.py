@@ -100,6 +100,31 @@ def train_offline(cfg: DictConfig) -> float | None:
     return m["free_run_nrmse"]
 
 
+@hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="export_c")
+def export_c(cfg: DictConfig) -> None:
+    """Write the Case 3 controller of this configuration as a C99 library, compile and check it."""
+    from .checkpoint import CheckpointError
+    from .export_c import export
+
+    c = _to_object(cfg)
+    out = Path(c.export.out_dir) if c.export.out_dir else Path(HydraConfig.get().runtime.output_dir)
+    try:
+        report = export(c, out)
+    except (ConfigError, CheckpointError, PermissionError) as exc:
+        log.error("%s", exc)
+        sys.exit(EXIT_USAGE)
+    built = f"; compiled warning-free with {report['compiler']}" if report["compiler"] else "; no C compiler found"
+    log.info("wrote %s and %s (%s): state %s bytes, constants %d bytes%s", report["header"], report["source"],
+             report["dtype"], report["state_bytes"], report["constant_bytes"], built)  # fmt: skip
+
+
+def export_c_main() -> None:
+    """Console entry point of `export-c`."""
+    if not _output_dirs_writable(sys.argv[1:]):
+        sys.exit(EXIT_USAGE)
+    export_c()
+
+
 def _output_dirs_writable(argv: list[str]) -> bool:
     """Before Hydra starts: the run or sweep folder asked for (or ./outputs) can be created and written."""
     from .artifacts import check_writable

@@ -283,6 +283,20 @@ class TrainOfflineConfig:
 
 
 @dataclass
+class OnlineCfg:
+    #: python: the NumPy/numba step; c: the exported C step, compiled with the system compiler (Case 3 only)
+    backend: str = "python"
+    c_dtype: str = "double"  # double | float (for backend=c)
+
+
+@dataclass
+class ExportCfg:
+    dtype: str = "double"  # double | float
+    #: where the C files go; null: the run folder
+    out_dir: str | None = None
+
+
+@dataclass
 class RunOnlineConfig:
     plant: PlantCfg = MISSING
     scenario: ScenarioCfg = MISSING
@@ -296,6 +310,7 @@ class RunOnlineConfig:
     #: Case 3: take the offline checkpoints from this folder (a train-offline run or a cache entry) instead
     #: of the cache; they must match the offline configuration
     offline_dir: str | None = None
+    online: OnlineCfg = field(default_factory=OnlineCfg)
     duration: float = 1.0  # simulated time [s]
     report_dt: float = 1e-4  # grid of every metric and saved trajectory [s]
     seed: int = 0
@@ -304,6 +319,13 @@ class RunOnlineConfig:
     #: metrics skip the first reference period; None: the reference's own period (0 if aperiodic)
     settle_s: float | None = None
     log: LogCfg = field(default_factory=LogCfg)
+
+
+@dataclass
+class ExportConfig(RunOnlineConfig):
+    """`export-c`: the Case 3 controller of a run-online configuration, as a C library."""
+
+    export: ExportCfg = field(default_factory=ExportCfg)
 
 
 # -- validation ----------------------------------------------------------------------------
@@ -352,6 +374,7 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="base_run_online", node=RunOnlineConfig)
     cs.store(name="base_train_offline", node=TrainOfflineConfig)
+    cs.store(name="base_export_c", node=ExportConfig)
     cs.store(group="plant", name="base_buck", node=BuckCfg)
     cs.store(group="scenario", name="base_scenario", node=ScenarioCfg)
     cs.store(group="case", name="base_case1", node=Case1Cfg)

@@ -186,8 +186,19 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     check_sampling(Ts, reference, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
     check_reachable(plant, reference, u_bounds, cfg.duration, cfg.report_dt)
     artifacts.check_writable(out_dir)
+    if cfg.online.backend not in ("python", "c"):
+        raise ConfigError(f"online.backend must be 'python' or 'c' (got {cfg.online.backend!r})")
     if isinstance(cfg.case, Case3Cfg):
         controller = make_case3(cfg, Ts, out_dir)
+        if cfg.online.backend == "c":
+            from .export_c import CStep
+
+            try:
+                controller = CStep(controller, cfg.online.c_dtype, build_dir=Path(cfg.cache_dir) / "c")
+            except (ValueError, RuntimeError) as exc:
+                raise ConfigError(f"online.backend=c: {exc}") from exc
+    elif cfg.online.backend == "c":
+        raise ConfigError("online.backend=c exports Case 3 only (case=case3)")
     else:
         controller = make_controller(cfg.case, Ts, u_bounds, plant, reference)
     settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
@@ -221,6 +232,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "interrupted": traj.interrupted,
         "stop_reason": traj.stop_reason,
         "steps_completed": traj.steps_completed,
+        "backend": cfg.online.backend,
         "controller": controller.summary(),
         "seed": cfg.seed,
         "version": __version__,
