@@ -93,3 +93,18 @@ def test_plain_install_ships_the_configs(tmp_path):
     )  # fmt: skip
     assert p.returncode == 0, p.stderr
     assert json.loads((run_dir / "metrics.json").read_text())["n_steps"] == 100
+
+
+def test_export_c_writes_a_compiling_library(tmp_path):
+    out = tmp_path / "c"
+    small = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
+             "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
+             "controller.rlo.final_epochs=60"]  # fmt: skip
+    p = cli("export-c", *small, f"export.out_dir={out}", f"cache_dir={tmp_path / 'cache'}",
+            f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    report = json.loads((out / "export.json").read_text())
+    assert (out / "narmax_ctrl.h").is_file() and (out / "narmax_ctrl.c").is_file()
+    assert report["constant_bytes"] == (57 + 53) * 8
+    if report["compiler"]:
+        assert report["state_bytes"] > report["constant_bytes"]

@@ -1,0 +1,109 @@
+"""The exported C step against the Python Case 3 loop (double: 1e-9; float: a documented tolerance)."""
+
+import ctypes
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl import export_c, offline
+from narmax_ctrl.closed_loop import TimeGrid, run
+from narmax_ctrl.controllers import Observation
+from narmax_ctrl.online import AdaptivePredictive, Case3Settings
+from narmax_ctrl.plants import BuckConverter
+from narmax_ctrl.signals import Sine
+
+pytestmark = pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler (gcc or cc) on PATH")
+Ts, N = 1e-4, 2500
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """The default offline stage (about 12 s): a well-conditioned loop, where rounding does not grow.
+
+    (With a badly trained model the loop is close to chaotic: last-bit differences between NumPy's and
+    C's summation orders grow until the discrete switch s decides differently.)
+    """
+    root = tmp_path_factory.mktemp("offline")
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("train_offline", overrides=[f"cache_dir={root}"]))
+    return offline.train_offline(cfg, root / "run")
+
+
+@pytest.fixture
+def case3(trained):
+    def make(**settings):
+        m = trained.metrics
+        return AdaptivePredictive(Ts, trained.model, trained.controller, Case3Settings(**settings), (-1.0, 1.0),
+                                  m["model"]["one_step_rmse"], m["controller_structure"]["b0"])  # fmt: skip
+
+    return make
+
+
+def loop(controller):
+    return run(BuckConverter(Ts), controller, Sine(), TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
+
+
+VARIANTS = [
+    {},
+    {"predictive": "pi", "switch_s": False},
+    {"plant_jacobian": "difference"},
+    {"theorem4": True},
+    {"ctrl_hist": "u_F", "controller_error": "model"},
+    {"adapt_model": False, "b0_guard": False, "switch_k": 1.0, "switch_back_steps": 5},
+]
+
+
+def test_double_matches_the_python_loop_in_closed_loop(tmp_path, case3):
+    """The default configuration, each with its own plant: u_k within 1e-9 over 2,500 steps."""
+    py = loop(case3())
+    cl = loop(export_c.CStep(case3(), "double", build_dir=tmp_path))
+    assert np.max(np.abs(py.u - cl.u)) < 1e-9
+    assert np.max(np.abs(py.signals - cl.signals)) < 1e-6 * max(1.0, np.max(np.abs(py.signals)))
+    assert np.ptp(py.u) > 0.1  # the controller is doing something
+
+
+@pytest.mark.parametrize("settings", VARIANTS, ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "default")
+def test_every_option_matches_step_by_step(tmp_path, case3, settings):
+    """Lock-step on one plant: both steps see the same (r_k, y_{k-1}); u_k within 1e-9 over 1,000 steps."""
+    py, c = case3(**settings), export_c.CStep(case3(**settings), "double", build_dir=tmp_path)
+    plant, ref = BuckConverter(Ts), Sine()
+    y, worst = plant.reset(), 0.0
+    for k in range(1000):
+        obs = Observation(k, k * Ts, float(ref(np.array([(k + 1) * Ts]))[0]), 0.0, y, plant.state, 0.0)
+        u_py, u_c = py.step(obs), c.step(obs)
+        worst = max(worst, abs(u_py - u_c))
+        y = plant.step(u_py)
+    assert worst < 1e-9
+
+
+def test_double_matches_on_the_same_inputs(tmp_path, case3):
+    """Open loop: the recorded (r_k, y_{k-1}) of a Python run fed to the C step give the same u_k."""
+    py_ctrl = case3()
+    traj = loop(py_ctrl)
+    c = export_c.CStep(case3(), "double", build_dir=tmp_path)
+    r = Sine()(np.arange(1, N + 1) * Ts)
+    y_prev = np.concatenate(([0.0], traj.y[:-1]))
+    u = np.array([c._step(c._ptr, r[k], y_prev[k]) for k in range(N)])
+    assert np.max(np.abs(u - traj.u)) < 1e-9
+
+
+def test_float_stays_within_its_tolerance(tmp_path, case3):
+    py = loop(case3())
+    cl = loop(export_c.CStep(case3(), "float", build_dir=tmp_path))
+    assert np.max(np.abs(py.u - cl.u)) < 5e-3  # single precision, adapted over 2,500 steps
+    e_py, e_c = np.sum(np.abs(py.r - py.y)), np.sum(np.abs(cl.r - cl.y))
+    assert e_c == pytest.approx(e_py, rel=0.01)
+
+
+def test_library_is_self_contained_and_static(tmp_path, case3):
+    h, c = export_c.write(case3(), tmp_path)
+    src = c.read_text() + h.read_text()
+    includes = {line.split()[1] for line in src.splitlines() if line.startswith("#include")}
+    assert includes == {"<math.h>", "<stddef.h>", '"narmax_ctrl.h"'}
+    assert "malloc" not in src and "printf" not in src
+    lib = ctypes.CDLL(str(export_c.compile_shared(tmp_path)))  # -Wall -Wextra -Werror
+    lib.narmax_ctrl_state_size.restype = ctypes.c_size_t
+    assert 1000 < lib.narmax_ctrl_state_size() < 20_000
