@@ -9,7 +9,8 @@ alone) for Case 1; the offline stage: the default RLO of the plant model, and
 a swarm of 20 against one model for the same epochs (the batched swarm's
 cost ratio); the online Case 3 loop at Ts = 1e-4 with the plant, and the
 parts of its step called alone (the cached offline stage of the default
-configuration is used, trained first when absent).
+configuration is used, trained first when absent); the exported C step,
+timed inside C, its footprint, and the Python loop driving it.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import argparse
 import json
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -99,7 +101,6 @@ def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
 
 def online_case3(repeats: int) -> dict[str, dict[str, float]]:
     """The Case 3 loop at Ts = 1e-4 (plant included), and its parts called alone."""
-    from pathlib import Path
     from tempfile import TemporaryDirectory
 
     from hydra import compose, initialize_config_module
@@ -116,6 +117,7 @@ def online_case3(repeats: int) -> dict[str, dict[str, float]]:
     walls = [run(plant, ctrl, Sine(), grid, -1.0, 1.0, 500.0).wall_s for _ in range(repeats)]
     med = statistics.median(walls)
     out = {"loop_case3_Ts1e-4": {"us_per_step": med / 1e4 * 1e6, "realtime_factor": 1.0 / med, "target_us": 100.0}}
+    out |= c_step(ctrl)
     P, C = ctrl.P, ctrl.C
     x, d = ctrl.x_prev.copy(), ctrl.d_prev.copy()
     parts = {
@@ -133,6 +135,65 @@ def online_case3(repeats: int) -> dict[str, dict[str, float]]:
         for _ in range(n):
             fn()
         out[f"case3_part_{name}"] = {"us_per_step": (time.perf_counter() - t0) / n * 1e6}
+    return out
+
+
+C_HARNESS = """#define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdio.h>
+#include <time.h>
+#include "narmax_ctrl.h"
+int main(void) {
+    static narmax_ctrl_state s;
+    struct timespec a, b;
+    const long n = 200000;
+    real y = 0, acc = 0;
+    narmax_ctrl_init(&s);
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    for (long k = 0; k < n; k++) {
+        real r = (real)(12.0 * sin(30.0 * (k + 1) * 1e-4));
+        real u = narmax_ctrl_step(&s, r, y);
+        y = (real)(0.9 * y + 0.1 * 26.0 * u);  /* a first-order stand-in for the plant */
+        acc += u;
+    }
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    printf("%.6f %g\\n", ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / n / 1e3, (double)acc);
+    return 0;
+}
+"""
+
+
+def c_step(ctrl) -> dict[str, dict[str, float]]:  # ctrl: an AdaptivePredictive
+    """The exported C step timed in C (no Python in the loop), its footprint, and the Python loop driving it."""
+    import subprocess
+    from tempfile import TemporaryDirectory
+
+    from narmax_ctrl import export_c
+
+    out: dict[str, dict[str, float]] = {}
+    cc = export_c.compiler()
+    if cc is None:
+        return {"c_step": {"skipped_no_compiler": 1.0}}
+    for dtype in ("double", "float"):
+        with TemporaryDirectory() as tmp:
+            folder = Path(tmp)
+            export_c.write(ctrl, folder, dtype)
+            (folder / "bench.c").write_text(C_HARNESS)
+            exe = folder / "bench"
+            subprocess.run([cc, *export_c.CFLAGS, str(folder / "bench.c"), str(folder / "narmax_ctrl.c"), "-o",
+                            str(exe), "-lm"], check=True)  # fmt: skip
+            times = [float(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()[0])
+                     for _ in range(3)]  # fmt: skip
+            cs = export_c.CStep(ctrl, dtype, build_dir=folder / "lib")
+            size = 8 if dtype == "double" else 4
+            out[f"c_step_{dtype}"] = {"us_per_step": statistics.median(times), "target_us": 5.0,
+                                      "state_bytes": cs.state_bytes,
+                                      "constant_bytes": (ctrl.P.theta.size + ctrl.C.theta.size) * size}  # fmt: skip
+            if dtype == "double":
+                grid = TimeGrid(1e-4, 1e-4, 1.0)
+                wall = statistics.median(run(BuckConverter(1e-4), cs, Sine(), grid, -1.0, 1.0, 500.0).wall_s
+                                         for _ in range(3))  # fmt: skip
+                out["loop_case3_backend_c"] = {"us_per_step": wall / 1e4 * 1e6, "realtime_factor": 1.0 / wall}
     return out
 
 
