@@ -7,6 +7,7 @@ defaults:
   - case: case3
   - hydra: default
   - _self_
+  - experiment: null   # a named preset (experiment=tank) overriding any of the above
 
 hydra:
   job:

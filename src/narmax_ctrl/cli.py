@@ -52,7 +52,7 @@ def run_online(cfg: DictConfig) -> float | None:
     stopped = "interrupted" if m["interrupted"] else "diverged"
     sae = f"n/a ({stopped})" if m["sum_abs_e"] is None else f"{m['sum_abs_e']:.6g}"
     log.info(
-        "%s: sum|e| = %s, rms e = %s V, max|e| = %s V (after %.3g s), realtime x%.3g; results in %s",
+        "%s: sum|e| = %s, rms e = %s, max|e| = %s (after %.3g s), realtime x%.3g; results in %s",
         m["case"],
         sae,
         _fmt(m["rms_e"]),

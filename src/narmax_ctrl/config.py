@@ -63,6 +63,21 @@ class BuckCfg(PlantCfg):
     tau_omega: float = BuckParams.tau_omega
 
 
+@dataclass
+class TankCfg(PlantCfg):
+    """`narmax_ctrl.plants.HeatedTank`: the example of a second plant (heated tank, transport delay)."""
+
+    name: str = "tank"
+    Ts: float = 2.0
+    tau: float = 60.0  # thermal time constant [s]
+    K: float = 50.0  # temperature rise at full power [K]
+    T_a: float = 20.0  # ambient [degC]
+    c: float = 0.8  # heater nonlinearity
+    delay: float = 1.0  # transport delay [s] (below Ts: u_k must reach y_k for a one-step inverse)
+    history_dt: float = 0.1
+    noise_std: float = 0.0
+
+
 # -- scenario ----------------------------------------------------------------------
 @dataclass
 class ReferenceCfg:
@@ -85,6 +100,9 @@ class ScenarioCfg:
     u_min: float = -1.0
     u_max: float = 1.0
     reference: ReferenceCfg = field(default_factory=ReferenceCfg)
+    #: the run's defaults for this scenario (run-online's duration and report_dt override them)
+    duration: float = 1.0
+    report_dt: float = 1e-4
     #: plant changes the offline data never saw, applied online only: [time, new value] or null
     load_step: list[float] | None = None  # load R_nom -> value [Ohm]
     vin_step: list[float] | None = None  # supply V_in -> value [V]
@@ -311,8 +329,10 @@ class RunOnlineConfig:
     #: of the cache; they must match the offline configuration
     offline_dir: str | None = None
     online: OnlineCfg = field(default_factory=OnlineCfg)
-    duration: float = 1.0  # simulated time [s]
-    report_dt: float = 1e-4  # grid of every metric and saved trajectory [s]
+    #: simulated time [s]; null: the scenario's (1 s for the buck converter's scenarios)
+    duration: float | None = None
+    #: grid of every metric and saved trajectory [s]; null: the scenario's (1e-4 s for the buck converter)
+    report_dt: float | None = None
     seed: int = 0
     #: |y| beyond this counts as divergence [V]
     y_bound: float = 500.0
@@ -348,6 +368,17 @@ def _check_finite(node: Any, prefix: str) -> None:
             _require(all(math.isfinite(v) for v in flat if isinstance(v, float)), key, "finite numbers", value)
 
 
+def resolve(cfg: RunOnlineConfig) -> RunOnlineConfig:
+    """Fill the run-level values left to the scenario (`duration`, `report_dt`)."""
+    import dataclasses
+
+    return dataclasses.replace(
+        cfg,
+        duration=cfg.duration if cfg.duration is not None else cfg.scenario.duration,
+        report_dt=cfg.report_dt if cfg.report_dt is not None else cfg.scenario.report_dt,
+    )
+
+
 def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     """Raise `ConfigError` on the first out-of-range value."""
     _check_finite(cfg, "")
@@ -360,6 +391,7 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     )
     if isinstance(cfg, RunOnlineConfig):
         _require(cfg.case.Ts is None or cfg.case.Ts > 0, "case.Ts", "> 0 (or null for plant.Ts)", cfg.case.Ts)
+        cfg = resolve(cfg)
         _require(cfg.duration > 0, "duration", "> 0", cfg.duration)
         _require(cfg.report_dt > 0, "report_dt", "> 0", cfg.report_dt)
         _require(cfg.y_bound > 0, "y_bound", "> 0", cfg.y_bound)
@@ -376,6 +408,7 @@ def register_configs() -> None:
     cs.store(name="base_train_offline", node=TrainOfflineConfig)
     cs.store(name="base_export_c", node=ExportConfig)
     cs.store(group="plant", name="base_buck", node=BuckCfg)
+    cs.store(group="plant", name="base_tank", node=TankCfg)
     cs.store(group="scenario", name="base_scenario", node=ScenarioCfg)
     cs.store(group="case", name="base_case1", node=Case1Cfg)
     cs.store(group="case", name="base_case2", node=Case2Cfg)

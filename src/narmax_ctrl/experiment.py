@@ -27,12 +27,14 @@ from .config import (
     ReferenceCfg,
     RunOnlineConfig,
     ScenarioCfg,
+    TankCfg,
     TrainOfflineConfig,
+    resolve,
     validate,
 )
 from .controllers import Controller, DiscretePI, QuasiStaticInverse, SingleNeuron, TSFuzzyIntegral
 from .metrics import tracking_metrics
-from .plants import BuckConverter, BuckParams, Plant
+from .plants import BuckConverter, BuckParams, HeatedTank, Plant
 from .signals import Reference, Sine, Step, Tabulated
 
 log = logging.getLogger(__name__)
@@ -44,6 +46,12 @@ def _as_config_error(group: str, exc: Exception) -> ConfigError:
 
 def make_plant(cfg: PlantCfg, Ts: float, seed: int, scenario: ScenarioCfg | None = None) -> Plant:
     """The plant named by `cfg`, stepped every `Ts`, with the scenario's online-only changes when given."""
+    if isinstance(cfg, TankCfg):
+        try:
+            return HeatedTank(Ts, tau=cfg.tau, K=cfg.K, T_a=cfg.T_a, c=cfg.c, delay=cfg.delay,
+                              history_dt=cfg.history_dt, noise_std=cfg.noise_std, seed=seed)  # fmt: skip
+        except ValueError as exc:
+            raise _as_config_error("plant", exc) from exc
     if not isinstance(cfg, BuckCfg):
         raise ConfigError(f"plant.name: unknown plant {cfg.name!r}")
     params = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(BuckParams)}
@@ -175,6 +183,7 @@ def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, f
 def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     """Run one closed-loop experiment and write its results into `out_dir`; returns the metrics."""
     validate(cfg)
+    cfg = resolve(cfg)
     Ts = cfg.case.Ts if cfg.case.Ts is not None else cfg.plant.Ts
     try:
         grid = closed_loop.TimeGrid(Ts, cfg.report_dt, cfg.duration)

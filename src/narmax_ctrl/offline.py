@@ -44,7 +44,7 @@ def config_hash(cfg: TrainOfflineConfig) -> str:
     """Hash of everything the offline stage depends on (not logging, not where files go)."""
     parts = {k: dataclasses.asdict(getattr(cfg, k)) for k in ("plant", "scenario", "excitation", "data", "model",
                                                               "controller")}  # fmt: skip
-    for key in ("name", "load_step", "vin_step"):  # the scenario's online-only parts and its label
+    for key in ("name", "load_step", "vin_step", "duration", "report_dt"):  # online-only parts and the label
         parts["scenario"].pop(key, None)
     parts |= {"seed": cfg.seed, "checkpoint_format": checkpoint.FORMAT_VERSION}
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]

@@ -86,3 +86,17 @@ def test_plain_aprbs_is_refused_for_missing_input_coverage(tmp_path):
     cfg = load("excitation.kind=aprbs", "excitation.lo=-0.13", "excitation.hi=0.26", f"cache_dir={tmp_path}")
     with pytest.raises(ConfigError, match="excitation.lo"):
         offline.train_offline(cfg, tmp_path / "run")
+
+
+def test_second_plant_goes_through_the_same_pipeline(tmp_path):
+    """experiment=tank: train-offline, then run-online Case 3, with no change to training or control code."""
+    small = [*SMALL[1:], "excitation.n_samples=3000"]
+    common = ["experiment=tank", *small, f"cache_dir={tmp_path / 'cache'}"]
+    p = cli("train-offline", *common, f"hydra.run.dir={tmp_path / 'off'}", cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    p = cli("run-online", *common, "duration=600", f"hydra.run.dir={tmp_path / 'on'}", cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    m = json.loads((tmp_path / "on" / "metrics.json").read_text())
+    assert m["plant"] == "tank" and m["report_dt"] == 2.0 and m["n_steps"] == 300 and not m["diverged"]
+    assert m["max_abs_e_after_first_period"] < 5.0  # degrees, on a 35-55 degC reference
+    assert "reusing" in p.stdout + p.stderr

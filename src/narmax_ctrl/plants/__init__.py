@@ -3,5 +3,6 @@
 from .base import Plant, SimResult
 from .buck import BuckConverter, BuckParams
 from .delay import DelayedOutput
+from .tank import HeatedTank
 
-__all__ = ["BuckConverter", "BuckParams", "DelayedOutput", "Plant", "SimResult"]
+__all__ = ["BuckConverter", "BuckParams", "DelayedOutput", "HeatedTank", "Plant", "SimResult"]
