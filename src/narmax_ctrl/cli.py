@@ -118,6 +118,30 @@ def export_c(cfg: DictConfig) -> None:
              report["dtype"], report["state_bytes"], report["constant_bytes"], built)  # fmt: skip
 
 
+@hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="ts_analysis")
+def ts_analysis(cfg: DictConfig) -> None:
+    """Sampling-time analysis (Remark 1, Fig. 1): model error against Ts, CSP, UBSP, stability limits."""
+    from .analysis import ts_study
+
+    c = _to_object(cfg)
+    out = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        res = ts_study(c, out)
+    except (ConfigError, PermissionError) as exc:
+        log.error("%s", exc)
+        sys.exit(EXIT_USAGE)
+    lim = res["stability_limit"]
+    log.info("CSP %s s, UBSP %s s; stability limit Case 1 %s s, PI %s s; figure and JSON in %s",
+             _fmt(res.get("csp")), _fmt(res.get("ubsp")), _fmt(lim["case1"]), _fmt(lim["pi"]), out)  # fmt: skip
+
+
+def ts_analysis_main() -> None:
+    """Console entry point of `ts-analysis`."""
+    if not _output_dirs_writable(sys.argv[1:]):
+        sys.exit(EXIT_USAGE)
+    ts_analysis()
+
+
 def export_c_main() -> None:
     """Console entry point of `export-c`."""
     if not _output_dirs_writable(sys.argv[1:]):

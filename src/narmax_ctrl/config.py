@@ -342,6 +342,15 @@ class RunOnlineConfig:
 
 
 @dataclass
+class TsAnalysisConfig(TrainOfflineConfig):
+    """`ts-analysis`: the plant model identified at every `Ts` of a log grid (Remark 1, Fig. 1)."""
+
+    ts_grid: list[float] = field(default_factory=lambda: [2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3])
+    excitation_s: float = 2.0  # the same excitation duration at every Ts [s]
+    ubsp_factor: float = 2.0  # UBSP: the largest Ts with sum|e_mod| within this factor of the corner's
+
+
+@dataclass
 class ExportConfig(RunOnlineConfig):
     """`export-c`: the Case 3 controller of a run-online configuration, as a C library."""
 
@@ -407,6 +416,7 @@ def register_configs() -> None:
     cs.store(name="base_run_online", node=RunOnlineConfig)
     cs.store(name="base_train_offline", node=TrainOfflineConfig)
     cs.store(name="base_export_c", node=ExportConfig)
+    cs.store(name="base_ts_analysis", node=TsAnalysisConfig)
     cs.store(group="plant", name="base_buck", node=BuckCfg)
     cs.store(group="plant", name="base_tank", node=TankCfg)
     cs.store(group="scenario", name="base_scenario", node=ScenarioCfg)

@@ -172,3 +172,41 @@ def case2_figure(tr: dict, title: str) -> Figure:
         ax.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
     return fig
+
+
+def ts_figure(res: dict) -> Figure:
+    """Fig. 1: sum |e_mod| against Ts (log-log) with the two-segment fit, CSP and UBSP; stability limits."""
+    from .analysis import case1_radius, pi_radius
+    from .plants import BuckConverter
+
+    fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(7, 8), layout="constrained")
+    ok = [r for r in res["grid"] if "mean_abs_emod_test" in r]
+    ts = np.array([r["Ts"] for r in ok])
+    err = np.array([r["mean_abs_emod_test"] for r in ok])
+    ax.loglog(ts, err, "o-", label="mean $|e_{mod}|$ (free run, test part)")
+    ax.loglog(ts, [r["sum_abs_emod_test"] for r in ok], "s:", alpha=0.5, label="$\\sum |e_{mod}|$ (the paper's)")
+    if "csp" in res:
+        x = np.log(ts)
+        i = int(np.argmin(np.abs(ts - res["csp"])))
+        for (a, b), sl in zip(res["fits"], (slice(0, i + 1), slice(i, None)), strict=True):
+            ax.loglog(ts[sl], np.exp(a * x[sl] + b), "--", color="gray")
+        ax.axvline(res["csp"], color="tab:red", lw=1, label=f"CSP {res['csp']:.3g} s")
+        ax.axvline(res["ubsp"], color="tab:green", lw=1, ls=":", label=f"UBSP {res['ubsp']:.3g} s")
+    ax.set_xlabel("$T_s$ [s]")
+    ax.set_ylabel("model error [V]")
+    ax.legend()
+    ax.grid(alpha=0.3, which="both")
+    grid = np.logspace(-6, -2.5, 80)
+    buck = BuckConverter(uncertainty=False, delay=False)
+    ax_r.loglog(grid, [case1_radius(buck, T) for T in grid], label="Case 1, eq. (38)")
+    ax_r.loglog(grid, [pi_radius(buck, T) for T in grid], label="PI (Kp 0.03, Ki 100)")
+    ax_r.axhline(1.0, color="k", lw=0.8)
+    for name, lim in res["stability_limit"].items():
+        if lim:
+            ax_r.axvline(lim, lw=0.8, ls=":", color="gray")
+            ax_r.text(lim, 1.05, f"{name}: {lim:.2g} s", rotation=90, fontsize=7, va="bottom")
+    ax_r.set_xlabel("$T_s$ [s]")
+    ax_r.set_ylabel("spectral radius of the sampled loop")
+    ax_r.legend()
+    ax_r.grid(alpha=0.3, which="both")
+    return fig

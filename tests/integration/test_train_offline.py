@@ -100,3 +100,18 @@ def test_second_plant_goes_through_the_same_pipeline(tmp_path):
     assert m["plant"] == "tank" and m["report_dt"] == 2.0 and m["n_steps"] == 300 and not m["diverged"]
     assert m["max_abs_e_after_first_period"] < 5.0  # degrees, on a 35-55 degC reference
     assert "reusing" in p.stdout + p.stderr
+
+
+@pytest.mark.slow
+def test_ts_analysis_end_to_end(tmp_path):
+    """ts-analysis on a small grid and budget: the figure, the JSON, a corner on the grid, the stability limits."""
+    run = tmp_path / "ts"
+    p = cli("ts-analysis", "ts_grid=[5e-5,1e-4,2e-4,5e-4,1e-3]", *SMALL[1:], f"cache_dir={tmp_path / 'c'}",
+            f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    res = json.loads((run / "ts_analysis.json").read_text())
+    grid = [g["Ts"] for g in res["grid"]]
+    assert grid == [5e-5, 1e-4, 2e-4, 5e-4, 1e-3]
+    assert res["csp"] in grid and res["ubsp"] in grid and res["ubsp"] >= res["csp"]
+    assert res["stability_limit"]["case1"] == pytest.approx(2.5e-5, rel=0.1)
+    assert (run / "fig1_ts.png").stat().st_size > 20_000

@@ -1,9 +1,8 @@
 """Case 1, eq. (38): the law by hand, the rule blend, and the sampled-loop stability it implies."""
 
-import numpy as np
 import pytest
-from scipy.linalg import expm
 
+from narmax_ctrl.analysis import case1_radius
 from narmax_ctrl.controllers import Observation, TSFuzzyIntegral
 from narmax_ctrl.plants import BuckConverter
 
@@ -40,26 +39,8 @@ def test_invalid(kwargs, match):
         TSFuzzyIntegral(**({"Ts": 1e-4} | kwargs))
 
 
-def sampled_loop_radius(Ts: float, u0: float = 0.0) -> float:
-    """Spectral radius of the ZOH-sampled plant, linearised at the DC point of u0, closed by eq. (38)."""
-    plant = BuckConverter(uncertainty=False, delay=False)
-    A, _ = plant.system(6.0, u0)
-    p = plant.p
-    x0 = np.linalg.solve(A, -plant.system(6.0, u0)[1])
-    B = np.array([-(p.R_M * x0[0] - p.V_in - p.V_D) / p.L, 0.0])
-    M = np.zeros((3, 3))
-    M[:2, :2], M[:2, 2] = A, B
-    E = expm(M * Ts)
-    Phi, Gam = E[:2, :2], E[:2, 2]
-    K = np.array([0.0476, 0.9348])
-    c = plant.output_map(6.0)
-    # x+ = Phi x + Gam u,  z+ = z + Ts (r - c x),  u = -K x + 426.4969 z  (r = 0 for stability)
-    L = np.zeros((3, 3))
-    L[:2, :2] = Phi - np.outer(Gam, K)
-    L[:2, 2] = Gam * 426.4969
-    L[2, :2] = -Ts * c
-    L[2, 2] = 1.0
-    return max(abs(np.linalg.eigvals(L)))
+def sampled_loop_radius(Ts: float) -> float:
+    return case1_radius(BuckConverter(uncertainty=False, delay=False), Ts)
 
 
 def test_printed_gains_are_unstable_at_paper_period():

@@ -1,0 +1,161 @@
+"""Sampling-time analysis (Remark 1, Fig. 1): model error against `Ts`, its corner (CSP), the upper bound (UBSP),
+and the closed-loop stability limit of the linear cases against `Ts`.
+
+For each `Ts` of a log grid the plant model is identified exactly as by
+`train-offline` (the same excitation *duration* and RLO budget), and the
+error of its free run (30) on the held-out test part is recorded. The paper
+plots `sum |e_mod|`, but a sum over a fixed duration counts `1/Ts` samples and
+so falls with `Ts` whatever the model does; the corner is found on the mean
+`|e_mod|` per sample (both are reported).
+
+- **CSP**, the corner: a two-segment least-squares fit of `log sum|e_mod|`
+  against `log Ts` (each segment its own line, at least two points each); the
+  corner is the break that minimises the total squared residual.
+- **UBSP**, the upper bound: the largest grid `Ts` whose error is at most
+  `ubsp_factor` (2) times the value at the CSP.
+- **Stability limits** (linear cases, the buck converter linearised at a
+  steady state): the spectral radius of the sampled closed loop of Case 1
+  (eq. (38)) and of the PI, and the largest stable `Ts` by bisection.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from . import artifacts, rlo
+from .config import TsAnalysisConfig
+from .plants import BuckConverter
+
+log = logging.getLogger(__name__)
+
+
+def corner(ts: np.ndarray, err: np.ndarray) -> tuple[int, list[tuple[float, float]]]:
+    """Index of the corner of `err(ts)` on log-log axes, and the two fitted lines `(slope, intercept)`."""
+    x, y = np.log(np.asarray(ts, float)), np.log(np.asarray(err, float))
+    if x.size < 4:
+        raise ValueError(f"the corner needs at least 4 points (got {x.size})")
+    best, fits = (math.inf, 0), []
+    for b in range(1, x.size - 2):  # left segment x[:b+1], right segment x[b:] (they share the corner)
+        sse, lines = 0.0, []
+        for sl in (slice(0, b + 1), slice(b, None)):
+            A = np.vstack([x[sl], np.ones(x[sl].size)]).T
+            coef, *_ = np.linalg.lstsq(A, y[sl], rcond=None)
+            sse += float(np.sum((A @ coef - y[sl]) ** 2))
+            lines.append((float(coef[0]), float(coef[1])))
+        if sse < best[0]:
+            best, fits = (sse, b), lines
+    return best[1], fits
+
+
+def _linearised(plant: BuckConverter, u0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`A`, `B = df/du` at the DC point of `u0`, and the output map `c`, at the nominal load."""
+    p = plant.p
+    A, b = plant.system(p.R_nom, u0)
+    x0 = np.linalg.solve(A, -b)
+    B = np.array([-(p.R_M * x0[0] - p.V_in - p.V_D) / p.L, 0.0])
+    return A, B, plant.output_map(p.R_nom)
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, Ts: float) -> tuple[np.ndarray, np.ndarray]:
+    M = np.zeros((3, 3))
+    M[:2, :2], M[:2, 2] = A, B
+    E = expm(M * Ts)
+    return E[:2, :2], E[:2, 2]
+
+
+def case1_radius(plant: BuckConverter, Ts: float, K1=(0.0476, 0.9348), K2: float = -426.4969, u0: float = 0.0) -> float:
+    """Spectral radius of the sampled loop of eq. (38) as `TSFuzzyIntegral` runs it (r = 0, state `[x_k, I_{k-1}]`):
+    `I_k = I_{k-1} + Ts e_k`, `e_k = -c x_k`, `u_k = -K1 x_k - K2 I_k`."""
+    A, B, c = _linearised(plant, u0)
+    Phi, Gam = _zoh(A, B, Ts)
+    K = np.asarray(K1, float)
+    L = np.zeros((3, 3))
+    L[:2, :2] = Phi + np.outer(Gam, -K + K2 * Ts * c)
+    L[:2, 2] = -Gam * K2
+    L[2, :2] = -Ts * c
+    L[2, 2] = 1.0
+    return float(max(abs(np.linalg.eigvals(L))))
+
+
+def pi_radius(plant: BuckConverter, Ts: float, Kp: float = 0.03, Ki: float = 100.0, u0: float = 0.0) -> float:
+    """Spectral radius of the sampled loop of the discrete PI on the measured output (delay term left out)."""
+    A, B, c = _linearised(plant, u0)
+    Phi, Gam = _zoh(A, B, Ts)
+    # state [x, I]; e_k = -c x_k (r = 0); I_{k} = I_{k-1} + Ki Ts e_k; u_k = Kp e_k + I_k
+    L = np.zeros((3, 3))
+    L[:2, :2] = Phi - np.outer(Gam, (Kp + Ki * Ts) * c)
+    L[:2, 2] = Gam
+    L[2, :2] = -Ki * Ts * c
+    L[2, 2] = 1.0
+    return float(max(abs(np.linalg.eigvals(L))))
+
+
+def stability_limit(
+    radius: Callable[[float], float], lo: float = 1e-7, hi: float = 1e-2, iters: int = 60
+) -> float | None:
+    """Largest `Ts` in `[lo, hi]` with `radius(Ts) < 1` (bisection from a stable `lo`); None if `lo` is unstable."""
+    if radius(lo) >= 1.0:
+        return None
+    if radius(hi) < 1.0:
+        return hi
+    a, b = math.log(lo), math.log(hi)
+    for _ in range(iters):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if radius(math.exp(m)) < 1.0 else (a, m)
+    return math.exp(a)
+
+
+def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
+    """Identify the model at every `Ts` of `cfg.ts_grid`; write `ts_analysis.json` and `fig1_ts.png`."""
+    from . import plots
+    from .offline import identification_data, make_plant, make_reference, model_metrics, narx_problem, rlo_settings
+
+    artifacts.check_writable(out_dir)
+    rows = []
+    for Ts in sorted(cfg.ts_grid):
+        n = max(200, round(cfg.excitation_s / Ts))
+        c = dataclasses.replace(
+            cfg,
+            plant=dataclasses.replace(cfg.plant, Ts=Ts),
+            excitation=dataclasses.replace(cfg.excitation, n_samples=n),
+        )
+        row: dict[str, Any] = {"Ts": Ts, "n_samples": n}
+        try:
+            plant = make_plant(c.plant, Ts, c.seed)
+            d = identification_data(c, plant, make_reference(c.scenario.reference), np.random.default_rng(c.seed))
+            res = rlo.train(narx_problem(c, d), rlo_settings(c.model.rlo, c.seed, "model.rlo"))
+            m = model_metrics(res.model, d.u, d.y, d.k[d.parts["test"]], d.Xs["test"])
+            row |= {k: v for k, v in m.items() if not k.startswith("_")}
+            row["mean_abs_emod_test"] = m["sum_abs_emod_test"] / d.k[d.parts["test"]].size
+        except Exception as exc:  # a period at which identification fails is a result too
+            log.warning("Ts = %g: %s", Ts, str(exc).splitlines()[0])
+            row["error"] = str(exc).splitlines()[0]
+        log.info("Ts = %g: sum|e_mod| = %s", Ts, row.get("sum_abs_emod_test"))
+        rows.append(row)
+    ok = [r for r in rows if "mean_abs_emod_test" in r and np.isfinite(r["mean_abs_emod_test"])]
+    ts = np.array([r["Ts"] for r in ok])
+    err = np.array([r["mean_abs_emod_test"] for r in ok])
+    out: dict[str, Any] = {"grid": rows, "ubsp_factor": cfg.ubsp_factor}
+    if len(ok) >= 4:
+        i, fits = corner(ts, err)
+        out["csp"] = float(ts[i])
+        out["ubsp"] = float(ts[err <= cfg.ubsp_factor * err[i]].max())
+        out["fits"] = fits
+    buck = BuckConverter(uncertainty=False, delay=False)
+    out["stability_limit"] = {
+        "case1": stability_limit(lambda T: case1_radius(buck, T)),
+        "pi": stability_limit(lambda T: pi_radius(buck, T)),
+    }
+    fig = plots.ts_figure(out)
+    fig.savefig(out_dir / "fig1_ts.png", dpi=120)
+    plots.close(fig)
+    artifacts.write_json(out_dir / "ts_analysis.json", out)
+    return out
