@@ -25,6 +25,15 @@ EXIT_USAGE = 2  # a mistake in the configuration or a part not available
 EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
 
 
+def _one_thread_in_parallel_jobs() -> None:
+    """Jobs of a parallel launcher share the cores: one torch thread each (torch takes every core by default)."""
+    launcher = str(HydraConfig.get().launcher.get("_target_", ""))
+    if "joblib" in launcher or "submitit" in launcher:
+        import torch
+
+        torch.set_num_threads(1)
+
+
 def _to_object(cfg: DictConfig):
     try:
         return OmegaConf.to_object(cfg)
@@ -41,6 +50,7 @@ def run_online(cfg: DictConfig) -> float | None:
 
     c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
+    _one_thread_in_parallel_jobs()
     try:
         m = run(c, out)
     except (ConfigError, CheckpointError, PermissionError) as exc:
@@ -74,6 +84,7 @@ def train_offline(cfg: DictConfig) -> float | None:
 
     c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
+    _one_thread_in_parallel_jobs()
     try:
         res = train(c, out)
     except (ConfigError, CheckpointError, PermissionError) as exc:

@@ -210,3 +210,33 @@ def ts_figure(res: dict) -> Figure:
     ax_r.legend()
     ax_r.grid(alpha=0.3, which="both")
     return fig
+
+
+def sweep_figure(key: str, values: list[str | None], series: dict[str, list[float | None]]) -> Figure:
+    """Metrics against one swept key; numeric keys on a (log) axis, others as categories."""
+    fig, axes = plt.subplots(1, len(series), figsize=(4 * len(series), 3.2), layout="constrained", squeeze=False)
+    try:
+        x = np.array([float(v) for v in values])
+        numeric = True
+    except (TypeError, ValueError):
+        cats = sorted({str(v) for v in values})
+        x = np.array([cats.index(str(v)) for v in values], dtype=float)
+        numeric = False
+    for ax, (name, ys) in zip(axes[0], series.items(), strict=True):
+        y = np.array([np.nan if v is None else v for v in ys], dtype=float)
+        ok = np.isfinite(y)
+        ax.scatter(x[ok], y[ok], s=18)
+        if (~ok).any():  # runs without the metric (stopped early): marked at the top
+            top = np.nanmax(y) * 1.2 if ok.any() else 1.0
+            ax.scatter(x[~ok], np.full((~ok).sum(), top), marker="x", color="tab:red", label="stopped")
+            ax.legend(fontsize=7)
+        if numeric and np.all(x > 0) and x.max() / x.min() > 10:
+            ax.set_xscale("log")
+        if ok.any() and np.all(y[ok] > 0) and np.nanmax(y) / np.nanmin(y[ok]) > 10:
+            ax.set_yscale("log")
+        if not numeric:
+            ax.set_xticks(range(len(cats)), cats, rotation=30, fontsize=7)
+        ax.set_xlabel(key)
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    return fig

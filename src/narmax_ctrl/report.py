@@ -1,4 +1,4 @@
-"""`compare`: gather finished runs (a multirun folder, or several) into one table and the paper's figures.
+"""`compare` (alias `summarize`): gather finished runs (a multirun folder, or several) into one table and figures.
 
     compare outputs/multirun/run_online/<date>_<time> [more folders] [--out DIR]
 
@@ -10,7 +10,9 @@ last whatever its partial sum (it has none: `sum_abs_e` is null). Figures:
   and the running `sum |e_k|` of every run (Fig. 5);
 - `fig3_case3_<run>.png`: Case 3's six panels: sums of `W_P` and `W_C`, the
   tracking, the model error, `u_X` and the total `u` (Fig. 3);
-- `fig4_case2_<run>.png`: Case 2's tracking and its parameters `phi, a, b` (Fig. 4).
+- `fig4_case2_<run>.png`: Case 2's tracking and its parameters `phi, a, b` (Fig. 4);
+- `sweep_<key>.png`: for every override that differs between the runs, each
+  metric against its values.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ class Run:
     label: str
     metrics: dict
     traj: dict[str, np.ndarray]
+    overrides: dict[str, str]
 
     @property
     def sort_key(self) -> tuple[int, float]:
@@ -65,8 +68,9 @@ def find_runs(folders: list[Path]) -> list[Run]:
             m = json.loads(mf.read_text())
             ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case=", "duration="))]
             label = f"{m['case']} Ts={m['Ts']:g}" + (f" ({', '.join(ov)})" if ov else "")
+            kv = dict(o.split("=", 1) for o in _overrides(folder) if "=" in o and not o.startswith("hydra."))
             with np.load(folder / "trajectory.npz") as z:
-                runs.append(Run(folder, label, m, {k: z[k] for k in z.files}))
+                runs.append(Run(folder, label, m, {k: z[k] for k in z.files}, kv))
     if not runs:
         raise FileNotFoundError(f"no finished runs (metrics.json + trajectory.npz) below {[str(f) for f in folders]}")
     return sorted(runs, key=lambda r: r.sort_key)
@@ -118,6 +122,30 @@ def figures(runs: list[Run], out: Path) -> list[Path]:
     return written
 
 
+SWEEP_METRICS = ("sum_abs_e", "max_abs_e_after_first_period", "rms_e")
+
+
+def swept_keys(runs: list[Run]) -> list[str]:
+    """The overrides whose value differs between the runs."""
+    keys = sorted({k for r in runs for k in r.overrides})
+    return [k for k in keys if len({r.overrides.get(k) for r in runs}) > 1]
+
+
+def sweep_figures(runs: list[Run], out: Path) -> list[Path]:
+    """One figure per swept key: each metric against the key's values (stopped runs marked at the top)."""
+    from . import plots
+
+    written = []
+    for key in swept_keys(runs):
+        values = [r.overrides.get(key) for r in runs]
+        series = {m: [r.metrics.get(m) for r in runs] for m in SWEEP_METRICS}
+        fig = plots.sweep_figure(key, values, series)
+        written.append(out / f"sweep_{key.replace('/', '_')}.png")
+        fig.savefig(written[-1], dpi=110)
+        plots.close(fig)
+    return written
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -140,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()
         w.writerows(rows)
-    figs = figures(runs, out)
+    figs = figures(runs, out) + sweep_figures(runs, out)
     sys.stdout.write(md)
     log.info("wrote %s, %s and %d figures in %s", "comparison.md", "comparison.csv", len(figs), out.resolve())
     return 0
