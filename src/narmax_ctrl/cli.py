@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
@@ -42,23 +44,30 @@ def _to_object(cfg: DictConfig):
         sys.exit(EXIT_USAGE)
 
 
-@hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="run_online")
-def run_online(cfg: DictConfig) -> float | None:
-    """Run one closed-loop experiment; returns `sum_abs_e` (for sweepers)."""
+def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> tuple[Path, Any]:
+    """Type-check the config, run `fn(config, out_dir)`, turn user mistakes and Ctrl-C into a line and an exit."""
     from .checkpoint import CheckpointError
-    from .experiment import run_online as run  # after Hydra set up logging
 
     c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
     _one_thread_in_parallel_jobs()
     try:
-        m = run(c, out)
+        return out, fn(c, out)
     except (ConfigError, CheckpointError, PermissionError) as exc:
         log.error("%s", exc)
         sys.exit(EXIT_USAGE)
-    except KeyboardInterrupt:  # outside the loop (which saves its partial run itself)
-        log.error("interrupted before the loop started or while writing results in %s", out)
+    except KeyboardInterrupt:
+        log.error(interrupted, out)
         sys.exit(EXIT_INTERRUPTED)
+
+
+@hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="run_online")
+def run_online(cfg: DictConfig) -> float | None:
+    """Run one closed-loop experiment; returns `sum_abs_e` (for sweepers)."""
+    from .experiment import run_online as run  # after Hydra set up logging
+
+    # Ctrl-C inside the loop is handled there (it saves the partial run); this catches the rest
+    out, m = _call(cfg, run, "interrupted before the loop started or while writing results in %s")
     stopped = "interrupted" if m["interrupted"] else "diverged"
     sae = f"n/a ({stopped})" if m["sum_abs_e"] is None else f"{m['sum_abs_e']:.6g}"
     log.info(
@@ -79,20 +88,9 @@ def run_online(cfg: DictConfig) -> float | None:
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="train_offline")
 def train_offline(cfg: DictConfig) -> float | None:
     """Offline stage: identify the plant model, train the inverse controller; returns the free-run NRMSE."""
-    from .checkpoint import CheckpointError
     from .offline import train_offline as train
 
-    c = _to_object(cfg)
-    out = Path(HydraConfig.get().runtime.output_dir)
-    _one_thread_in_parallel_jobs()
-    try:
-        res = train(c, out)
-    except (ConfigError, CheckpointError, PermissionError) as exc:
-        log.error("%s", exc)
-        sys.exit(EXIT_USAGE)
-    except KeyboardInterrupt:
-        log.error("train-offline interrupted; what was trained is in %s, nothing in the cache", out)
-        sys.exit(EXIT_INTERRUPTED)
+    out, res = _call(cfg, train, "train-offline interrupted; what was trained is in %s, nothing in the cache")
     m, s = res.metrics, res.metrics["controller_structure"]
     log.info(
         "plant model: free-run NRMSE %.4g, one-step NRMSE %.4g (ARX: %.4g, %.4g); controller (%s): S = %.3f, "
@@ -114,16 +112,12 @@ def train_offline(cfg: DictConfig) -> float | None:
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="export_c")
 def export_c(cfg: DictConfig) -> None:
     """Write the Case 3 controller of this configuration as a C99 library, compile and check it."""
-    from .checkpoint import CheckpointError
     from .export_c import export
 
-    c = _to_object(cfg)
-    out = Path(c.export.out_dir) if c.export.out_dir else Path(HydraConfig.get().runtime.output_dir)
-    try:
-        report = export(c, out)
-    except (ConfigError, CheckpointError, PermissionError) as exc:
-        log.error("%s", exc)
-        sys.exit(EXIT_USAGE)
+    def go(c: Any, run_dir: Path) -> dict:  # c: an ExportConfig
+        return export(c, Path(c.export.out_dir) if c.export.out_dir else run_dir)
+
+    _, report = _call(cfg, go, "export-c interrupted (%s)")
     built = f"; compiled warning-free with {report['compiler']}" if report["compiler"] else "; no C compiler found"
     log.info("wrote %s and %s (%s): state %s bytes, constants %d bytes%s", report["header"], report["source"],
              report["dtype"], report["state_bytes"], report["constant_bytes"], built)  # fmt: skip
@@ -134,13 +128,7 @@ def ts_analysis(cfg: DictConfig) -> None:
     """Sampling-time analysis (Remark 1, Fig. 1): model error against Ts, CSP, UBSP, stability limits."""
     from .analysis import ts_study
 
-    c = _to_object(cfg)
-    out = Path(HydraConfig.get().runtime.output_dir)
-    try:
-        res = ts_study(c, out)
-    except (ConfigError, PermissionError) as exc:
-        log.error("%s", exc)
-        sys.exit(EXIT_USAGE)
+    out, res = _call(cfg, ts_study, "ts-analysis interrupted; the periods done so far are logged in %s")
     lim = res["stability_limit"]
     log.info("CSP %s s, UBSP %s s; stability limit Case 1 %s s, PI %s s; figure and JSON in %s",
              _fmt(res.get("csp")), _fmt(res.get("ubsp")), _fmt(lim["case1"]), _fmt(lim["pi"]), out)  # fmt: skip
