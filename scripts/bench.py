@@ -10,7 +10,8 @@ a swarm of 20 against one model for the same epochs (the batched swarm's
 cost ratio); the online Case 3 loop at Ts = 1e-4 with the plant, and the
 parts of its step called alone (the cached offline stage of the default
 configuration is used, trained first when absent); the exported C step,
-timed inside C, its footprint, and the Python loop driving it.
+timed inside C, its footprint, and the Python loop driving it; a sweep of 64
+Case 3 configurations as one compiled batch against running them one by one.
 """
 
 from __future__ import annotations
@@ -197,6 +198,43 @@ def c_step(ctrl) -> dict[str, dict[str, float]]:  # ctrl: an AdaptivePredictive
     return out
 
 
+def batched_sweep(n_single: int = 3) -> dict[str, dict[str, float]]:
+    """64 Case 3 configurations (alpha_P x alpha_C x K1, 1 s each) as one compiled batch, against one by one."""
+    import itertools
+    from tempfile import TemporaryDirectory
+
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    import narmax_ctrl.cli  # noqa: F401  registers the schemas
+    from narmax_ctrl import batch, export_c
+    from narmax_ctrl.experiment import run_online
+
+    if export_c.compiler() is None:
+        return {"batched_sweep_64": {"skipped_no_compiler": 1.0}}
+    cache = Path.cwd() / "outputs" / "cache"
+    grid = itertools.product([0.02, 0.05, 0.1, 0.2], [0.02, 0.05, 0.1, 0.2], [0.0, 0.05, 0.1, 0.15])
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfgs = [OmegaConf.to_object(compose("run_online", overrides=[
+            f"case.alpha_P={a}", f"case.alpha_C={b}", f"case.K1={k}", f"cache_dir={cache}", "log.tensorboard=false",
+            "log.figures=false"])) for a, b, k in grid]  # fmt: skip
+    with TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        _, loop_s = batch.run_batch(cfgs, cache / "c")
+        total_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        singles = [run_online(c, Path(tmp) / str(i)) for i, c in enumerate(cfgs[:n_single])]
+        one_s = (time.perf_counter() - t0) / n_single
+    one_loop_s = statistics.median(m["wall_s"] for m in singles)
+    n = len(cfgs)
+    return {"batched_sweep_64": {
+        "configs": n, "batch_loop_s": loop_s, "batch_total_s": total_s,
+        "aggregate_realtime_factor": n / total_s, "aggregate_realtime_factor_loop": n / loop_s,
+        "one_by_one_s_per_config": one_s, "speedup_vs_one_by_one": n * one_s / total_s,
+        "speedup_vs_one_by_one_loops": n * one_loop_s / loop_s, "target_realtime": 20.0, "target_speedup": 5.0,
+    }}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -212,6 +250,7 @@ def main() -> None:
     }
     res |= offline_rlo(args.repeats)
     res |= online_case3(args.repeats)
+    res |= batched_sweep()
     ref = res["plant_solve_ivp_full"]["us_per_step"]
     for key in ("plant_zoh_full", "plant_zoh_nominal"):
         res[key]["speedup_vs_solve_ivp"] = ref / res[key]["us_per_step"]

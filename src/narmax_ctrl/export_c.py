@@ -29,6 +29,17 @@ from .online.case3 import SIGNALS, AdaptivePredictive
 
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"]
 
+#: the numeric online settings kept in the state (changeable per instance with `narmax_ctrl_set`), in order
+RUNTIME = ("alpha_P", "alpha_C", "alpha_X", "eta_bar_P", "eta_bar_C", "eta_bar_X", "eps", "K1", "Kp_X", "Ki_X",
+           "switch_k", "switch_back_steps", "b0_lo", "b0_hi", "rmse", "b0_offline")  # fmt: skip
+
+
+def runtime_values(ctrl: AdaptivePredictive) -> list[float]:
+    """The values of `RUNTIME` for a controller."""
+    s = ctrl.s
+    named = {"b0_lo": s.b0_band[0], "b0_hi": s.b0_band[1], "rmse": ctrl.rmse, "b0_offline": ctrl.b0_offline}
+    return [float(named[k]) if k in named else float(getattr(s, k)) for k in RUNTIME]
+
 
 def _array(values: np.ndarray, fmt: str, suffix: str) -> str:
     items = [format(float(v), fmt) + suffix for v in np.ravel(values)]
@@ -63,18 +74,21 @@ def generate(ctrl: AdaptivePredictive, dtype: str = "double") -> tuple[str, str]
         "JAC_DIFFERENCE": s.plant_jacobian == "difference", "THEOREM4": s.theorem4, "MODEL_SWITCH": s.model_switch,
         "B0_GUARD": s.b0_guard,
     }  # fmt: skip
-    reals = {
-        "TS": ctrl.Ts, "S_U": P.S_u, "S_Y": P.S_y, "U_LO": ctrl.u_lo, "U_HI": ctrl.u_hi, "FLOOR": C.width_floor,
-        "ALPHA_P": s.alpha_P, "ALPHA_C": s.alpha_C, "ALPHA_X": s.alpha_X, "ETA_BAR_P": s.eta_bar_P,
-        "ETA_BAR_C": s.eta_bar_C, "ETA_BAR_X": s.eta_bar_X, "EPS": s.eps, "K1": s.K1, "KP_X": s.Kp_X,
-        "KI_X": s.Ki_X, "SWITCH_K": s.switch_k, "RMSE": ctrl.rmse, "B0_OFF": ctrl.b0_offline,
-        "B0_LO": s.b0_band[0], "B0_HI": s.b0_band[1], "C_SU": C.S_u, "C_SY": C.S_y,
-    }  # fmt: skip
+    reals = {"TS": ctrl.Ts, "S_U": P.S_u, "S_Y": P.S_y, "U_LO": ctrl.u_lo, "U_HI": ctrl.u_hi,
+             "FLOOR": C.width_floor, "C_SU": C.S_u, "C_SY": C.S_y}  # fmt: skip
+    macro = {"alpha_P": "ALPHA_P", "alpha_C": "ALPHA_C", "alpha_X": "ALPHA_X", "eta_bar_P": "ETA_BAR_P",
+             "eta_bar_C": "ETA_BAR_C", "eta_bar_X": "ETA_BAR_X", "eps": "EPS", "K1": "K1", "Kp_X": "KP_X",
+             "Ki_X": "KI_X", "switch_k": "SWITCH_K", "switch_back_steps": "SWITCH_BACK", "b0_lo": "B0_LO",
+             "b0_hi": "B0_HI", "rmse": "RMSE", "b0_offline": "B0_OFF"}  # fmt: skip
     defines = "\n".join(
         [f"#define NC_{k} {v}" for k, v in consts.items()]
         + [f"#define NC_{k} {int(v)}" for k, v in flags.items()]
         + [f"#define NC_{k} ((real){c(v)})" for k, v in reals.items()]
-        + [f"#define NC_SWITCH_BACK {int(s.switch_back_steps)}"]
+        + [f"#define NC_NSET {len(RUNTIME)}"]
+        + [
+            f"#define NC_{macro[k]} (s->set[{i}])  /* {k}: runtime, narmax_ctrl_set(s, {i}, v) */"
+            for i, k in enumerate(RUNTIME)
+        ]
     )
     header = HEADER.format(real=dtype, defines=defines, nsig=len(SIGNALS))
     source = SOURCE.format(
@@ -84,6 +98,7 @@ def generate(ctrl: AdaptivePredictive, dtype: str = "double") -> tuple[str, str]
         theta_p=_array(Pj.theta, fmt, "f" if dtype == "float" else ""),
         theta_c=_array(Cj.theta, fmt, "f" if dtype == "float" else ""),
         nsig_lit=len(SIGNALS),
+        set0=_array(np.array(runtime_values(ctrl)), fmt, "f" if dtype == "float" else ""),
         fabs="fabsf" if dtype == "float" else "fabs",
         tanh="tanhf" if dtype == "float" else "tanh",
         exp="expf" if dtype == "float" else "exp",
@@ -219,12 +234,14 @@ typedef struct {{
                                             b0 rejected, switches, s on, s toggles, saturated */
     int s_prev;
     real sig[{nsig}];                       /* the signals of the last step, as in the Python loop */
+    real set[NC_NSET];                   /* the numeric online settings (see the defines above) */
 }} narmax_ctrl_state;
 
 void narmax_ctrl_init(narmax_ctrl_state *s);
 real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y_km1);
 size_t narmax_ctrl_state_size(void);
 real *narmax_ctrl_signals(narmax_ctrl_state *s);
+void narmax_ctrl_set(narmax_ctrl_state *s, int index, real value);  /* after init, before the first step */
 
 #endif
 """
@@ -237,6 +254,7 @@ static const int U_LAGS[NC_NU] = {{{ulags}}};
 static const int Y_LAGS[NC_NY] = {{{ylags}}};
 static const real THETA_P0[NC_NP] = {theta_p};
 static const real THETA_C0[NC_NC] = {theta_c};
+static const real SET0[NC_NSET] = {set0};
 /* -- state layout helpers */
 #define W1(t, j, i) ((t)[(j) * NC_NIN + (i)])
 #define B1(t, j) ((t)[NC_NH * NC_NIN + (j)])
@@ -374,6 +392,9 @@ static void regressor(const narmax_ctrl_state *s, real u_k, int measured, real *
 }}
 
 size_t narmax_ctrl_state_size(void) {{ return sizeof(narmax_ctrl_state); }}
+void narmax_ctrl_set(narmax_ctrl_state *s, int index, real value) {{
+    if (index >= 0 && index < NC_NSET) s->set[index] = value;
+}}
 real *narmax_ctrl_signals(narmax_ctrl_state *s) {{ return s->sig; }}
 
 void narmax_ctrl_init(narmax_ctrl_state *s) {{
@@ -381,6 +402,7 @@ void narmax_ctrl_init(narmax_ctrl_state *s) {{
     for (size_t i = 0; i < sizeof(*s); i++) p[i] = 0;
     for (int i = 0; i < NC_NP; i++) s->theta_p[i] = THETA_P0[i];
     for (int i = 0; i < NC_NC; i++) s->theta_c[i] = THETA_C0[i];
+    for (int i = 0; i < NC_NSET; i++) s->set[i] = SET0[i];
     fuzzy_refresh(s);
 }}
 

@@ -1,0 +1,64 @@
+"""Batched Case 3 runs: the same numbers as one-by-one runs; what cannot share a batch is refused."""
+
+import json
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+from test_cli import cli
+
+import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl import batch, export_c
+from narmax_ctrl.config import ConfigError
+from narmax_ctrl.experiment import run_online
+
+pytestmark = pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler (gcc or cc) on PATH")
+SMALL = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.final_epochs=60",
+         "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.final_epochs=60"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("cache")
+
+
+def load(cache: Path, *overrides: str, small: bool = True):
+    """A run-online configuration; `small=False`: the default (well-trained) offline stage."""
+    ov = [*(SMALL if small else []), f"cache_dir={cache}", "duration=0.25", "log.tensorboard=false", *overrides]
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        return OmegaConf.to_object(compose("run_online", overrides=ov))
+
+
+def test_batched_equals_one_by_one(tmp_path, cache):
+    """With the default offline stage (a badly trained small one makes the loop nearly chaotic, where
+    last-bit differences between NumPy's and C's summation orders grow)."""
+    cfgs = [load(cache, "case.K1=0.05", small=False), load(cache, "case.alpha_C=0.2", "case.alpha_P=0.05", small=False),
+            load(cache, "case.Ki_X=20", "case.switch_k=3", small=False)]  # fmt: skip
+    results, wall = batch.run_batch(cfgs, tmp_path / "c")
+    for c, r in zip(cfgs, results, strict=True):
+        m = run_online(c, tmp_path / "single")
+        assert r["sum_abs_e"] == pytest.approx(m["sum_abs_e"], rel=1e-9)
+        assert r["max_abs_e_after_first_period"] == pytest.approx(m["max_abs_e_after_first_period"], rel=1e-9)
+        assert r["u_max"] == pytest.approx(m["u_max"], rel=1e-9)
+    assert results[0]["sum_abs_e"] != results[1]["sum_abs_e"] and wall > 0
+
+
+@pytest.mark.parametrize(
+    "other,why",
+    [(["seed=1"], "offline stage differs"), (["scenario=mismatch"], "plant changes differ"),
+     (["case.predictive=pi"], "case.predictive differs"), (["case=pi"], "case=case3")],
+)  # fmt: skip
+def test_what_cannot_share_a_batch_is_refused(tmp_path, cache, other, why):
+    with pytest.raises(ConfigError, match=why):
+        batch.run_batch([load(cache), load(cache, *other)], tmp_path / "c")
+
+
+def test_run_batch_command(tmp_path, cache):
+    out = tmp_path / "out"
+    p = cli("run-batch", *SMALL, f"cache_dir={cache}", "duration=0.1", "case.K1=0.05,0.1", "case.alpha_C=0.1,0.2",
+            "--out", str(out), cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    jobs = [json.loads(f.read_text()) for f in out.glob("*/metrics.json")]
+    assert len(jobs) == 4 and len({j["sum_abs_e"] for j in jobs}) == 4
+    assert "x real time" in p.stdout + p.stderr and (out / "batch.md").is_file()
