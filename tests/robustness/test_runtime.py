@@ -51,7 +51,7 @@ def test_ctrl_c_in_train_offline(tmp_path):
     p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"cache_dir={cache}"], tmp_path, "RLO with")
     assert p.returncode == 130, out
     m = json.loads((run / "metrics.json").read_text())
-    assert m["interrupted"] and m["pso_history"]["model"]  # the iterations done so far
+    assert m["interrupted"] and "model" in m["pso_history"]  # the iterations done so far (maybe none yet)
     assert (run / "plant_model.pt").is_file() and (run / "tb").is_dir()
     assert not list(cache.glob("*/plant_model.pt"))  # nothing half-done in the cache
     assert "nothing in the cache" in out
