@@ -100,6 +100,30 @@ def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
     }  # fmt: skip
 
 
+def jacobians_vs_autograd(ctrl, x: np.ndarray, d: np.ndarray, n: int = 2000) -> dict[str, dict[str, float]]:
+    """One output and its gradients (input and parameters): the closed-form kernels against eager autograd."""
+    import torch
+
+    model, fz = ctrl.model0.double(), ctrl.ctrl0.double()
+    out = {}
+    for name, module, arg, closed in (("model", model, x, lambda: ctrl.P.grads(x)),
+                                      ("controller", fz, d, lambda: ctrl.C.grads(d))):  # fmt: skip
+        params = list(module.parameters())
+
+        def auto(module=module, arg=arg, params=params) -> None:
+            xt = torch.tensor(arg, requires_grad=True)
+            torch.autograd.grad(module(xt), [xt, *params])
+
+        t = []
+        for fn in (closed, auto):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            t.append((time.perf_counter() - t0) / n * 1e6)
+        out[f"jacobian_{name}"] = {"us_per_step": t[0], "autograd_us": t[1], "speedup_vs_autograd": t[1] / t[0]}
+    return out
+
+
 def online_case3(repeats: int) -> dict[str, dict[str, float]]:
     """The Case 3 loop at Ts = 1e-4 (plant included), and its parts called alone."""
     from tempfile import TemporaryDirectory
@@ -121,6 +145,7 @@ def online_case3(repeats: int) -> dict[str, dict[str, float]]:
     out |= c_step(ctrl)
     P, C = ctrl.P, ctrl.C
     x, d = ctrl.x_prev.copy(), ctrl.d_prev.copy()
+    out |= jacobians_vs_autograd(ctrl, x, d)
     parts = {
         "model_grads": lambda: P.grads(x),
         "model_forward": lambda: P(x),
