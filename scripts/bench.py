@@ -89,13 +89,14 @@ def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
     epochs = 10
     swarm = dataclasses.replace(s, iterations=1, epochs=epochs, final_epochs=0, mode="multistart")
     one = dataclasses.replace(swarm, particles=1)
-    t_swarm = statistics.median(rlo.train(problem, swarm).fit_s for _ in range(repeats))
-    t_one = statistics.median(rlo.train(problem, one).fit_s for _ in range(repeats))
+    swarm_t = [rlo.train(problem, swarm).fit_s for _ in range(repeats)]
+    one_t = [rlo.train(problem, one).fit_s for _ in range(repeats)]
+    t_swarm, t_one = statistics.median(swarm_t), statistics.median(one_t)
     return {
         "offline_data_s": {"us_per_step": data_s / cfg.excitation.n_samples * 1e6, "seconds": data_s},
-        "rlo_default_model": {"seconds": statistics.median(default),
+        "rlo_default_model": {"seconds": statistics.median(default), "spread_s": max(default) - min(default),
                               "particles": s.particles, "iterations": s.iterations, "target_s": 30.0},
-        "swarm20_vs_single": {"swarm_s": t_swarm, "single_s": t_one,
+        "swarm20_vs_single": {"swarm_s": t_swarm, "single_s": t_one, "spread_s": max(swarm_t) - min(swarm_t),
                               "ratio": t_swarm / t_one, "epochs": epochs, "target_ratio": 3.0},
     }  # fmt: skip
 
@@ -141,7 +142,8 @@ def online_case3(repeats: int) -> dict[str, dict[str, float]]:
     grid = TimeGrid(1e-4, 1e-4, 1.0)
     walls = [run(plant, ctrl, Sine(), grid, -1.0, 1.0, 500.0).wall_s for _ in range(repeats)]
     med = statistics.median(walls)
-    out = {"loop_case3_Ts1e-4": {"us_per_step": med / 1e4 * 1e6, "realtime_factor": 1.0 / med, "target_us": 100.0}}
+    out = {"loop_case3_Ts1e-4": {"us_per_step": med / 1e4 * 1e6, "spread_us": (max(walls) - min(walls)) / 1e4 * 1e6,
+                                 "realtime_factor": 1.0 / med, "target_us": 100.0}}  # fmt: skip
     out |= c_step(ctrl)
     P, C = ctrl.P, ctrl.C
     x, d = ctrl.x_prev.copy(), ctrl.d_prev.copy()
@@ -212,7 +214,8 @@ def c_step(ctrl) -> dict[str, dict[str, float]]:  # ctrl: an AdaptivePredictive
                      for _ in range(3)]  # fmt: skip
             cs = export_c.CStep(ctrl, dtype, build_dir=folder / "lib")
             size = 8 if dtype == "double" else 4
-            out[f"c_step_{dtype}"] = {"us_per_step": statistics.median(times), "target_us": 5.0,
+            out[f"c_step_{dtype}"] = {"us_per_step": statistics.median(times), "spread_us": max(times) - min(times),
+                                      "target_us": 5.0,
                                       "state_bytes": cs.state_bytes,
                                       "constant_bytes": (ctrl.P.theta.size + ctrl.C.theta.size) * size}  # fmt: skip
             if dtype == "double":
@@ -244,16 +247,19 @@ def batched_sweep(n_single: int = 3) -> dict[str, dict[str, float]]:
             f"case.alpha_P={a}", f"case.alpha_C={b}", f"case.K1={k}", f"cache_dir={cache}", "log.tensorboard=false",
             "log.figures=false"])) for a, b, k in grid]  # fmt: skip
     with TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        _, loop_s = batch.run_batch(cfgs, cache / "c")
-        total_s = time.perf_counter() - t0
+        loops, totals = [], []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            loops.append(batch.run_batch(cfgs, cache / "c")[1])
+            totals.append(time.perf_counter() - t0)
+        loop_s, total_s = statistics.median(loops), statistics.median(totals)
         t0 = time.perf_counter()
         singles = [run_online(c, Path(tmp) / str(i)) for i, c in enumerate(cfgs[:n_single])]
         one_s = (time.perf_counter() - t0) / n_single
     one_loop_s = statistics.median(m["wall_s"] for m in singles)
     n = len(cfgs)
     return {"batched_sweep_64": {
-        "configs": n, "batch_loop_s": loop_s, "batch_total_s": total_s,
+        "configs": n, "batch_loop_s": loop_s, "batch_total_s": total_s, "spread_s": max(totals) - min(totals),
         "aggregate_realtime_factor": n / total_s, "aggregate_realtime_factor_loop": n / loop_s,
         "one_by_one_s_per_config": one_s, "speedup_vs_one_by_one": n * one_s / total_s,
         "speedup_vs_one_by_one_loops": n * one_loop_s / loop_s, "target_realtime": 20.0, "target_speedup": 5.0,
