@@ -15,6 +15,7 @@ from typing import Any
 from omegaconf import MISSING
 
 from .controllers.case1 import PAPER_K1, PAPER_K2
+from .online.settings import Case3Settings
 from .plants.buck import BuckParams
 
 
@@ -161,29 +162,31 @@ class Case3Cfg(CaseCfg):
     """The paper's two-stage adaptive predictive controller (`narmax_ctrl.online.Case3Settings`)."""
 
     name: str = "case3"
-    adapt_model: bool = True
-    adapt_controller: bool = True
-    alpha_P: float = 0.1  # safety factors of the learning-rate bounds (14), (23), (24)
-    alpha_C: float = 0.1
-    alpha_X: float = 0.1
-    eta_bar_P: float = 10.0
-    eta_bar_C: float = 10.0
-    eta_bar_X: float = 10.0
-    eps: float = 1e-8
-    predictive: str = "p"  # p: u_X = K1 e (the paper's C_X) | pi: Kp_X e + Ki_X sum(e) Ts
-    K1: float = 0.1
-    Kp_X: float = 0.02
-    Ki_X: float = 50.0
-    switch_s: bool = True  # the paper's switch s from two model predictions; false: u_X always applied
-    controller_error: str = "plant"  # plant | model
-    ctrl_hist: str = "applied"  # applied | u_F
-    plant_jacobian: str = "backprop"  # backprop | difference
-    theorem4: bool = False
-    model_switch: bool = True
-    switch_k: float = 5.0
-    switch_back_steps: int = 100
-    b0_guard: bool = True
-    b0_band: list[float] = field(default_factory=lambda: [0.5, 2.0])
+    adapt_model: bool = Case3Settings.adapt_model
+    adapt_controller: bool = Case3Settings.adapt_controller
+    alpha_P: float = Case3Settings.alpha_P  # safety factors of the learning-rate bounds (14), (23), (24)
+    alpha_C: float = Case3Settings.alpha_C
+    alpha_X: float = Case3Settings.alpha_X
+    eta_bar_P: float = Case3Settings.eta_bar_P
+    eta_bar_C: float = Case3Settings.eta_bar_C
+    eta_bar_X: float = Case3Settings.eta_bar_X
+    eps: float = Case3Settings.eps
+    predictive: str = Case3Settings.predictive  # p: u_X = K1 e (the paper's C_X) | pi: Kp_X e + Ki_X sum(e) Ts
+    K1: float = Case3Settings.K1
+    Kp_X: float = Case3Settings.Kp_X
+    Ki_X: float = Case3Settings.Ki_X
+    switch_s: bool = (
+        Case3Settings.switch_s
+    )  # the paper's switch s from two model predictions; false: u_X always applied
+    controller_error: str = Case3Settings.controller_error  # plant | model
+    ctrl_hist: str = Case3Settings.ctrl_hist  # applied | u_F
+    plant_jacobian: str = Case3Settings.plant_jacobian  # backprop | difference
+    theorem4: bool = Case3Settings.theorem4
+    model_switch: bool = Case3Settings.model_switch
+    switch_k: float = Case3Settings.switch_k
+    switch_back_steps: int = Case3Settings.switch_back_steps
+    b0_guard: bool = Case3Settings.b0_guard
+    b0_band: list[float] = field(default_factory=lambda: list(Case3Settings.b0_band))
 
 
 # -- logging and the run ---------------------------------------------------------------
