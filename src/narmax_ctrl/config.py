@@ -175,9 +175,8 @@ class Case3Cfg(CaseCfg):
     K1: float = Case3Settings.K1
     Kp_X: float = Case3Settings.Kp_X
     Ki_X: float = Case3Settings.Ki_X
-    switch_s: bool = (
-        Case3Settings.switch_s
-    )  # the paper's switch s from two model predictions; false: u_X always applied
+    #: the paper's switch s from two model predictions; false: u_X applied every step
+    switch_s: bool = Case3Settings.switch_s
     controller_error: str = Case3Settings.controller_error  # plant | model
     ctrl_hist: str = Case3Settings.ctrl_hist  # applied | u_F
     plant_jacobian: str = Case3Settings.plant_jacobian  # backprop | difference
