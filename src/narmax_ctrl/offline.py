@@ -172,8 +172,8 @@ def free_run_stacked(params: dict[str, torch.Tensor], u: np.ndarray, y: np.ndarr
 class DirectInverseProblem(rlo.Problem):
     """The paper's inverse fit (29): `u_k` from `[y_k, ..., y_{k-p}, u_{k-1}, ..., u_{k-q}]`."""
 
-    def __init__(self, make_ctrl, u_bounds, D: dict[str, torch.Tensor], U: dict[str, torch.Tensor], loader) -> None:
-        self.make_ctrl, self.u_bounds, self.D, self.U, self.loader = make_ctrl, u_bounds, D, U, loader
+    def __init__(self, make_ctrl, h_bounds, D: dict[str, torch.Tensor], U: dict[str, torch.Tensor], loader) -> None:
+        self.make_ctrl, self.h_bounds, self.D, self.U, self.loader = make_ctrl, h_bounds, D, U, loader
 
     def make(self, generator: torch.Generator) -> nn.Module:
         return self.make_ctrl(generator)
@@ -192,12 +192,12 @@ class DirectInverseProblem(rlo.Problem):
         return (models(self.D[part]) - self.U[part]).abs().mean(-1)
 
     def project(self, params: dict[str, torch.Tensor]) -> None:
-        _project_consequents(params, self.u_bounds)
+        _project_consequents(params, self.h_bounds)
 
 
-def _project_consequents(params: dict[str, torch.Tensor], u_bounds: tuple[float, float]) -> None:
-    """Consequents onto `[u_L, u_U]` (with `S_u = 1`; `FuzzyController.project_` for one model)."""
-    params["consequents"].data.clamp_(*u_bounds)
+def _project_consequents(params: dict[str, torch.Tensor], h_bounds: tuple[float, float]) -> None:
+    """Stacked consequents onto `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` does for one model)."""
+    params["consequents"].data.clamp_(*h_bounds)
 
 
 class SpecializedInverseProblem(rlo.Problem):
@@ -213,9 +213,9 @@ class SpecializedInverseProblem(rlo.Problem):
     volts.
     """
 
-    def __init__(self, make_ctrl, u_bounds, model: NarxPlant, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
+    def __init__(self, make_ctrl, h_bounds, model: NarxPlant, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
                  Y: dict[str, torch.Tensor], loader) -> None:  # fmt: skip
-        self.make_ctrl, self.u_bounds, self.model, self.loader = make_ctrl, u_bounds, model, loader
+        self.make_ctrl, self.h_bounds, self.model, self.loader = make_ctrl, h_bounds, model, loader
         self.D, self.X, self.Y = D, X, Y
         for p in model.parameters():
             p.requires_grad_(False)
@@ -243,7 +243,7 @@ class SpecializedInverseProblem(rlo.Problem):
         return self.errors(models, self.D[part], self.X[part], self.Y[part]).abs().mean(-1)
 
     def project(self, params: dict[str, torch.Tensor]) -> None:
-        _project_consequents(params, self.u_bounds)
+        _project_consequents(params, self.h_bounds)
 
 
 # -- evaluation --------------------------------------------------------------------------------------
@@ -428,12 +428,13 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
     def new_ctrl(generator: torch.Generator | None = None) -> FuzzyController:
         return make_controller(c, cfg.model.S_u, cfg.model.S_y, u_bounds, generator)
 
+    h_bounds = (u_bounds[0] * cfg.model.S_u, u_bounds[1] * cfg.model.S_u)  # the consequents' range (u = h / S_u)
     D, Uk, kd = data.inverse_pairs(u, y, c.p, c.q, cfg.model.S_u, cfg.model.S_y)
     dparts = dict(zip(("train", "val", "test"), data.split(len(kd), cfg.data.split), strict=True))
     Ds, Us = _tensors({p: D[s] for p, s in dparts.items()}), _tensors({p: Uk[s] for p, s in dparts.items()})
     if c.training == "direct":
         dl = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], cfg.data.batch_size, cfg.seed)
-        problem: rlo.Problem = DirectInverseProblem(new_ctrl, u_bounds, Ds, Us, dl)
+        problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, dl)
     else:  # align the controller's data vectors with the model's regressors on the same k
         k_common = np.intersect1d(k, kd)
         Dc, Xc, Yc = D[np.searchsorted(kd, k_common)], X[np.searchsorted(k, k_common)], y[k_common]
@@ -443,7 +444,7 @@ def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> Offlin
             torch.utils.data.TensorDataset(Dt["train"], Xt["train"], Yt["train"]), batch_size=cfg.data.batch_size,
             shuffle=True, generator=torch.Generator().manual_seed(cfg.seed),
         )  # fmt: skip
-        problem = SpecializedInverseProblem(new_ctrl, u_bounds, model, Dt, Xt, Yt, loader_c)
+        problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, Dt, Xt, Yt, loader_c)
     log.info(
         "controller (%s): RLO with %d particles x %d iterations", c.training, ctrl_rlo.particles, ctrl_rlo.iterations
     )
