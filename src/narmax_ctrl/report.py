@@ -63,7 +63,7 @@ def find_runs(folders: list[Path]) -> list[Run]:
             raise FileNotFoundError(f"no such folder: {root.resolve()}")
         for mf in sorted(root.rglob("metrics.json")):
             folder = mf.parent
-            if folder.name == "offline" or not (folder / "trajectory.npz").is_file():
+            if not (folder / "trajectory.npz").is_file():
                 continue  # an offline stage trained along the way, or an unfinished run
             m = json.loads(mf.read_text())
             ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case=", "duration="))]

@@ -61,14 +61,6 @@ class StackedModules:
 
         return vmap(one, in_dims=(0, *([None] * len(args))))(self.params, *args)
 
-    def call_each(self, *args: torch.Tensor) -> torch.Tensor:
-        """Per-model inputs with a leading `H` dimension."""
-
-        def one(p: dict[str, torch.Tensor], *a: torch.Tensor) -> torch.Tensor:
-            return functional_call(self.base, p, a)
-
-        return vmap(one, in_dims=(0, *([0] * len(args))))(self.params, *args)
-
     def flat(self) -> torch.Tensor:
         """Positions `(H, D)`."""
         return torch.cat([v.detach().reshape(self.H, -1) for v in self.params.values()], dim=1)

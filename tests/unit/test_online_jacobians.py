@@ -27,7 +27,7 @@ def test_narx_jacobian_matches_autograd():
     yhat, jx, jth = J.grads(x)
     assert yhat == pytest.approx(y.item(), rel=1e-13) and J(x) == pytest.approx(y.item(), rel=1e-13)
     assert np.max(np.abs(jx - gx)) < 1e-10 and np.max(np.abs(jth - flat_grad(y, m))) < 1e-10
-    assert J.input_gain(x, 0) == pytest.approx(gx[0], rel=1e-12)
+    assert J.value_and_gain(x, 0) == pytest.approx((y.item(), gx[0]), rel=1e-12)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

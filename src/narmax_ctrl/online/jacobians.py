@@ -43,19 +43,11 @@ class NarxJacobian:
     def __call__(self, x: np.ndarray) -> float:
         return kernels.narx_forward(self.W1, self.b1, self.w2, self.b2[0], self.S_y, x, self._hd)
 
-    def batch(self, X: np.ndarray) -> list[float]:
-        """Predictions for the rows of `X`."""
-        return [self(x) for x in X]
-
     def grads(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """`(yhat, d yhat/dx, d yhat/d theta)`."""
         gx, gth = np.empty(self.n), np.empty(self.theta.size)
         y = kernels.narx_grads(self.W1, self.b1, self.w2, self.b2[0], self.S_y, x, self._hd, gx, gth)
         return y, gx, gth
-
-    def input_gain(self, x: np.ndarray, col: int) -> float:
-        """`d yhat / d x[col]`."""
-        return self.value_and_gain(x, col)[1]
 
     def value_and_gain(self, x: np.ndarray, col: int) -> tuple[float, float]:
         """`(yhat, d yhat / d x[col])` from one pass."""
