@@ -227,7 +227,7 @@ def c_step(ctrl) -> dict[str, dict[str, float]]:  # ctrl: an AdaptivePredictive
 
 
 def batched_sweep(n_single: int = 3) -> dict[str, dict[str, float]]:
-    """64 Case 3 configurations (alpha_P x alpha_C x K1, 1 s each) as one compiled batch, against one by one."""
+    """64 Case 3 configurations (alpha_X x leak x Ki_X, 1 s each) as one compiled batch, against one by one."""
     import itertools
     from tempfile import TemporaryDirectory
 
@@ -241,10 +241,10 @@ def batched_sweep(n_single: int = 3) -> dict[str, dict[str, float]]:
     if export_c.compiler() is None:
         return {"batched_sweep_64": {"skipped_no_compiler": 1.0}}
     cache = Path.cwd() / "outputs" / "cache"
-    grid = itertools.product([0.02, 0.05, 0.1, 0.2], [0.02, 0.05, 0.1, 0.2], [0.0, 0.05, 0.1, 0.15])
+    grid = itertools.product([0.1, 0.2, 0.3, 0.6], [3e-4, 1e-3, 3e-3, 1e-2], [17.5, 25.0, 35.0, 50.0])
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfgs = [OmegaConf.to_object(compose("run_online", overrides=[
-            f"case.alpha_P={a}", f"case.alpha_C={b}", f"case.K1={k}", f"cache_dir={cache}", "log.tensorboard=false",
+            f"case.alpha_X={a}", f"case.leak={b}", f"case.Ki_X={k}", f"cache_dir={cache}", "log.tensorboard=false",
             "log.figures=false"])) for a, b, k in grid]  # fmt: skip
     with TemporaryDirectory() as tmp:
         loops, totals = [], []

@@ -1,5 +1,9 @@
-# Case 3: the paper's two-stage adaptive predictive controller (offline and
-# online stages). Not implemented yet.
+# Case 3: the two-stage adaptive predictive controller. The offline stage
+# (NARMAX model and inverse fuzzy controller) is trained or taken from the
+# cache; online, the PI-type correction teaches the feed-forward (Theorem 4,
+# feedback-error learning) under leakage toward the offline weights. The
+# paper's literal online stage is case=case3_paper; case.adapt=false freezes
+# every online update. Every key of narmax_ctrl.config.Case3Cfg can be set.
 defaults:
   - base_case3
   - _self_

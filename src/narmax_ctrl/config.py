@@ -186,6 +186,14 @@ class Case3Cfg(CaseCfg):
     switch_back_steps: int = Case3Settings.switch_back_steps
     b0_guard: bool = Case3Settings.b0_guard
     b0_band: list[float] = field(default_factory=lambda: list(Case3Settings.b0_band))
+    #: robust online learning (docs/interpretation.md, "Robust online learning")
+    adapt: bool = Case3Settings.adapt  # false: no online update at all (Theorems 2, 3, 4)
+    teach: str = Case3Settings.teach  # integral | u_X: Theorem 4's teaching signal
+    leak: float = Case3Settings.leak  # sigma-modification toward the offline weights, per period
+    trust_radius: float = Case3Settings.trust_radius  # |W_C - W_C0| <= trust_radius |W_C0| (0: off)
+    learn_band: float = Case3Settings.learn_band  # learning pauses while |e| > learn_band * offline one-step RMSE
+    dead_zone: float = Case3Settings.dead_zone  # soft dead zone in units of the noise estimate (0: off)
+    noise_tau: int = Case3Settings.noise_tau
 
 
 # -- logging and the run ---------------------------------------------------------------

@@ -31,7 +31,8 @@ CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"]
 
 #: the numeric online settings kept in the state (changeable per instance with `narmax_ctrl_set`), in order
 RUNTIME = ("alpha_P", "alpha_C", "alpha_X", "eta_bar_P", "eta_bar_C", "eta_bar_X", "eps", "K1", "Kp_X", "Ki_X",
-           "switch_k", "switch_back_steps", "b0_lo", "b0_hi", "rmse", "b0_offline")  # fmt: skip
+           "switch_k", "switch_back_steps", "b0_lo", "b0_hi", "rmse", "b0_offline", "leak", "trust_radius",
+           "learn_band", "dead_zone", "noise_tau")  # fmt: skip
 
 
 def runtime_values(ctrl: AdaptivePredictive) -> list[float]:
@@ -72,14 +73,15 @@ def generate(ctrl: AdaptivePredictive, dtype: str = "double") -> tuple[str, str]
         "ADAPT_MODEL": s.adapt_model, "ADAPT_CONTROLLER": s.adapt_controller, "PREDICTIVE_PI": s.predictive == "pi",
         "SWITCH_S": s.switch_s, "ERROR_PLANT": s.controller_error == "plant", "HIST_APPLIED": s.ctrl_hist == "applied",
         "JAC_DIFFERENCE": s.plant_jacobian == "difference", "THEOREM4": s.theorem4, "MODEL_SWITCH": s.model_switch,
-        "B0_GUARD": s.b0_guard,
+        "B0_GUARD": s.b0_guard, "ADAPT": s.adapt, "TEACH_INTEGRAL": s.teach == "integral",
     }  # fmt: skip
     reals = {"TS": ctrl.Ts, "S_U": P.S_u, "S_Y": P.S_y, "U_LO": ctrl.u_lo, "U_HI": ctrl.u_hi,
              "FLOOR": C.width_floor, "C_SU": C.S_u, "C_SY": C.S_y}  # fmt: skip
     macro = {"alpha_P": "ALPHA_P", "alpha_C": "ALPHA_C", "alpha_X": "ALPHA_X", "eta_bar_P": "ETA_BAR_P",
              "eta_bar_C": "ETA_BAR_C", "eta_bar_X": "ETA_BAR_X", "eps": "EPS", "K1": "K1", "Kp_X": "KP_X",
              "Ki_X": "KI_X", "switch_k": "SWITCH_K", "switch_back_steps": "SWITCH_BACK", "b0_lo": "B0_LO",
-             "b0_hi": "B0_HI", "rmse": "RMSE", "b0_offline": "B0_OFF"}  # fmt: skip
+             "b0_hi": "B0_HI", "rmse": "RMSE", "b0_offline": "B0_OFF", "leak": "LEAK", "trust_radius": "TRUST",
+             "learn_band": "LEARN_BAND", "dead_zone": "DEAD_ZONE", "noise_tau": "NOISE_TAU"}  # fmt: skip
     defines = "\n".join(
         [f"#define NC_{k} {v}" for k, v in consts.items()]
         + [f"#define NC_{k} {int(v)}" for k, v in flags.items()]
@@ -103,6 +105,7 @@ def generate(ctrl: AdaptivePredictive, dtype: str = "double") -> tuple[str, str]
         tanh="tanhf" if dtype == "float" else "tanh",
         exp="expf" if dtype == "float" else "exp",
         log1p="log1pf" if dtype == "float" else "log1p",
+        sqrt="sqrtf" if dtype == "float" else "sqrt",
     )
     return header, source
 
@@ -230,8 +233,10 @@ typedef struct {{
     real x_prev[NC_NIN], d_prev[NC_DIM];
     real secant, integral_x, sx_prev;
     int started, secant_valid, switched, good_steps;
-    long counts[10];                     /* steps, model updates, post fails P, controller updates, post fails C,
-                                            b0 rejected, switches, s on, s toggles, saturated */
+    long counts[12];                     /* steps, model updates, post fails P, controller updates, post fails C,
+                                            b0 rejected, switches, s on, s toggles, saturated, paused,
+                                            trust-region projections */
+    real noise_ms, e_last, e_f;          /* the noise estimate and the low-passed error */
     int s_prev;
     real sig[{nsig}];                       /* the signals of the last step, as in the Python loop */
     real set[NC_NSET];                   /* the numeric online settings (see the defines above) */
@@ -406,6 +411,27 @@ void narmax_ctrl_init(narmax_ctrl_state *s) {{
     fuzzy_refresh(s);
 }}
 
+/* leakage toward the offline weights, the trust region around them, the consequents' box */
+static void protect(narmax_ctrl_state *s) {{
+    if (NC_LEAK > 0)
+        for (int i = 0; i < NC_NC; i++) s->theta_c[i] -= NC_LEAK * (s->theta_c[i] - THETA_C0[i]);
+    if (NC_TRUST > 0) {{
+        real n0 = 0, n = 0;
+        for (int i = 0; i < NC_NC; i++) {{
+            real d = s->theta_c[i] - THETA_C0[i];
+            n0 += THETA_C0[i] * THETA_C0[i];
+            n += d * d;
+        }}
+        real radius = NC_TRUST * {sqrt}(n0);
+        n = {sqrt}(n);
+        if (n > radius) {{
+            for (int i = 0; i < NC_NC; i++) s->theta_c[i] = THETA_C0[i] + (s->theta_c[i] - THETA_C0[i]) * (radius / n);
+            s->counts[11]++;
+        }}
+    }}
+    fuzzy_project(s);
+}}
+
 static void update_switch(narmax_ctrl_state *s, real err) {{
     if (!s->switched && err > NC_SWITCH_K * NC_RMSE) {{
         s->switched = 1;
@@ -433,11 +459,23 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {{
     s->hist[0][R] = r_k;
     real yh1 = s->hist[1][YH];
     int started = s->started;
+    if (started) {{
+        real de = (s->hist[1][R] - y1) - s->e_last;
+        s->noise_ms += ((real)0.5 * de * de - s->noise_ms) / NC_NOISE_TAU;
+    }}
+    s->e_last = s->hist[1][R] - y1;
+    s->e_f += (s->e_last - s->e_f) / NC_NOISE_TAU;
+    int learn = NC_ADAPT;
+    real noise = {sqrt}(s->noise_ms);
+    /* soft dead zone (Theorem 4 slows while the low-passed error is within the noise); pause on large errors */
+    real nf = NC_DEAD_ZONE * noise / {sqrt}((real)2 * NC_NOISE_TAU), nf2 = nf * nf, ef2 = s->e_f * s->e_f;
+    real soft = nf2 > 0 ? ef2 / (ef2 + nf2) : (real)1;
+    int quiet = NC_LEARN_BAND > 0 && {fabs}(s->e_last) > NC_LEARN_BAND * NC_RMSE;
 
     /* 1. model update (Theorem 2) and the model switch */
     real e_p = yh1 - y1, yh1_post = yh1;
     if (started && NC_MODEL_SWITCH) update_switch(s, {fabs}(e_p));
-    if (started && NC_ADAPT_MODEL) {{
+    if (started && learn && NC_ADAPT_MODEL) {{
         real *g = GP(s, 1), old[NC_NP], b0;
         real bound = (real)2 / (dot(g, g, NC_NP) + NC_EPS);
         real eta = rmin(NC_ETA_BAR_P, NC_ALPHA_P * bound);
@@ -458,7 +496,7 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {{
 
     /* 2. controller update (Theorem 3) */
     real r1 = s->hist[1][R];
-    int check_c = started && NC_ADAPT_CONTROLLER;
+    int check_c = started && learn && NC_ADAPT_CONTROLLER && !quiet;
     if (check_c) {{
         real e_c = (NC_ERROR_PLANT ? y1 : yh1) - r1, *g = HY(s, 1);
         real bound = (real)2 / (dot(g, g, NC_NC) + NC_EPS);
@@ -512,12 +550,18 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {{
         for (int q = 1; q <= NC_CQ; q++) acc += gd[NC_CP + q] * NC_C_SU * (NC_HIST_APPLIED ? HU(s, q) : HF(s, q))[i];
         du_dw[i] = acc;
     }}
-    if (NC_THEOREM4 && sw && started) {{
-        real bound = (real)2 / (dot(du_dw, du_dw, NC_NC) + NC_EPS);
-        real eta = rmin(NC_ETA_BAR_X, NC_ALPHA_X * bound);
-        for (int i = 0; i < NC_NC; i++) s->theta_c[i] += eta * u_x * du_dw[i];
-        fuzzy_project(s);
+    if (NC_THEOREM4 && sw && started && learn) {{
+        if (quiet) {{
+            s->counts[10]++;
+        }} else {{
+            /* through the integral the teaching signal is itself integrated: the bound is 1 / |g|^2, not 2 */
+            real teach = NC_TEACH_INTEGRAL ? s->integral_x : u_x;
+            real bound = (NC_TEACH_INTEGRAL ? (real)1 : (real)2) / (dot(du_dw, du_dw, NC_NC) + NC_EPS);
+            real eta = rmin(NC_ETA_BAR_X, NC_ALPHA_X * soft * bound);
+            for (int i = 0; i < NC_NC; i++) s->theta_c[i] += eta * teach * du_dw[i];
+        }}
     }}
+    if (started && NC_ADAPT && (NC_THEOREM4 || NC_ADAPT_CONTROLLER)) protect(s);
 
     /* 7. predict yhat_k (30) and advance the sensitivities */
     s->hist[0][U] = u;
@@ -566,7 +610,12 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {{
         for (int i = 0; i < NC_NP; i++) a += s->theta_p[i];
         for (int i = 0; i < NC_NC; i++) b += s->theta_c[i];
         sig[11] = a; sig[12] = b;
+        a = 0;
+        for (int i = 0; i < NC_NC; i++) a += (s->theta_c[i] - THETA_C0[i]) * (s->theta_c[i] - THETA_C0[i]);
+        sig[16] = {sqrt}(a);
     }}
+    sig[17] = noise;
+    sig[18] = learn && !quiet;
     return u;
 }}
 """

@@ -135,16 +135,19 @@ def comparison_figure(runs: list[tuple[str, dict]], detail: tuple[float, float] 
 
 
 def case3_figure(tr: dict, title: str) -> Figure:
-    """Fig. 3: sums of W_P and W_C, tracking, model error, u_X, total u."""
+    """Fig. 3: sums of W_P and W_C, tracking, model error, u_X, total u; and how far learning took W_C."""
     t = tr["t"]
-    fig, axes = plt.subplots(3, 2, figsize=(10, 8), layout="constrained", sharex=True)
+    fig, axes = plt.subplots(4, 2, figsize=(10, 10), layout="constrained", sharex=True)
+    e = tr["r"] - tr["y"]
     panels = [
         ("(a) $\\sum W_P$", tr["ctrl_W_P_sum"]),
         ("(b) $\\sum W_C$", tr["ctrl_W_C_sum"]),
-        ("(c) $e_k = r_k - y_k$ [V]", tr["r"] - tr["y"]),
+        ("(c) $e_k = r_k - y_k$ [V]", e),
         ("(d) $\\hat y_k - y_k$ [V]", tr["ctrl_yhat"] - tr["y"]),
         ("(e) $u_X$", tr["ctrl_u_X"] * tr["ctrl_s"]),
         ("(f) total $u$", tr["u"]),
+        ("(g) $|W_C - W_{C,offline}|$", tr.get("ctrl_dist_C", np.zeros_like(t))),
+        ("(h) $\\sum |e_k|$", np.cumsum(np.abs(np.nan_to_num(e)))),
     ]
     for ax, (name, v) in zip(axes.ravel(), panels, strict=True):
         ax.plot(t, v, lw=0.8)

@@ -67,7 +67,8 @@ def find_runs(folders: list[Path]) -> list[Run]:
                 continue  # an offline stage trained along the way, or an unfinished run
             m = json.loads(mf.read_text())
             ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case=", "duration="))]
-            label = f"{m['case']} Ts={m['Ts']:g}" + (f" ({', '.join(ov)})" if ov else "")
+            preset = next((o[5:] for o in _overrides(folder) if o.startswith("case=")), m["case"])  # case3_paper
+            label = f"{preset} Ts={m['Ts']:g}" + (f" ({', '.join(ov)})" if ov else "")
             kv = dict(o.split("=", 1) for o in _overrides(folder) if "=" in o and not o.startswith("hydra."))
             with np.load(folder / "trajectory.npz") as z:
                 runs.append(Run(folder, label, m, {k: z[k] for k in z.files}, kv))

@@ -33,21 +33,29 @@ def load(cache: Path, *overrides: str, small: bool = True):
 def test_batched_equals_one_by_one(tmp_path, cache):
     """With the default offline stage (a badly trained small one makes the loop nearly chaotic, where
     last-bit differences between NumPy's and C's summation orders grow)."""
-    cfgs = [load(cache, "case.K1=0.05", small=False), load(cache, "case.alpha_C=0.2", "case.alpha_P=0.05", small=False),
-            load(cache, "case.Ki_X=20", "case.switch_k=3", small=False)]  # fmt: skip
-    results, wall = batch.run_batch(cfgs, tmp_path / "c")
-    for c, r in zip(cfgs, results, strict=True):
-        m = run_online(c, tmp_path / "single")
-        assert r["sum_abs_e"] == pytest.approx(m["sum_abs_e"], rel=1e-9)
-        assert r["max_abs_e_after_first_period"] == pytest.approx(m["max_abs_e_after_first_period"], rel=1e-9)
-        assert r["u_max"] == pytest.approx(m["u_max"], rel=1e-9)
-    assert results[0]["sum_abs_e"] != results[1]["sum_abs_e"] and wall > 0
+    robust = [
+        load(cache, "case.alpha_X=0.1", small=False),
+        load(cache, "case.leak=3e-3", "case.Ki_X=20", small=False),
+        load(cache, "case.trust_radius=0.01", "case.dead_zone=1", "case.learn_band=0.5", small=False),
+    ]
+    paper = [load(cache, "case=case3_paper", "case.K1=0.05", small=False),
+             load(cache, "case=case3_paper", "case.alpha_C=0.2", "case.alpha_P=0.05", small=False),
+             load(cache, "case=case3_paper", "case.Ki_X=20", "case.switch_k=3", small=False)]  # fmt: skip
+    for cfgs in (robust, paper):
+        results, wall = batch.run_batch(cfgs, tmp_path / "c")
+        for c, r in zip(cfgs, results, strict=True):
+            m = run_online(c, tmp_path / "single")
+            assert r["sum_abs_e"] == pytest.approx(m["sum_abs_e"], rel=1e-9)
+            assert r["max_abs_e_after_first_period"] == pytest.approx(m["max_abs_e_after_first_period"], rel=1e-9)
+            assert r["u_max"] == pytest.approx(m["u_max"], rel=1e-9)
+        assert results[0]["sum_abs_e"] != results[1]["sum_abs_e"] and wall > 0
 
 
 @pytest.mark.parametrize(
     "other,why",
     [(["seed=1"], "offline stage differs"), (["scenario=mismatch"], "plant changes differ"),
-     (["case.predictive=pi"], "case.predictive differs"), (["case=pi"], "case=case3")],
+     (["case.predictive=p"], "case.predictive differs"), (["case.teach=u_X"], "case.teach differs"),
+     (["case=pi"], "case=case3")],
 )  # fmt: skip
 def test_what_cannot_share_a_batch_is_refused(tmp_path, cache, other, why):
     with pytest.raises(ConfigError, match=why):
@@ -56,7 +64,7 @@ def test_what_cannot_share_a_batch_is_refused(tmp_path, cache, other, why):
 
 def test_run_batch_command(tmp_path, cache):
     out = tmp_path / "out"
-    p = cli("run-batch", *SMALL, f"cache_dir={cache}", "duration=0.1", "case.K1=0.05,0.1", "case.alpha_C=0.1,0.2",
+    p = cli("run-batch", *SMALL, f"cache_dir={cache}", "duration=0.1", "case.alpha_X=0.1,0.3", "case.leak=1e-3,3e-3",
             "--out", str(out), cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     jobs = [json.loads(f.read_text()) for f in out.glob("*/metrics.json")]

@@ -62,7 +62,7 @@ def test_default_run_is_case3_with_its_offline_stage(tmp_path):
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((run_dir / "metrics.json").read_text())
     assert m["case"] == "case3" and m["scenario"] == "paper" and m["steps_completed"] == 500
-    assert m["controller"]["model_updates"] > 0 and "sum|e|" in p.stdout + p.stderr
+    assert m["controller"]["theorem4_updates"] > 0 and "sum|e|" in p.stdout + p.stderr
     assert len(list(cache.glob("*/plant_model.pt"))) == 1
     again = cli("run-online", *small, "duration=0.05", f"cache_dir={cache}", f"hydra.run.dir={tmp_path / 'r2'}",
                 cwd=tmp_path)  # fmt: skip

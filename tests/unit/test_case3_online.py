@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from narmax_ctrl.closed_loop import TimeGrid, run
+from narmax_ctrl.controllers import Observation
 from narmax_ctrl.models import FuzzyController, NarxPlant
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
 from narmax_ctrl.plants import BuckConverter
@@ -40,7 +41,7 @@ def replay_inputs(traj):
 
 
 def test_without_adaptation_and_correction_it_is_the_offline_controller():
-    s = Case3Settings(adapt_model=False, adapt_controller=False, switch_s=False, K1=0.0, model_switch=False)
+    s = Case3Settings.paper(adapt_model=False, adapt_controller=False, switch_s=False, K1=0.0, model_switch=False)
     c3, traj, _, ctrl = closed_loop(s)
     with torch.no_grad():
         u_offline = ctrl(replay_inputs(traj)).clamp(-1.0, 1.0).numpy()
@@ -49,7 +50,7 @@ def test_without_adaptation_and_correction_it_is_the_offline_controller():
 
 
 def test_switch_s_keeps_the_correction_when_the_model_predicts_it_helps():
-    s = Case3Settings(adapt_model=False, adapt_controller=False, model_switch=False, K1=0.05)
+    s = Case3Settings.paper(adapt_model=False, adapt_controller=False, model_switch=False, K1=0.05)
     c3, traj, model, _ = closed_loop(s)
     names = c3.signal_names
     uF, uX, sw = (traj.signals[:, names.index(k)] for k in ("u_F", "u_X", "s"))
@@ -70,7 +71,7 @@ def test_switch_s_keeps_the_correction_when_the_model_predicts_it_helps():
 
 
 def test_learning_rates_respect_their_bounds_and_counters_add_up():
-    s = Case3Settings(alpha_P=0.2, alpha_C=0.05, eta_bar_P=10.0, eta_bar_C=10.0, K1=0.05)
+    s = Case3Settings.paper(alpha_P=0.2, alpha_C=0.05, eta_bar_P=10.0, eta_bar_C=10.0, K1=0.05)
     c3, traj, _, _ = closed_loop(s)
     names = c3.signal_names
     sig = {k: traj.signals[1:, names.index(k)] for k in ("eta_P", "bound_P", "eta_C", "bound_C")}
@@ -88,3 +89,63 @@ def test_settings_are_checked():
         Case3Settings(alpha_C=1.0).check()
     with pytest.raises(ValueError, match="plant_jacobian"):
         Case3Settings(plant_jacobian="secant").check()
+
+
+# -- robust online learning (the default line: PI-type correction teaching C_F, Theorem 4) -----------------
+def test_adapt_false_freezes_every_update():
+    """`adapt=False` on top of every update switched on: no weight moves, no update is counted."""
+    s = Case3Settings(adapt=False, adapt_model=True, adapt_controller=True, theorem4=True)
+    c3, traj, _, _ = closed_loop(s)
+    assert np.array_equal(c3.P.theta, c3.thP0) and np.array_equal(c3.C.theta, c3.thC0)
+    c = c3.summary()
+    assert c["model_updates"] == c["controller_updates"] == c["theorem4_updates"] == 0
+    assert np.all(traj.signals[:, c3.signal_names.index("learning")] == 0)
+
+
+def test_trust_region_holds_every_step():
+    s = Case3Settings(leak=0.0, learn_band=0.0, alpha_X=0.9, trust_radius=1e-3)
+    c3, traj, _, _ = closed_loop(s)
+    dist = traj.signals[:, c3.signal_names.index("dist_C")]
+    radius = 1e-3 * np.linalg.norm(c3.thC0)
+    assert dist.max() <= radius * (1 + 1e-9) and c3.summary()["trust_projections"] > 0
+
+
+def test_leakage_pulls_toward_the_offline_weights():
+    """With the teacher silenced (no integral action), the leakage alone decays a displacement geometrically."""
+    s = Case3Settings(Ki_X=0.0, Kp_X=0.0, leak=0.01, learn_band=0.0)
+    model, ctrl = models()
+    c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
+    c3.C.theta[-ctrl.M :] += 0.01  # displace the consequents
+    c3.C.refresh()
+    start = np.linalg.norm(c3.C.theta - c3.thC0)
+    plant, ref = BuckConverter(Ts), Sine()
+    y = plant.reset()
+    for k in range(101):  # the first step only starts the histories; 100 leaking steps follow
+        y = plant.step(c3.step(Observation(k, k * Ts, float(ref(np.array([(k + 1) * Ts]))[0]), 0.0, y, (), 0.0)))
+    assert np.linalg.norm(c3.C.theta - c3.thC0) == pytest.approx(start * 0.99**100, rel=1e-9)
+
+
+def test_learning_pauses_outside_the_band():
+    s = Case3Settings(learn_band=1e-6)  # every error is "too large": nothing is learned
+    c3, _, _, _ = closed_loop(s)
+    c = c3.summary()
+    assert c["theorem4_updates"] == 0 and c["paused"] == N - 1
+
+
+def test_noise_estimate_reads_white_noise():
+    """The running estimate sqrt(mean((e_k - e_{k-1})^2) / 2) of a noisy measurement is near its std."""
+    s = Case3Settings(adapt=False, noise_tau=200)
+    model, ctrl = models()
+    c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
+    plant = BuckConverter(Ts, noise_std=0.05, seed=1)
+    traj = run(plant, c3, Sine(), TimeGrid(Ts, Ts, 3000 * Ts), -1.0, 1.0, 1e3)
+    noise = traj.signals[1000:, c3.signal_names.index("noise")]
+    assert np.median(noise) == pytest.approx(0.05, rel=0.2)
+
+
+def test_switch_s_and_theorem4_exclude_each_other():
+    with pytest.raises(ValueError, match="switch_s and theorem4"):
+        Case3Settings(switch_s=True, theorem4=True).check()
+    Case3Settings(switch_s=True, theorem4=True, adapt=False).check()  # frozen: nothing is taught
+    with pytest.raises(ValueError, match="teach"):
+        Case3Settings(teach="all").check()

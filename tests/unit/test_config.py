@@ -1,5 +1,7 @@
 """Composition through Hydra's compose API, schema errors, and range checks."""
 
+import dataclasses
+
 import pytest
 from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
@@ -8,6 +10,7 @@ from omegaconf import OmegaConf
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl.config import BuckCfg, Case1Cfg, ConfigError, RunOnlineConfig, validate
 from narmax_ctrl.experiment import make_case3, make_controller, make_plant, make_reference
+from narmax_ctrl.online import Case3Settings
 
 
 def load(*overrides: str) -> RunOnlineConfig:
@@ -38,10 +41,21 @@ def test_case1_config_builds_the_papers_controller():
     assert ctrl.K1[0] == (0.0476, 0.9348)
 
 
+def test_case3_presets_match_their_settings():
+    """`case=case3` is `Case3Settings()`, `case=case3_paper` is `Case3Settings.paper()`: one source of values."""
+    for preset, expected in (("case3", Case3Settings()), ("case3_paper", Case3Settings.paper())):
+        case = load(f"case={preset}").case
+        for f in dataclasses.fields(Case3Settings):
+            got = getattr(case, f.name)
+            assert (tuple(got) if f.name == "b0_band" else got) == getattr(expected, f.name), (preset, f.name)
+
+
 @pytest.mark.parametrize(
     "override,message",
     [("case.alpha_P=1.5", "case.alpha_P must lie in"), ("case.predictive=pid", "case.predictive must be one of"),
-     ("case.b0_band=[2.0,3.0]", "case.b0_band must be")],
+     ("case.b0_band=[2.0,3.0]", "case.b0_band must be"), ("case.leak=-1", "case.leak must be >= 0"),
+     ("case.switch_s=true", "case.switch_s and theorem4 exclude each other"),
+     ("case.teach=all", "case.teach must be one of")],
 )  # fmt: skip
 def test_case3_settings_are_checked_before_any_training(tmp_path, override, message):
     with pytest.raises(ConfigError, match=message):

@@ -46,14 +46,28 @@ def loop(controller):
     return run(BuckConverter(Ts), controller, Sine(), TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
 
 
+PAPER = Case3Settings.paper
 VARIANTS = [
     {},
-    {"predictive": "pi", "switch_s": False},
-    {"plant_jacobian": "difference"},
-    {"theorem4": True},
-    {"ctrl_hist": "u_F", "controller_error": "model"},
-    {"adapt_model": False, "b0_guard": False, "switch_k": 1.0, "switch_back_steps": 5},
+    {"teach": "u_X", "alpha_X": 0.1, "leak": 0.0},
+    {"trust_radius": 0.005, "leak": 0.0},
+    {"dead_zone": 2.0, "learn_band": 0.2, "noise_tau": 50},
+    {"adapt": False},
+    {"adapt_controller": True, "adapt_model": True, "leak": 3e-3},
+    PAPER(),
+    PAPER(predictive="pi", switch_s=False),
+    PAPER(plant_jacobian="difference"),
+    PAPER(theorem4=True, switch_s=False),
+    PAPER(ctrl_hist="u_F", controller_error="model"),
+    PAPER(adapt_model=False, b0_guard=False, switch_k=1.0, switch_back_steps=5),
 ]
+
+
+def _name(s) -> str:
+    """A test id: the changed keys (from the defaults, or from the paper preset)."""
+    if isinstance(s, dict):
+        return ",".join(f"{k}={v}" for k, v in s.items()) or "default"
+    return ",".join(["paper", *(f"{k}={v}" for k, v in s.__dict__.items() if getattr(PAPER(), k) != v)])
 
 
 def test_double_matches_the_python_loop_in_closed_loop(tmp_path, case3):
@@ -65,10 +79,11 @@ def test_double_matches_the_python_loop_in_closed_loop(tmp_path, case3):
     assert np.ptp(py.u) > 0.1  # the controller is doing something
 
 
-@pytest.mark.parametrize("settings", VARIANTS, ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "default")
+@pytest.mark.parametrize("settings", VARIANTS, ids=_name)
 def test_every_option_matches_step_by_step(tmp_path, case3, settings):
     """Lock-step on one plant: both steps see the same (r_k, y_{k-1}); u_k within 1e-9 over 1,000 steps."""
-    py, c = case3(**settings), export_c.CStep(case3(**settings), "double", build_dir=tmp_path)
+    kw = settings if isinstance(settings, dict) else settings.__dict__
+    py, c = case3(**kw), export_c.CStep(case3(**kw), "double", build_dir=tmp_path)
     plant, ref = BuckConverter(Ts), Sine()
     y, worst = plant.reset(), 0.0
     for k in range(1000):

@@ -50,7 +50,7 @@ def test_carried_sensitivities_equal_autograd_through_the_unrolled_recurrence():
     with torch.no_grad():  # a stable, plausible model: y_k ~ 1.3 y_{k-1} - 0.6 y_{k-2} + 8 u_k + ...
         model.hidden.weight.mul_(0.3)
     ctrl = FuzzyController(generator=torch.Generator().manual_seed(4)).double()
-    s = Case3Settings(adapt_model=False, adapt_controller=False, model_switch=False, b0_guard=False)
+    s = Case3Settings.paper(adapt_model=False, adapt_controller=False, model_switch=False, b0_guard=False)
     Ts, N = 1e-4, 150
     c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.1, b0_offline=10.0)
     grid = TimeGrid(Ts, Ts, N * Ts)

@@ -17,13 +17,20 @@ inputs `u_{k-1}, u_{k-2}, ...` and the carried sensitivities; all start at 0.
 4. Predictive term (3)-(4), (25): `u_X = C_X(e_{k-1})`; the switch `s` keeps
    it when the model predicts it helps.
 5. `u_k = sat(u_F + s u_X)`.
-6. Theorem 4 (24) (optional): nudge `C_F` toward the corrected control.
+6. Theorem 4 (24): the correction teaches `C_F` (feedback-error learning),
+   by default with the integral part of a PI-type `C_X` as the teacher at the
+   rate `alpha_X / |g|^2` (its path runs through an integrator), then leakage
+   toward the offline weights and the optional trust region; no controller
+   update while `|e|` is beyond the offline model's accuracy (`learn_band`).
 7. Predict `yhat_k` (30), advance the sensitivities.
 
-Everything is float64 NumPy with closed-form Jacobians (`jacobians.py`).
+Float64 throughout; the closed-form Jacobians run in compiled kernels
+(`jacobians.py`, `kernels.py`). The choices are in docs/interpretation.md.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -34,7 +41,7 @@ from .settings import Case3Settings
 
 SIGNALS = (
     "u_F", "u_X", "s", "yhat", "e_mod", "eta_P", "bound_P", "eta_C", "bound_C", "b0", "switched",
-    "W_P_sum", "W_C_sum", "post_fail_P", "post_fail_C", "b0_rejected",
+    "W_P_sum", "W_C_sum", "post_fail_P", "post_fail_C", "b0_rejected", "dist_C", "noise", "learning",
 )  # fmt: skip
 
 
@@ -99,6 +106,12 @@ class AdaptivePredictive(Controller):
                        "b0_rejected": 0, "switches": 0, "s_on": 0, "s_toggles": 0, "saturated": 0}  # fmt: skip
         self._s_prev = 0
         self._sig = np.zeros(len(SIGNALS))
+        # robust learning: the offline weights (leakage and trust region) and the noise estimate
+        self.thP0, self.thC0 = P.theta.copy(), C.theta.copy()
+        self.radius = self.s.trust_radius * float(np.linalg.norm(self.thC0))
+        self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
+        self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
+        self.counts |= {"theorem4_updates": 0, "paused": 0, "trust_projections": 0}
 
     # -- one period ------------------------------------------------------------------------------------
     def step(self, obs: Observation) -> float:
@@ -112,13 +125,26 @@ class AdaptivePredictive(Controller):
         sig = self._sig
         sig[:] = 0.0
         started = self.x_prev is not None
+        if started:
+            de = (float(self.r_hist[1]) - y1) - self.e_last
+            self.noise_ms += (0.5 * de * de - self.noise_ms) / s.noise_tau
+        self.e_last = float(self.r_hist[1]) - y1
+        self.e_f += (self.e_last - self.e_f) / s.noise_tau
+        learn = s.adapt
+        noise = math.sqrt(self.noise_ms)
+        # soft dead zone: Theorem 4's rate shrinks while the low-passed error is within what the noise alone
+        # would give it (std sigma / sqrt(2 tau))
+        nf2, ef2 = (s.dead_zone * noise * self.dz_scale) ** 2, self.e_f * self.e_f
+        soft = ef2 / (ef2 + nf2) if nf2 > 0 else 1.0
+        # learning pauses while the error is beyond what the offline model's accuracy can explain
+        quiet = s.learn_band > 0 and abs(self.e_last) > s.learn_band * self.rmse
 
         # 1. model update (Theorem 2) and the model switch ------------------------------------------
         e_P = yh1 - y1
         yh1_post = yh1  # yhat_{k-1} under the (possibly updated) model
         if started and s.model_switch:
             self._update_switch(abs(e_P))
-        if started and s.adapt_model:
+        if started and learn and s.adapt_model:
             g = self.GP[1]
             bound = 2.0 / (g @ g + s.eps)
             eta = min(s.eta_bar_P, s.alpha_P * bound)
@@ -140,7 +166,7 @@ class AdaptivePredictive(Controller):
 
         # 2. controller update (Theorem 3) ---------------------------------------------------------
         r1 = float(self.r_hist[1])
-        check_C = started and s.adapt_controller
+        check_C = started and learn and s.adapt_controller and not quiet
         if check_C:
             e_C = (y1 if s.controller_error == "plant" else yh1) - r1
             g = self.HY[1]
@@ -192,10 +218,18 @@ class AdaptivePredictive(Controller):
         # 6. Theorem 4: C_F toward the corrected control ---------------------------------------------
         rec = self.HU if s.ctrl_hist == "applied" else self.HF  # eq. (36) through the recursive inputs
         du_dW = gth + (gd[C.p + 1 :] * C.S_u) @ rec[1 : C.q + 1]
-        if s.theorem4 and sw and started:
-            bound = 2.0 / (du_dW @ du_dW + s.eps)
-            C.theta += min(s.eta_bar_X, s.alpha_X * bound) * u_X * du_dW
-            C.project()
+        if s.theorem4 and sw and started and learn:
+            if quiet:
+                self.counts["paused"] += 1
+            else:
+                # through the integral the teaching signal is itself integrated: the quasi-static loop of
+                # feed-forward and integral is stable for eta |g|^2 < 1 (Jury), not the static map's 2
+                teach, path = (u_X, 2.0) if s.teach == "u_X" else (self.integral_X, 1.0)
+                bound = path / (du_dW @ du_dW + s.eps)
+                C.theta += min(s.eta_bar_X, s.alpha_X * soft * bound) * teach * du_dW
+                self.counts["theorem4_updates"] += 1
+        if started and s.adapt and (s.theorem4 or s.adapt_controller):
+            self._protect()  # every period, also while learning pauses
 
         # 7. predict yhat_k (30) and advance the sensitivities ---------------------------------------
         self.u_hist[0], self.uF_hist[0] = u, u_F
@@ -222,6 +256,8 @@ class AdaptivePredictive(Controller):
         sig[9] = gx[self.i_u0] * P.S_u  # b0 at the new regressor
         sig[10] = float(self.switched)
         sig[11], sig[12] = float(P.theta.sum()), float(C.theta.sum())
+        sig[16] = float(np.linalg.norm(C.theta - self.thC0))
+        sig[17], sig[18] = noise, float(learn and not quiet)
         return u
 
     # -- helpers ---------------------------------------------------------------------------------------
@@ -235,6 +271,19 @@ class AdaptivePredictive(Controller):
         return x.copy()
 
     _sX_prev: float = 0.0
+
+    def _protect(self) -> None:
+        """Leakage toward the offline weights, the trust region, the consequents' box (after a C_F step)."""
+        s, C = self.s, self.C
+        if s.leak > 0:
+            C.theta -= s.leak * (C.theta - self.thC0)
+        if self.radius > 0:
+            dev = C.theta - self.thC0
+            n = float(np.sqrt(dev @ dev))
+            if n > self.radius:
+                C.theta[:] = self.thC0 + dev * (self.radius / n)
+                self.counts["trust_projections"] += 1
+        C.project()
 
     def _update_switch(self, err: float) -> None:
         """Step 4: to (28) when the recurrent model is far off, back to (30) after enough good steps."""

@@ -1,0 +1,68 @@
+"""Robust online learning on the trained offline stage: each protection against the failure it prevents.
+
+The failures are real ones of the unprotected feedback-error learning (Theorem 4), found on the
+default offline stage of seed 1 (paper scenario): without leakage the learned feed-forward bursts
+within 1.5 s; the leakage or the trust region keeps it bounded; the 30 s run does not drift.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl.experiment import run_online
+
+pytestmark = pytest.mark.slow
+HALF = 5000  # samples in half a second on the 1e-4 reporting grid
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("cache")
+
+
+def run(tmp_path: Path, cache: Path, *overrides: str) -> tuple[dict, np.ndarray]:
+    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false", *overrides]
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
+    out = tmp_path / "_".join(o.replace("=", "-") for o in overrides)
+    m = run_online(cfg, out)
+    e = np.abs(np.load(out / "trajectory.npz")["e"])
+    return m, e.reshape(-1, HALF).sum(axis=1)
+
+
+def test_leakage_and_trust_region_stop_the_burst(tmp_path, cache):
+    _, bare = run(tmp_path, cache, "seed=1", "duration=1.5", "case.leak=0")
+    assert bare[2] > 20 * bare[0]  # the failure: the unprotected learning bursts (2.8, 34, 178 measured)
+    for protection in ("case.leak=1e-3", "case.trust_radius=0.01"):
+        extra = () if protection == "case.leak=1e-3" else ("case.leak=0",)
+        m, halves = run(tmp_path, cache, "seed=1", "duration=1.5", protection, *extra)
+        assert halves.max() < 1.5 * halves.min() + 1.0, protection  # bounded: no half-second sum runs away
+        assert m["sum_abs_e"] < 0.1 * bare.sum() and m["u_saturated_fraction"] == 0.0
+
+
+def test_default_learning_does_not_drift_over_30_s(tmp_path, cache):
+    """Ten periods of the load uncertainty: the last 3 s no worse than 1.5x the first, no burst."""
+    m, halves = run(tmp_path, cache, "seed=1", "duration=30")
+    threes = halves.reshape(-1, 6).sum(axis=1)
+    assert not m["diverged"] and threes[-1] <= 1.5 * threes[0]
+    assert halves[1:].max() <= 3 * halves[1:].min()
+
+
+def test_learning_beats_the_frozen_controller_and_the_paper_preset(tmp_path, cache):
+    on, _ = run(tmp_path, cache, "seed=1", "duration=1")
+    off, _ = run(tmp_path, cache, "seed=1", "duration=1", "case.adapt=false")
+    paper, _ = run(tmp_path, cache, "seed=1", "duration=1", "case=case3_paper")
+    assert on["sum_abs_e"] < 0.2 * off["sum_abs_e"] and on["max_abs_e_after_first_period"] < 0.005
+    assert on["sum_abs_e"] < 0.1 * paper["sum_abs_e"]
+    assert on["controller"]["theorem4_updates"] > 0 and off["controller"]["theorem4_updates"] == 0
+
+
+def test_dead_zone_keeps_learning_no_worse_than_off_in_heavy_noise(tmp_path, cache):
+    noisy = ("plant.noise_std=0.05", "duration=3")
+    off, _ = run(tmp_path, cache, *noisy, "case.adapt=false")
+    on, _ = run(tmp_path, cache, *noisy, "case.dead_zone=1")
+    assert on["sum_abs_e"] <= off["sum_abs_e"]
