@@ -79,6 +79,8 @@ def test_plain_install_ships_the_configs(tmp_path):
     )  # fmt: skip
     assert pip.returncode == 0, pip.stderr
     assert (target / "narmax_ctrl" / "conf" / "case" / "case1.yaml").is_file()
+    for c_file in ("narmax_ctrl.c", "narmax_ctrl.h", "batch_buck.c"):  # the C sources ship as package data
+        assert (target / "narmax_ctrl" / "csrc" / c_file).is_file(), c_file
     env = os.environ | {"PYTHONPATH": str(target)}
     where = subprocess.run(
         [sys.executable, "-c", "import narmax_ctrl.conf as c; print(c.__file__)"],

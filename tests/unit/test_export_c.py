@@ -114,10 +114,12 @@ def test_float_stays_within_its_tolerance(tmp_path, case3):
 
 
 def test_library_is_self_contained_and_static(tmp_path, case3):
-    h, c = export_c.write(case3(), tmp_path)
-    src = c.read_text() + h.read_text()
+    export_c.write(case3(), tmp_path)
+    src = "".join(f.read_text() for f in tmp_path.glob("narmax_ctrl*.[ch]"))
     includes = {line.split()[1] for line in src.splitlines() if line.startswith("#include")}
-    assert includes == {"<math.h>", "<stddef.h>", '"narmax_ctrl.h"'}
+    generated = {'"narmax_ctrl_config.h"', '"narmax_ctrl_weights.h"'}
+    assert includes == {"<math.h>", "<stddef.h>", '"narmax_ctrl.h"', *generated}
+    assert "{fabs}" not in src and "{{" not in src  # no template left
     assert "malloc" not in src and "printf" not in src
     lib = ctypes.CDLL(str(export_c.compile_shared(tmp_path)))  # -Wall -Wextra -Werror
     lib.narmax_ctrl_state_size.restype = ctypes.c_size_t

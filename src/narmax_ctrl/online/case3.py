@@ -43,6 +43,10 @@ SIGNALS = (
     "u_F", "u_X", "s", "yhat", "e_mod", "eta_P", "bound_P", "eta_C", "bound_C", "b0", "switched",
     "W_P_sum", "W_C_sum", "post_fail_P", "post_fail_C", "b0_rejected", "dist_C", "noise", "learning",
 )  # fmt: skip
+# the slots of `signals()` by name (the exported C step calls them NC_SIG_<NAME>)
+(SIG_U_F, SIG_U_X, SIG_S, SIG_YHAT, SIG_E_MOD, SIG_ETA_P, SIG_BOUND_P, SIG_ETA_C, SIG_BOUND_C, SIG_B0, SIG_SWITCHED,
+ SIG_W_P_SUM, SIG_W_C_SUM, SIG_POST_FAIL_P, SIG_POST_FAIL_C, SIG_B0_REJECTED, SIG_DIST_C, SIG_NOISE,
+ SIG_LEARNING) = range(len(SIGNALS))  # fmt: skip
 
 
 class AdaptivePredictive(Controller):
@@ -155,14 +159,14 @@ class AdaptivePredictive(Controller):
             if s.b0_guard and not lo * self.b0_offline <= b0 * P.S_u <= hi * self.b0_offline:
                 P.theta[:] = old  # the update would move the control direction out of its band
                 self.counts["b0_rejected"] += 1
-                sig[15] = 1.0
+                sig[SIG_B0_REJECTED] = 1.0
             else:
                 yh1_post = y_post
                 self.counts["model_updates"] += 1
                 if abs(y_post - y1) >= abs(e_P):
                     self.counts["post_fail_P"] += 1
-                    sig[13] = 1.0
-            sig[5], sig[6] = eta, bound
+                    sig[SIG_POST_FAIL_P] = 1.0
+            sig[SIG_ETA_P], sig[SIG_BOUND_P] = eta, bound
 
         # 2. controller update (Theorem 3) ---------------------------------------------------------
         r1 = float(self.r_hist[1])
@@ -175,7 +179,7 @@ class AdaptivePredictive(Controller):
             C.theta -= eta * e_C * g
             C.project()
             self.counts["controller_updates"] += 1
-            sig[7], sig[8] = eta, bound
+            sig[SIG_ETA_C], sig[SIG_BOUND_C] = eta, bound
 
         # 3. u_F from the reference feed-forward and the recursive inputs (31); and u_{k-1} recomputed
         # with the new W_C on its old inputs, for the a-posteriori check
@@ -196,7 +200,7 @@ class AdaptivePredictive(Controller):
             before = abs(yh1_post - r1)
             if abs(P(x) - r1) >= before and before > 0:
                 self.counts["post_fail_C"] += 1
-                sig[14] = 1.0
+                sig[SIG_POST_FAIL_C] = 1.0
         if s.switch_s:
             xs = self._regressor(u_1, measured=True)
             yh_1 = P(xs)
@@ -252,12 +256,13 @@ class AdaptivePredictive(Controller):
         self.x_prev, self.d_prev = x, d
         self._sX_prev = sw * u_X
         self._bookkeeping(sw, saturated)
-        sig[0], sig[1], sig[2], sig[3], sig[4] = u_F, u_X, sw, yh, e_P if started else 0.0
-        sig[9] = gx[self.i_u0] * P.S_u  # b0 at the new regressor
-        sig[10] = float(self.switched)
-        sig[11], sig[12] = float(P.theta.sum()), float(C.theta.sum())
-        sig[16] = float(np.linalg.norm(C.theta - self.thC0))
-        sig[17], sig[18] = noise, float(learn and not quiet)
+        sig[SIG_U_F], sig[SIG_U_X], sig[SIG_S], sig[SIG_YHAT] = u_F, u_X, sw, yh
+        sig[SIG_E_MOD] = e_P if started else 0.0
+        sig[SIG_B0] = gx[self.i_u0] * P.S_u  # b0 at the new regressor
+        sig[SIG_SWITCHED] = float(self.switched)
+        sig[SIG_W_P_SUM], sig[SIG_W_C_SUM] = float(P.theta.sum()), float(C.theta.sum())
+        sig[SIG_DIST_C] = float(np.linalg.norm(C.theta - self.thC0))
+        sig[SIG_NOISE], sig[SIG_LEARNING] = noise, float(learn and not quiet)
         return u
 
     # -- helpers ---------------------------------------------------------------------------------------

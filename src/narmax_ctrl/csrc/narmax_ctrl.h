@@ -1,0 +1,54 @@
+/* narmax_ctrl: the adaptive Case 3 controller (two-stage neural-fuzzy predictive control), exported by
+ * narmax-ctrl. C99, no dynamic memory, nothing from libc beyond math.h.
+ *
+ *   narmax_ctrl_state s;            all state: put it in static memory
+ *   narmax_ctrl_init(&s);           once, before the first period
+ *   u = narmax_ctrl_step(&s, r, y); every period Ts: r = target of the next output sample,
+ *                                   y = the output measured now; returns the input to hold until the next call
+ */
+#ifndef NARMAX_CTRL_H
+#define NARMAX_CTRL_H
+#include <stddef.h>
+
+#include "narmax_ctrl_config.h"  /* generated: sizes, options, settings, signal slots */
+
+/* event counters in narmax_ctrl_state.counts */
+enum {
+    NC_COUNT_STEPS,
+    NC_COUNT_MODEL_UPDATES,
+    NC_COUNT_POST_FAIL_P,
+    NC_COUNT_CONTROLLER_UPDATES,
+    NC_COUNT_POST_FAIL_C,
+    NC_COUNT_B0_REJECTED,
+    NC_COUNT_SWITCHES,
+    NC_COUNT_S_ON,
+    NC_COUNT_S_TOGGLES,
+    NC_COUNT_SATURATED,
+    NC_COUNT_PAUSED,
+    NC_COUNT_TRUST_PROJECTIONS,
+    NC_NCOUNTS
+};
+
+typedef struct {
+    real theta_p[NC_NP];                 /* plant model weights (adapted online) */
+    real theta_c[NC_NC];                 /* fuzzy controller weights (adapted online) */
+    real inv_sig[NC_NR * NC_NM], sigmoid[NC_NR * NC_NM];
+    real hist[NC_L + 1][5];              /* lag i: applied u, u_F, measured y, predicted y, reference */
+    real sens[NC_L + 1][NC_NP + 3 * NC_NC];  /* d yhat/dW_P, d u/dW_C, d u_F/dW_C, d yhat/dW_C per lag */
+    real x_prev[NC_NIN], d_prev[NC_DIM];
+    real secant, integral_x, sx_prev;
+    int started, secant_valid, switched, good_steps;
+    long counts[NC_NCOUNTS];             /* event counters, named by the enum above */
+    real noise_ms, e_last, e_f;          /* the noise estimate and the low-passed error */
+    int s_prev;
+    real sig[NC_NSIG];                       /* the signals of the last step, as in the Python loop */
+    real set[NC_NSET];                   /* the numeric online settings (see the defines above) */
+} narmax_ctrl_state;
+
+void narmax_ctrl_init(narmax_ctrl_state *s);
+real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y_km1);
+size_t narmax_ctrl_state_size(void);
+real *narmax_ctrl_signals(narmax_ctrl_state *s);
+void narmax_ctrl_set(narmax_ctrl_state *s, int index, real value);  /* after init, before the first step */
+
+#endif
