@@ -7,7 +7,9 @@ turn user mistakes into one logged line and a non-zero exit.
 from __future__ import annotations
 
 import logging
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -25,6 +27,24 @@ register_configs()
 
 EXIT_USAGE = 2  # a mistake in the configuration or a part not available
 EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
+EXIT_TERMINATED = 143  # SIGTERM (what SLURM and `timeout` send), as a shell reports it
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be: every stage that keeps its partial results on Ctrl-C keeps them."""
+
+
+_terminated = False
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    global _terminated
+    _terminated = True
+    raise Terminated()
+
+
+def _stop_code() -> int:
+    return EXIT_TERMINATED if _terminated else EXIT_INTERRUPTED
 
 
 def _one_thread_in_parallel_jobs() -> None:
@@ -51,14 +71,16 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
     c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
     _one_thread_in_parallel_jobs()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return out, fn(c, out)
     except (ConfigError, CheckpointError, PermissionError) as exc:
         log.error("%s", exc)
         sys.exit(EXIT_USAGE)
     except KeyboardInterrupt:
-        log.error(interrupted, out)
-        sys.exit(EXIT_INTERRUPTED)
+        log.error(("terminated (SIGTERM): " if _terminated else "") + interrupted, out)
+        sys.exit(_stop_code())
 
 
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="run_online")
@@ -81,7 +103,9 @@ def run_online(cfg: DictConfig) -> float | None:
         out,
     )
     if m["interrupted"]:
-        sys.exit(EXIT_INTERRUPTED)
+        if _terminated:
+            log.error("terminated (SIGTERM): the partial run is in %s", out)
+        sys.exit(_stop_code())
     return m["sum_abs_e"]
 
 

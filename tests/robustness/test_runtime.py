@@ -1,4 +1,5 @@
-"""Runtime faults: divergence keeps the partial run; Ctrl-C in both commands writes what it has and exits 130."""
+"""Runtime faults: divergence keeps the partial run; Ctrl-C (exit 130) and SIGTERM (exit 143) in both commands
+write what they have."""
 
 import json
 import shutil
@@ -25,14 +26,14 @@ def test_divergence_stops_with_step_and_cause_and_keeps_the_partial_run(tmp_path
     assert (run / "figures" / "response.png").is_file() and "diverged" in p.stdout + p.stderr
 
 
-def interrupt(args, cwd, after, wait=2.0):
+def interrupt(args, cwd, after, wait=2.0, sig=signal.SIGINT):
     exe = shutil.which(args[0], path=str(Path(sys.executable).parent))
     p = subprocess.Popen([exe, *args[1:]], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     for line in p.stdout:
         if after in line:
             break
     time.sleep(wait)
-    p.send_signal(signal.SIGINT)
+    p.send_signal(sig)
     return p, p.communicate(timeout=120)[0]
 
 
@@ -44,6 +45,26 @@ def test_ctrl_c_in_run_online(tmp_path):
     m = json.loads((run / "metrics.json").read_text())
     assert m["interrupted"] and m["sum_abs_e"] is None and 0 < m["steps_completed"] < 3_000_000
     assert np.load(run / "trajectory.npz")["t"].size == 300_000
+
+
+def test_sigterm_in_run_online_is_ctrl_c_with_exit_143(tmp_path):
+    """SIGTERM (SLURM, `timeout`): the same partial results as Ctrl-C, a log line, the shell's code 143."""
+    run = tmp_path / "run"
+    args = ["run-online", "case=case1", "case.Ts=1e-5", "duration=30", "log.tensorboard=false", f"hydra.run.dir={run}"]
+    p, out = interrupt(args, tmp_path, "simulated", sig=signal.SIGTERM)
+    assert p.returncode == 143, out
+    m = json.loads((run / "metrics.json").read_text())
+    assert m["interrupted"] and m["sum_abs_e"] is None and 0 < m["steps_completed"] < 3_000_000
+    assert "SIGTERM" in out and np.load(run / "trajectory.npz")["t"].size == 300_000
+
+
+def test_sigterm_in_train_offline(tmp_path):
+    run, cache = tmp_path / "run", tmp_path / "cache"
+    p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"cache_dir={cache}"], tmp_path, "RLO with",
+                       sig=signal.SIGTERM)  # fmt: skip
+    assert p.returncode == 143, out
+    assert json.loads((run / "metrics.json").read_text())["interrupted"] and (run / "plant_model.pt").is_file()
+    assert not list(cache.glob("*/plant_model.pt"))
 
 
 def test_ctrl_c_in_train_offline(tmp_path):
