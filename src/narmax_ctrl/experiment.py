@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -180,6 +182,37 @@ def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, f
         )
 
 
+#: recorded columns per reporting sample, an upper bound (t, r, y, u, u_raw, e, the states, the signals)
+TRAJECTORY_COLUMNS = 40
+#: a run may use at most this share of the machine's memory for its trajectory
+MEMORY_SHARE = 0.5
+#: plant steps above which a run is announced with its expected duration
+LONG_RUN_STEPS = 5_000_000
+
+
+def machine_memory() -> float:
+    """Physical memory of this machine [bytes] (inf where the OS does not tell)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def check_size(grid: closed_loop.TimeGrid) -> None:
+    """Refuse, before any work, a run whose trajectory cannot fit in memory; announce a long one."""
+    need = grid.n_report * TRAJECTORY_COLUMNS * 8.0
+    have = machine_memory()
+    if need > MEMORY_SHARE * have:
+        raise ConfigError(
+            f"duration = {grid.duration:g} s on a report_dt = {grid.report_dt:g} s grid is {grid.n_report:.3g} "
+            f"samples, about {need / 2**30:.3g} GiB of trajectory; this machine has {have / 2**30:.3g} GiB. "
+            "Shorten duration or coarsen report_dt"
+        )
+    steps = grid.duration / grid.sim_dt
+    if steps > LONG_RUN_STEPS:
+        log.warning("a long run: %.3g plant steps, %.3g GiB of trajectory", steps, need / 2**30)
+
+
 def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     """Run one closed-loop experiment and write its results into `out_dir`; returns the metrics."""
     validate(cfg)
@@ -189,6 +222,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         grid = closed_loop.TimeGrid(Ts, cfg.report_dt, cfg.duration)
     except ValueError as exc:
         raise ConfigError(f"report_dt: {exc}") from exc
+    check_size(grid)
     reference = make_reference(cfg.scenario.reference)
     plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)

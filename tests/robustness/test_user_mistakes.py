@@ -16,6 +16,10 @@ RUN_ONLINE = [
     (["case=case1", "case.K2=[1.0]"], "case.K2 must hold one integral gain per rule"),
     (["report_dt=3e-5"], "integer multiples"),
     (["scenario.u_min=0"], "the reference is out of reach"),  # the paper's sine with u in [0, 1]
+    (["duration=1e6"], "GiB of trajectory"),  # sizes are estimated before allocation
+    (["duration=1e5", "report_dt=1e-3"], "Shorten duration or coarsen report_dt"),
+    (["plant.history_dt=1e-9"], "plant.history_dt = 1e-09 s gives"),  # would hang
+    (["case=case3", "case.switch_s=true"], "case.switch_s and theorem4 exclude each other"),
 ]
 TRAIN_OFFLINE = [
     (["model.rlo.rho=1.5"], "model.rlo.rho must lie in [0, 1]"),

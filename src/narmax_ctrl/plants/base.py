@@ -7,6 +7,7 @@ first sample that `u_k` affects.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -21,6 +22,23 @@ class SimResult:
     u: np.ndarray  # (N,) input held on [t[k] - Ts, t[k])
     y: np.ndarray  # (N,) measured output
     x: np.ndarray  # (N, n_states)
+
+
+#: a plant's internal history may have at most this many points per period (finer only costs time)
+MAX_HISTORY_PER_PERIOD = 10_000
+
+
+def history_points(Ts: float, history_dt: float) -> int:
+    """The whole number of history points per period `Ts` for a spacing of at most `history_dt`."""
+    if not history_dt > 0:
+        raise ValueError(f"history_dt must be > 0 (got {history_dt})")
+    n = max(1, math.ceil(Ts / history_dt - 1e-9))
+    if n > MAX_HISTORY_PER_PERIOD:
+        raise ValueError(
+            f"history_dt = {history_dt:g} s gives {n:.3g} history points per period Ts = {Ts:g} s; at most "
+            f"{MAX_HISTORY_PER_PERIOD:,} are allowed (history_dt >= {Ts / MAX_HISTORY_PER_PERIOD:g})"
+        )
+    return n
 
 
 class Plant(ABC):

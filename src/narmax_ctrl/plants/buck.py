@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .base import Plant
+from .base import Plant, history_points
 from .delay import DelayedOutput
 
 INTEGRATORS = ("zoh", "solve_ivp")
@@ -128,8 +128,6 @@ class BuckConverter(Plant):
             raise ValueError(f"integrator must be one of {INTEGRATORS} (got {integrator!r})")
         if not noise_std >= 0:
             raise ValueError(f"noise_std must be >= 0 (got {noise_std})")
-        if not history_dt > 0:
-            raise ValueError(f"history_dt must be > 0 (got {history_dt})")
         if len(x0) != 2:
             raise ValueError(f"x0 must have 2 entries [i_L, v_C] (got {list(x0)})")
         params = params or BuckParams()
@@ -153,7 +151,7 @@ class BuckConverter(Plant):
         self.vin_step = None if vin_step is None else (float(vin_step[0]), float(vin_step[1]))
         self.ivp = {"method": ivp_method, "rtol": ivp_rtol, "atol": ivp_atol}
         # fine history grid: an integer number of points per period
-        self.n_sub = max(1, math.ceil(self.Ts / history_dt - 1e-9))
+        self.n_sub = history_points(self.Ts, history_dt)
         self.h = self.Ts / self.n_sub
         self._hist = DelayedOutput(self.h, self.zeta, self.tau, tau_max=2.0 * self.p.tau0, rtol=delay_rtol)
         self._step = self._step_zoh if integrator == "zoh" else self._step_ivp

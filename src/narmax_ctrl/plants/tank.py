@@ -20,7 +20,7 @@ from collections import deque
 
 import numpy as np
 
-from .base import Plant
+from .base import Plant, history_points
 
 
 class HeatedTank(Plant):
@@ -41,14 +41,14 @@ class HeatedTank(Plant):
         seed: int | None = None,
     ) -> None:
         super().__init__(Ts)
-        for name, v in (("tau", tau), ("K", K), ("history_dt", history_dt)):
+        for name, v in (("tau", tau), ("K", K)):
             if not v > 0:
                 raise ValueError(f"{name} must be > 0 (got {v})")
         if not (delay >= 0 and c >= 0 and noise_std >= 0):
             raise ValueError(f"delay, c and noise_std must be >= 0 (got {delay}, {c}, {noise_std})")
         self.tau, self.K, self.T_a, self.c, self.delay = float(tau), float(K), float(T_a), float(c), float(delay)
         self.noise_std, self.seed = float(noise_std), seed
-        self.n_sub = max(1, math.ceil(self.Ts / history_dt - 1e-9))
+        self.n_sub = history_points(self.Ts, history_dt)
         self.h = self.Ts / self.n_sub
         self.reset()
 
