@@ -40,17 +40,28 @@ def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> Path:
 
 
 def replace_folder(folder: Path, fill: Callable[[Path], None]) -> Path:
-    """Fill a temporary sibling folder, then rename it to `folder` (replacing an old one)."""
+    """Fill a temporary sibling folder, then rename it to `folder`.
+
+    An old `folder` is renamed aside before the new one moves in and deleted only after, so a kill at
+    any moment leaves either the old entry or the new one (or, between the two renames, the old one
+    hidden as `.<name>.old`). Hidden siblings left by a killed write are removed first; call it under
+    the lock that serialises writers of `folder`.
+    """
     folder.parent.mkdir(parents=True, exist_ok=True)
+    for stale in folder.parent.glob(f".{folder.name}.*"):
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
     tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
     try:
         fill(tmp)
-        if folder.exists():
-            shutil.rmtree(folder)
-        os.replace(tmp, folder)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    old = folder.with_name(f".{folder.name}.old")
+    if folder.exists():
+        os.replace(folder, old)
+    os.replace(tmp, folder)
+    shutil.rmtree(old, ignore_errors=True)
     return folder
 
 

@@ -72,6 +72,8 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
             have = ck["structure"].get(key)
             if have != want:
                 raise CheckpointError(f"{path} was trained with {key} = {have}, but the config asks for {want}")
+    if (ck.get("metrics") or {}).get("interrupted"):
+        raise CheckpointError(f"{path} is from an interrupted train-offline (a partial stage): train it again")
     if config_hash is not None and ck.get("config_hash") != config_hash:
         raise CheckpointError(
             f"{path} was made by another offline configuration (hash {ck.get('config_hash')}, "
@@ -80,8 +82,20 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
     return ck
 
 
-def restore(model: nn.Module, ck: dict) -> nn.Module:
-    """Load the checkpoint's weights into `model` (keeping the model's dtype)."""
+def restore(model: nn.Module, ck: dict, where: str = "the checkpoint") -> nn.Module:
+    """Load the checkpoint's weights into `model` (keeping the model's dtype), checked whole first:
+    the same tensors and shapes, floating point, finite."""
+    sd, want = ck.get("state_dict"), model.state_dict()
+    if not isinstance(sd, dict) or set(sd) != set(want):
+        have = sorted(sd) if isinstance(sd, dict) else type(sd).__name__
+        raise CheckpointError(f"{where} holds the weights {have}, but the model has {sorted(want)}")
+    for k, v in sd.items():
+        if not (torch.is_tensor(v) and v.is_floating_point()):
+            raise CheckpointError(f"{where}: weight {k} is not a floating-point tensor")
+        if v.shape != want[k].shape:
+            raise CheckpointError(f"{where}: weight {k} has shape {tuple(v.shape)}, the model {tuple(want[k].shape)}")
+        if not bool(torch.isfinite(v).all()):
+            raise CheckpointError(f"{where}: weight {k} is not finite")
     dtype = next(model.parameters()).dtype
-    model.load_state_dict({k: v.to(dtype) for k, v in ck["state_dict"].items()})
+    model.load_state_dict({k: v.to(dtype) for k, v in sd.items()})
     return model

@@ -19,6 +19,7 @@ import hashlib
 import json
 import logging
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -544,21 +545,43 @@ def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
     model = make_model(cfg.model)
     ctrl = make_controller(cfg.controller, cfg.model.S_u, cfg.model.S_y, u_bounds)
-    ck_m = checkpoint.load(folder / f"{PLANT_MODEL}.pt", PLANT_MODEL, model.structure(), h)
-    ck_c = checkpoint.load(folder / f"{CONTROLLER}.pt", CONTROLLER, ctrl.structure(), h)
+    files = {kind: folder / f"{kind}.pt" for kind in (PLANT_MODEL, CONTROLLER)}
+    ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, model.structure(), h)
+    ck_c = checkpoint.load(files[CONTROLLER], CONTROLLER, ctrl.structure(), h)
     mfile = folder / "metrics.json"
-    metrics = json.loads(mfile.read_text()) if mfile.is_file() else {}
-    if "model" not in metrics:  # a bare pair of checkpoints: their own metrics suffice
+    try:
+        metrics = json.loads(mfile.read_text()) if mfile.is_file() else {}
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise checkpoint.CheckpointError(f"{mfile} is unreadable or corrupt: {exc}") from exc
+    if not isinstance(metrics, dict) or metrics.get("interrupted"):
+        raise checkpoint.CheckpointError(f"{folder} holds an interrupted train-offline (a partial stage): train again")
+    if "model" not in metrics or "controller_structure" not in metrics:  # bare checkpoints: their own metrics
         metrics = {"model": ck_m["metrics"], "controller_structure": ck_c["metrics"]}
-    return OfflineResult(checkpoint.restore(model, ck_m), checkpoint.restore(ctrl, ck_c), metrics, folder, h)
+    for key, part in (("one_step_rmse", "model"), ("b0", "controller_structure")):
+        value = (metrics.get(part) or {}).get(key)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise checkpoint.CheckpointError(f"{folder}: the metrics lack a positive {part}.{key} (got {value!r})")
+    model = checkpoint.restore(model, ck_m, str(files[PLANT_MODEL]))
+    return OfflineResult(model, checkpoint.restore(ctrl, ck_c, str(files[CONTROLLER])), metrics, folder, h)
 
 
 def load_cached(cfg: TrainOfflineConfig) -> OfflineResult | None:
-    """The checkpoints of this exact offline configuration from the cache, or None when absent."""
+    """The checkpoints of this exact offline configuration from the cache, or None when absent.
+
+    An entry that is there but unusable (truncated, corrupt, partial, not a folder) is moved aside to
+    `<hash>.bad-<time>` (kept for inspection, not deleted) and reported; the caller then trains anew."""
     cache = Path(cfg.cache_dir).expanduser() / config_hash(cfg)
-    if not (cache / f"{PLANT_MODEL}.pt").is_file() or not (cache / f"{CONTROLLER}.pt").is_file():
+    if not cache.exists() and not cache.is_symlink():
         return None
-    return load_checkpoints(cfg, cache)
+    try:
+        if not cache.is_dir():
+            raise checkpoint.CheckpointError(f"{cache} is not a folder")
+        return load_checkpoints(cfg, cache)
+    except checkpoint.CheckpointError as exc:
+        aside = cache.with_name(f"{cache.name}.bad-{time.strftime('%Y%m%d-%H%M%S')}")
+        os.replace(cache, aside)
+        log.warning("offline stage: the cache entry was unusable (%s); moved to %s, training again", exc, aside)
+        return None
 
 
 def load_or_train(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:

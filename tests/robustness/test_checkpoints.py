@@ -73,3 +73,52 @@ def test_code_in_a_pickle_is_refused(tmp_path, trained):
     p = run_with(tmp_path, bad)
     refused(p, "was refused")
     assert "this must never run" not in p.stdout
+
+
+# -- checked whole before use (weights, metrics, partial stages) ------------------------------------------
+def test_non_finite_weights_are_refused(tmp_path, trained):
+    import torch
+
+    bad = tmp_path / "nan"
+    shutil.copytree(trained, bad)
+    ck = torch.load(bad / "controller.pt", weights_only=True)
+    next(iter(ck["state_dict"].values()))[0] = float("nan")
+    torch.save(ck, bad / "controller.pt")
+    refused(run_with(tmp_path, bad), "is not finite")
+
+
+def test_corrupt_metrics_are_refused(tmp_path, trained):
+    bad = tmp_path / "metrics"
+    shutil.copytree(trained, bad)
+    (bad / "metrics.json").write_text("{not json")
+    refused(run_with(tmp_path, bad), "unreadable or corrupt")
+
+
+def test_an_interrupted_stage_is_refused(tmp_path, trained):
+    import json
+
+    bad = tmp_path / "partial"
+    shutil.copytree(trained, bad)
+    (bad / "metrics.json").write_text(json.dumps({"interrupted": True, "finished": ["plant_model"]}))
+    refused(run_with(tmp_path, bad), "interrupted train-offline")
+
+
+@pytest.mark.parametrize("damage", ["truncate", "file"])
+def test_a_bad_cache_entry_is_moved_aside_and_retrained(tmp_path, trained, damage):
+    """The next normal run repairs the cache by itself: the bad entry is kept aside, a good one trained."""
+    cache = tmp_path / "cache"
+    shutil.copytree(trained.parent / "cache", cache)
+    (entry,) = [d for d in cache.iterdir() if d.is_dir() and not d.name.startswith(".")]
+    if damage == "truncate":
+        data = (entry / "plant_model.pt").read_bytes()
+        (entry / "plant_model.pt").write_bytes(data[:100])
+    else:
+        shutil.rmtree(entry)
+        entry.write_text("not a folder")
+    args = [*SMALL_OFFLINE, "duration=0.02", "log.tensorboard=false", f"cache_dir={cache}"]
+    p = cli("run-online", *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    out = p.stdout + p.stderr
+    assert p.returncode == 0 and "moved to" in out and "Traceback" not in out, out
+    assert (entry / "plant_model.pt").is_file() and list(cache.glob(f"{entry.name}.bad-*"))
+    again = cli("run-online", *args, f"hydra.run.dir={tmp_path / 'run2'}", cwd=tmp_path)
+    assert again.returncode == 0 and "reusing" in again.stdout + again.stderr
