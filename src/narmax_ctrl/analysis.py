@@ -31,7 +31,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from . import artifacts, rlo
-from .config import TsAnalysisConfig
+from .config import ConfigError, TsAnalysisConfig, validate
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)
@@ -118,6 +118,12 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     from . import plots
     from .offline import identification_data, make_plant, make_reference, model_metrics, narx_problem, rlo_settings
 
+    validate(cfg)
+    grid = cfg.ts_grid
+    if not grid or not all(isinstance(v, float | int) and math.isfinite(v) and v > 0 for v in grid):
+        raise ConfigError(f"ts_grid must be a non-empty list of periods > 0 [s] (got {list(grid)})")
+    if not (cfg.excitation_s > 0 and cfg.ubsp_factor > 1):
+        raise ConfigError(f"excitation_s must be > 0 and ubsp_factor > 1 (got {cfg.excitation_s}, {cfg.ubsp_factor})")
     artifacts.check_writable(out_dir)
     rows = []
     for Ts in sorted(cfg.ts_grid):
@@ -141,6 +147,8 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         log.info("Ts = %g: sum|e_mod| = %s", Ts, row.get("sum_abs_emod_test"))
         rows.append(row)
     ok = [r for r in rows if "mean_abs_emod_test" in r and np.isfinite(r["mean_abs_emod_test"])]
+    if not ok:
+        raise ConfigError(f"ts-analysis: identification failed at every period of ts_grid ({rows[0].get('error')})")
     ts = np.array([r["Ts"] for r in ok])
     err = np.array([r["mean_abs_emod_test"] for r in ok])
     out: dict[str, Any] = {"grid": rows, "ubsp_factor": cfg.ubsp_factor}

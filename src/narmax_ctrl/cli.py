@@ -56,7 +56,18 @@ def _one_thread_in_parallel_jobs() -> None:
         torch.set_num_threads(1)
 
 
+def _refuse_added_keys() -> None:
+    """`+key=value` adds a key the schema does not have (Hydra accepts it and it is then ignored): refuse it."""
+    added = [o for o in HydraConfig.get().overrides.task if o.startswith("+") and not o.startswith("++")]
+    added = [o for o in added if "." in o.split("=", 1)[0] and not o.lstrip("+").startswith("hydra.")]
+    if added:
+        log.error("invalid configuration: %s adds a key the schema does not have; write key=value for an existing key "
+                  "(list them with --cfg job)", added[0])  # fmt: skip
+        sys.exit(EXIT_USAGE)
+
+
 def _to_object(cfg: DictConfig):
+    _refuse_added_keys()
     try:
         return OmegaConf.to_object(cfg)
     except OmegaConfBaseException as exc:

@@ -398,10 +398,38 @@ def resolve(cfg: RunOnlineConfig) -> RunOnlineConfig:
     )
 
 
+#: seeds are handed to NumPy, torch and numba, which take unsigned 32-bit values
+MAX_SEED = 2**32 - 1
+
+
+def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
+    """The data and lag settings both commands share (the offline stage is trained by either)."""
+    d, n = cfg.data, cfg.excitation.n_samples
+    _require(d.batch_size >= 1, "data.batch_size", ">= 1", d.batch_size)
+    _require(d.y_tol_frac >= 0, "data.y_tol_frac", ">= 0", d.y_tol_frac)
+    _require(d.u_tol >= 0, "data.u_tol", ">= 0", d.u_tol)
+    _require(len(d.split) == 3 and all(f > 0 for f in d.split) and abs(sum(d.split) - 1) < 1e-9, "data.split",
+             "three positive fractions (train, validation, test) that sum to 1", d.split)  # fmt: skip
+    _require(n >= 100, "excitation.n_samples", ">= 100", n)
+    part = int(n * min(d.split))
+    lags = {"model.u_lags": max(cfg.model.u_lags, default=0), "model.y_lags": max(cfg.model.y_lags, default=0),
+            "controller.p": cfg.controller.p, "controller.q": cfg.controller.q}  # fmt: skip
+    key, longest = max(lags.items(), key=lambda kv: kv[1])
+    _require(longest < part // 2, key, f"a lag below half the smallest data part ({part} samples of "
+             f"excitation.n_samples = {n} x data.split)", longest)  # fmt: skip
+
+
 def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     """Raise `ConfigError` on the first out-of-range value."""
     _check_finite(cfg, "")
+    _require(isinstance(cfg.seed, int) and 0 <= cfg.seed <= MAX_SEED, "seed", f"an integer in [0, {MAX_SEED}]",
+             cfg.seed)  # fmt: skip
     _require(cfg.plant.Ts > 0, "plant.Ts", "> 0", cfg.plant.Ts)
+    for key in ("load_step", "vin_step"):
+        step = getattr(cfg.scenario, key)
+        _require(step is None or (len(step) == 2 and step[0] >= 0 and step[1] > 0), f"scenario.{key}",
+                 "[time >= 0, value > 0] or null", step)  # fmt: skip
+    _validate_offline_inputs(cfg)
     _require(
         cfg.scenario.u_min < cfg.scenario.u_max,
         "scenario.u_min",

@@ -49,6 +49,9 @@ def _as_config_error(group: str, exc: Exception) -> ConfigError:
 def make_plant(cfg: PlantCfg, Ts: float, seed: int, scenario: ScenarioCfg | None = None) -> Plant:
     """The plant named by `cfg`, stepped every `Ts`, with the scenario's online-only changes when given."""
     if isinstance(cfg, TankCfg):
+        if scenario is not None and (scenario.load_step or scenario.vin_step):
+            raise ConfigError("scenario.load_step / scenario.vin_step change the buck converter's load and supply; "
+                              f"plant={cfg.name} has neither (set them to null)")  # fmt: skip
         try:
             return HeatedTank(Ts, tau=cfg.tau, K=cfg.K, T_a=cfg.T_a, c=cfg.c, delay=cfg.delay,
                               history_dt=cfg.history_dt, noise_std=cfg.noise_std, seed=seed)  # fmt: skip
@@ -224,9 +227,15 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         raise ConfigError(f"report_dt: {exc}") from exc
     check_size(grid)
     reference = make_reference(cfg.scenario.reference)
+    if isinstance(reference, Tabulated) and reference.t[-1] < cfg.duration:
+        log.warning("scenario.reference: the table ends at %g s, before the end of the run (%g s); it is held at its "
+                    "last value, %g", reference.t[-1], cfg.duration, reference.r[-1])  # fmt: skip
     plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
     check_sampling(Ts, reference, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
+    whole = cfg.duration / cfg.report_dt
+    if abs(whole - round(whole)) > 1e-6 * max(1.0, whole):
+        raise ConfigError(f"duration must be a whole number of report_dt = {cfg.report_dt:g} s (got {cfg.duration:g})")
     check_reachable(plant, reference, u_bounds, cfg.duration, cfg.report_dt)
     artifacts.check_writable(out_dir)
     if cfg.online.backend not in ("python", "c"):

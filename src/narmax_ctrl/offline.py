@@ -30,7 +30,7 @@ import torch
 from torch import nn
 
 from . import artifacts, checkpoint, data, excitation, rlo
-from .config import ConfigError, ControllerCfg, ExcitationCfg, ModelCfg, RLOCfg, TrainOfflineConfig
+from .config import ConfigError, ControllerCfg, ExcitationCfg, ModelCfg, RLOCfg, TrainOfflineConfig, validate
 from .experiment import make_plant, make_reference
 from .models import FuzzyController, NarxPlant
 from .pso import PSOSettings
@@ -377,6 +377,7 @@ def _tensors(arrays: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
 
 def train_offline(cfg: TrainOfflineConfig, out_dir: Path, writer=None) -> OfflineResult:
     """Run the offline stage; checkpoints go to the cache folder and `out_dir`."""
+    validate(cfg)
     t_start = time.perf_counter()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)

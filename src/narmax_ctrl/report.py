@@ -23,6 +23,7 @@ import json
 import logging
 import math
 import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,7 +46,8 @@ class Run:
     @property
     def sort_key(self) -> tuple[int, float]:
         s = self.metrics.get("sum_abs_e")
-        return (0, s) if s is not None else (1, math.inf)
+        ok = isinstance(s, int | float) and math.isfinite(s)  # NaN or a missing sum ranks with the diverged runs
+        return (0, s) if ok else (1, math.inf)
 
 
 def _overrides(folder: Path) -> list[str]:
@@ -65,13 +67,20 @@ def find_runs(folders: list[Path]) -> list[Run]:
             folder = mf.parent
             if not (folder / "trajectory.npz").is_file():
                 continue  # an offline stage trained along the way, or an unfinished run
-            m = json.loads(mf.read_text())
+            try:
+                m = json.loads(mf.read_text())
+                with np.load(folder / "trajectory.npz") as z:
+                    traj = {k: z[k] for k in z.files}
+                if not isinstance(m, dict) or not {"case", "Ts"} <= set(m) or not {"t", "r", "y"} <= set(traj):
+                    raise ValueError("metrics.json or trajectory.npz lacks the fields of a run")
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+                log.warning("skipping %s: unreadable run (%s)", folder, str(exc).splitlines()[0] if str(exc) else exc)
+                continue
             ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case=", "duration="))]
             preset = next((o[5:] for o in _overrides(folder) if o.startswith("case=")), m["case"])  # case3_paper
             label = f"{preset} Ts={m['Ts']:g}" + (f" ({', '.join(ov)})" if ov else "")
             kv = dict(o.split("=", 1) for o in _overrides(folder) if "=" in o and not o.startswith("hydra."))
-            with np.load(folder / "trajectory.npz") as z:
-                runs.append(Run(folder, label, m, {k: z[k] for k in z.files}, kv))
+            runs.append(Run(folder, label, m, traj, kv))
     if not runs:
         raise FileNotFoundError(f"no finished runs (metrics.json + trajectory.npz) below {[str(f) for f in folders]}")
     return sorted(runs, key=lambda r: r.sort_key)

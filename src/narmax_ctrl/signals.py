@@ -69,9 +69,13 @@ class Tabulated(Reference):
         path = Path(path).expanduser().resolve()
         if not path.is_file():
             raise FileNotFoundError(f"reference file not found: {path}")
-        text = path.read_text().splitlines()
+        text = [line for line in path.read_text().splitlines() if line.strip()]
         skip = 0 if text and _is_numeric_row(text[0]) else 1
-        delimiter = "," if text and "," in text[skip] else None
+        if len(text) - skip < 2:
+            raise ValueError(
+                f"reference file {path} has {max(len(text) - skip, 0)} data rows; it needs at least 2 (t, r)"
+            )
+        delimiter = "," if "," in text[skip] else None
         data = np.loadtxt(path, delimiter=delimiter, skiprows=skip, ndmin=2)
         if data.shape[1] < 2:
             raise ValueError(f"reference file {path} needs two columns (t, r)")

@@ -22,6 +22,15 @@ def test_compare_on_a_small_multirun(tmp_path):
     assert rows[0][6] == f"{metrics['oracle']['sum_abs_e']:.4g}"
     assert (out / "fig5_comparison.png").stat().st_size > 20_000 and (out / "comparison.csv").is_file()
 
+    # a corrupt run is skipped with a warning; a NaN sum ranks with the diverged runs, not first
+    by_case = {json.loads(f.read_text())["case"]: f for f in sweep.glob("*/metrics.json")}
+    by_case["case1"].write_text("{truncated")
+    m = json.loads(by_case["oracle"].read_text())
+    by_case["oracle"].write_text(json.dumps(m | {"sum_abs_e": float("nan")}))
+    assert main([str(sweep), "--out", str(tmp_path / "again")]) == 0
+    rows = [ln.split(" | ") for ln in (tmp_path / "again" / "comparison.md").read_text().splitlines()[2:]]
+    assert [r[2] for r in rows] == ["pi", "oracle"]
+
 
 def test_compare_says_when_there_is_nothing(tmp_path, capsys):
     assert main([str(tmp_path)]) == 2

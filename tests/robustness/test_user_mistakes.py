@@ -20,6 +20,14 @@ RUN_ONLINE = [
     (["duration=1e5", "report_dt=1e-3"], "Shorten duration or coarsen report_dt"),
     (["plant.history_dt=1e-9"], "plant.history_dt = 1e-09 s gives"),  # would hang
     (["case=case3", "case.switch_s=true"], "case.switch_s and theorem4 exclude each other"),
+    (["seed=1180591620717411303424"], "seed must be an integer in [0, 4294967295]"),  # 2**70
+    (["seed=-1"], "seed must be an integer in"),  # (it said "plant.expected ...")
+    (["duration=0.00015"], "duration must be a whole number of report_dt"),  # (it shortened the run silently)
+    (["+case.kp=1"], "adds a key the schema does not have"),  # (it was accepted and ignored)
+    (["scenario.load_step=[1.0,-4.0]"], "scenario.load_step must be"),  # (it named plant.load_step)
+    (["experiment=tank", "case=pi", "scenario.load_step=[1.0,4.0]"], "plant=tank has neither"),
+    (["scenario.reference.kind=file", "scenario.reference.file={tmp}/header_only.csv"], "needs at least 2"),
+    (["data.batch_size=0"], "data.batch_size must be >= 1"),
 ]
 TRAIN_OFFLINE = [
     (["model.rlo.rho=1.5"], "model.rlo.rho must lie in [0, 1]"),
@@ -28,6 +36,16 @@ TRAIN_OFFLINE = [
     (["controller.M=0"], "controller.p, q, n, M must be"),
     (["excitation.kind=noise"], "unknown excitation kind"),
     (["scenario.u_min=0"], "no excitation"),  # unreachable: said before any training
+    (["data.batch_size=0"], "data.batch_size must be >= 1"),
+    (["data.y_tol_frac=-1"], "data.y_tol_frac must be >= 0"),
+    (["model.y_lags=[1,100000]"], "model.y_lags must be a lag below half the smallest data part"),
+    (["data.split=[0.5,0.5]"], "data.split must be three positive fractions"),
+]
+TS_ANALYSIS = [
+    (["ts_grid=[0.0,1e-4]"], "ts_grid must be a non-empty list of periods > 0"),
+    (["ts_grid=[nan]"], "ts_grid must be finite numbers"),
+    (["ts_grid=[]"], "ts_grid must be a non-empty list"),
+    (["seed=-3"], "seed must be an integer"),
 ]
 
 
@@ -41,6 +59,8 @@ def check(p, message):
 @pytest.mark.parametrize("args,message", RUN_ONLINE)
 def test_run_online_mistakes(tmp_path, args, message):
     case = [] if any(a.startswith("case=") for a in args) else ["case=pi"]
+    (tmp_path / "header_only.csv").write_text("t,r\n")
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     p = cli("run-online", *case, *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     check(p, message)
     assert not (tmp_path / "run" / "metrics.json").exists()
@@ -51,6 +71,13 @@ def test_train_offline_mistakes(tmp_path, args, message):
     p = cli("train-offline", *args, f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'c'}", cwd=tmp_path)
     check(p, message)
     assert not list((tmp_path / "run").glob("*.pt"))
+
+
+@pytest.mark.parametrize("args,message", TS_ANALYSIS)
+def test_ts_analysis_mistakes(tmp_path, args, message):
+    p = cli("ts-analysis", *args, f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'c'}", cwd=tmp_path)
+    check(p, message)
+    assert not (tmp_path / "run" / "ts_analysis.json").exists()
 
 
 def test_unwritable_output_folder_is_reported_before_any_work(tmp_path):
