@@ -4,3 +4,7 @@ run:
 sweep:
   dir: outputs/multirun/${hydra.job.name}/${now:%Y-%m-%d}_${now:%H-%M-%S}
   subdir: ${hydra.job.num}
+# after a sweep: report the jobs whose configuration was refused (the others still run), exit 2 if any
+callbacks:
+  refused_jobs:
+    _target_: narmax_ctrl.cli.RefusedJobs

@@ -16,6 +16,8 @@ from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
@@ -56,6 +58,21 @@ def _one_thread_in_parallel_jobs() -> None:
         torch.set_num_threads(1)
 
 
+REFUSED = "refused.txt"  # written into a sweep job's folder instead of results when its configuration is refused
+
+
+class RefusedJobs(Callback):
+    """After a sweep: list the jobs whose configuration was refused and exit with 2 if there were any."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        notes = sorted(Path(config.hydra.sweep.dir).glob(f"*/{REFUSED}"))
+        if notes:
+            for note in notes:
+                log.error("job %s refused: %s", note.parent.name, note.read_text().strip())
+            log.error("%d job(s) of the sweep were refused; the others finished", len(notes))
+            sys.exit(EXIT_USAGE)
+
+
 def _refuse_added_keys() -> None:
     """`+key=value` adds a key the schema does not have (Hydra accepts it and it is then ignored): refuse it."""
     added = [o for o in HydraConfig.get().overrides.task if o.startswith("+") and not o.startswith("++")]
@@ -88,7 +105,11 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
         return out, fn(c, out)
     except (ConfigError, CheckpointError, PermissionError) as exc:
         log.error("%s", exc)
-        sys.exit(EXIT_USAGE)
+        if HydraConfig.get().mode != RunMode.MULTIRUN:
+            sys.exit(EXIT_USAGE)
+        # in a sweep the other jobs go on; the refusal is noted in the job's folder and reported at the end
+        (out / REFUSED).write_text(f"{' '.join(HydraConfig.get().overrides.task)}: {exc}\n")
+        return out, None
     except KeyboardInterrupt:
         log.error(("terminated (SIGTERM): " if _terminated else "") + interrupted, out)
         sys.exit(_stop_code())
@@ -101,6 +122,8 @@ def run_online(cfg: DictConfig) -> float | None:
 
     # Ctrl-C inside the loop is handled there (it saves the partial run); this catches the rest
     out, m = _call(cfg, run, "interrupted before the loop started or while writing results in %s")
+    if m is None:  # refused inside a sweep
+        return None
     stopped = "interrupted" if m["interrupted"] else "diverged"
     sae = f"n/a ({stopped})" if m["sum_abs_e"] is None else f"{m['sum_abs_e']:.6g}"
     log.info(
@@ -126,6 +149,8 @@ def train_offline(cfg: DictConfig) -> float | None:
     from .offline import train_offline as train
 
     out, res = _call(cfg, train, "train-offline interrupted; what was trained is in %s, nothing in the cache")
+    if res is None:
+        return None
     m, s = res.metrics, res.metrics["controller_structure"]
     log.info(
         "plant model: free-run NRMSE %.4g, one-step NRMSE %.4g (ARX: %.4g, %.4g); controller (%s): S = %.3f, "
@@ -153,6 +178,8 @@ def export_c(cfg: DictConfig) -> None:
         return export(c, Path(c.export.out_dir) if c.export.out_dir else run_dir)
 
     _, report = _call(cfg, go, "export-c interrupted (%s)")
+    if report is None:
+        return
     built = f"; compiled warning-free with {report['compiler']}" if report["compiler"] else "; no C compiler found"
     log.info("wrote %s and %s (%s): state %s bytes, constants %d bytes%s", report["header"], report["source"],
              report["dtype"], report["state_bytes"], report["constant_bytes"], built)  # fmt: skip
@@ -164,6 +191,8 @@ def ts_analysis(cfg: DictConfig) -> None:
     from .analysis import ts_study
 
     out, res = _call(cfg, ts_study, "ts-analysis interrupted; the periods done so far are logged in %s")
+    if res is None:
+        return
     lim = res["stability_limit"]
     log.info("CSP %s s, UBSP %s s; stability limit Case 1 %s s, PI %s s; figure and JSON in %s",
              _fmt(res.get("csp")), _fmt(res.get("ubsp")), _fmt(lim["case1"]), _fmt(lim["pi"]), out)  # fmt: skip
