@@ -53,17 +53,16 @@ class Batch:
     """A compiled batch of Case 3 loops on the buck converter (double precision)."""
 
     def __init__(self, ctrl: AdaptivePredictive, plant: BuckConverter, build_dir: Path) -> None:
-        files = export_c.generate(ctrl, "double")
-        files |= {"batch_buck_config.h": _plant_config(plant), "batch_buck.c": export_c.c_source("batch_buck.c")}
-        key = hashlib.sha256("".join(files.values()).encode()).hexdigest()[:16]
-        folder = Path(build_dir) / f"batch_{key}"
+        plant_files = {"batch_buck_config.h": _plant_config(plant), "batch_buck.c": export_c.c_source("batch_buck.c")}
+        text = "".join(export_c.generate(ctrl, "double").values()) + "".join(plant_files.values())
+        folder = Path(build_dir) / f"batch_{hashlib.sha256(text.encode()).hexdigest()[:16]}"
         lib = folder / "libnarmax_batch.so"
         if not lib.is_file():
             if export_c.compiler() is None:
                 raise RuntimeError("batched runs need a C compiler (gcc or cc) on PATH")
-            folder.mkdir(parents=True, exist_ok=True)
-            for name, text in files.items():
-                (folder / name).write_text(text)
+            export_c.write(ctrl, folder, "double")
+            for name, content in plant_files.items():
+                (folder / name).write_text(content)
             export_c.compile_shared(folder, sources=("narmax_ctrl.c", "batch_buck.c"), name=lib.name)
         self.lib = ctypes.CDLL(str(lib))
         self.lib.narmax_ctrl_state_size.restype = ctypes.c_size_t

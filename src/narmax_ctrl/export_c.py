@@ -126,12 +126,14 @@ def c_source(name: str) -> str:
     return (resources.files("narmax_ctrl") / "csrc" / name).read_text()
 
 
-def write(ctrl: AdaptivePredictive, out_dir: Path, dtype: str = "double") -> tuple[Path, Path]:
-    """The library's four files into `out_dir`; returns the paths of `narmax_ctrl.h` and `narmax_ctrl.c`."""
+def write(ctrl: AdaptivePredictive, out_dir: Path, dtype: str = "double") -> list[Path]:
+    """The library's four files into `out_dir`; returns their paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
     for name, text in generate(ctrl, dtype).items():
-        (out_dir / name).write_text(text)
-    return out_dir / "narmax_ctrl.h", out_dir / "narmax_ctrl.c"
+        paths.append(out_dir / name)
+        paths[-1].write_text(text)
+    return paths
 
 
 def export(cfg: ExportConfig, out_dir: Path) -> dict:
@@ -148,14 +150,15 @@ def export(cfg: ExportConfig, out_dir: Path) -> dict:
     artifacts.check_writable(out_dir)
     Ts = cfg.case.Ts if cfg.case.Ts is not None else cfg.plant.Ts
     ctrl = make_case3(cfg, Ts, out_dir)
-    h, c = write(ctrl, out_dir, cfg.export.dtype)
+    paths = write(ctrl, out_dir, cfg.export.dtype)
     size = 8 if cfg.export.dtype == "double" else 4
-    report = {"header": str(h), "source": str(c), "dtype": cfg.export.dtype, "compiler": compiler(),
-              "files": sorted(generate(ctrl, cfg.export.dtype)),
+    report = {"header": str(out_dir / "narmax_ctrl.h"), "source": str(out_dir / "narmax_ctrl.c"),
+              "dtype": cfg.export.dtype, "compiler": compiler(), "files": sorted(p.name for p in paths),
               "constant_bytes": (ctrl.P.theta.size + ctrl.C.theta.size) * size, "state_bytes": None}  # fmt: skip
     if report["compiler"]:
         with tempfile.TemporaryDirectory() as tmp:
-            write(ctrl, Path(tmp), cfg.export.dtype)
+            for path in paths:  # built beside, so the firmware folder gets no build products
+                shutil.copy(path, tmp)
             lib = ctypes.CDLL(str(compile_shared(Path(tmp))))
             lib.narmax_ctrl_state_size.restype = ctypes.c_size_t
             report["state_bytes"] = int(lib.narmax_ctrl_state_size())

@@ -7,7 +7,7 @@ import torch
 from narmax_ctrl.closed_loop import TimeGrid, run
 from narmax_ctrl.controllers import Observation
 from narmax_ctrl.models import FuzzyController, NarxPlant
-from narmax_ctrl.online import AdaptivePredictive, Case3Settings
+from narmax_ctrl.online import AdaptivePredictive, Case3Settings, NarxJacobian
 from narmax_ctrl.plants import BuckConverter
 from narmax_ctrl.signals import Sine
 
@@ -96,7 +96,8 @@ def test_adapt_false_freezes_every_update():
     """`adapt=False` on top of every update switched on: no weight moves, no update is counted."""
     s = Case3Settings(adapt=False, adapt_model=True, adapt_controller=True, theorem4=True)
     c3, traj, _, _ = closed_loop(s)
-    assert np.array_equal(c3.P.theta, c3.thP0) and np.array_equal(c3.C.theta, c3.thC0)
+    theta_P0 = NarxJacobian(c3.model0).theta  # the offline weights, read afresh from the module
+    assert np.array_equal(c3.P.theta, theta_P0) and np.array_equal(c3.C.theta, c3.thC0)
     c = c3.summary()
     assert c["model_updates"] == c["controller_updates"] == c["theorem4_updates"] == 0
     assert np.all(traj.signals[:, c3.signal_names.index("learning")] == 0)

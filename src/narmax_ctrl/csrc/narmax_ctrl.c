@@ -304,7 +304,7 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
             for (int i = 0; i < NC_NC; i++) s->theta_c[i] += eta * teach * du_dw[i];
         }
     }
-    if (started && NC_ADAPT && (NC_THEOREM4 || NC_ADAPT_CONTROLLER)) protect(s);
+    if (started && NC_ADAPT && (NC_THEOREM4 || NC_LEAK > 0 || NC_TRUST > 0)) protect(s);
 
     /* 7. predict yhat_k (30) and advance the sensitivities */
     s->hist[0][U] = u;

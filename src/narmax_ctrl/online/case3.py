@@ -111,7 +111,7 @@ class AdaptivePredictive(Controller):
         self._s_prev = 0
         self._sig = np.zeros(len(SIGNALS))
         # robust learning: the offline weights (leakage and trust region) and the noise estimate
-        self.thP0, self.thC0 = P.theta.copy(), C.theta.copy()
+        self.thC0 = C.theta.copy()
         self.radius = self.s.trust_radius * float(np.linalg.norm(self.thC0))
         self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
@@ -232,8 +232,8 @@ class AdaptivePredictive(Controller):
                 bound = path / (du_dW @ du_dW + s.eps)
                 C.theta += min(s.eta_bar_X, s.alpha_X * soft * bound) * teach * du_dW
                 self.counts["theorem4_updates"] += 1
-        if started and s.adapt and (s.theorem4 or s.adapt_controller):
-            self._protect()  # every period, also while learning pauses
+        if started and s.adapt and (s.theorem4 or s.leak > 0 or self.radius > 0):
+            self._protect()  # every period, also while learning pauses (Theorem 3 projects its own step)
 
         # 7. predict yhat_k (30) and advance the sensitivities ---------------------------------------
         self.u_hist[0], self.uF_hist[0] = u, u_F
