@@ -73,17 +73,17 @@ def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
     from omegaconf import OmegaConf
 
     import narmax_ctrl.cli  # noqa: F401  registers the schemas
-    from narmax_ctrl import offline, rlo
+    from narmax_ctrl import build, offline, rlo
+    from narmax_ctrl.offline.cache import objects
 
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("train_offline"))
-    plant = offline.make_plant(cfg.plant, cfg.plant.Ts, cfg.seed)
+    plant, reference, settings = objects(cfg)
     t0 = time.perf_counter()
-    d = offline.identification_data(cfg, plant, offline.make_reference(cfg.scenario.reference),
-                                    np.random.default_rng(cfg.seed))  # fmt: skip
+    d = offline.identification_data(plant, reference, settings, np.random.default_rng(cfg.seed))
     data_s = time.perf_counter() - t0
-    problem = offline.narx_problem(cfg, d)
-    s = offline.rlo_settings(cfg.model.rlo, cfg.seed, "model.rlo")
+    problem = offline.narx_problem(settings, d)
+    s = build.rlo_settings(cfg.model.rlo, cfg.seed, "model.rlo")
     torch.set_num_threads(1)
     default = [rlo.train(problem, s).fit_s for _ in range(max(1, repeats // 2))]
     epochs = 10
@@ -137,7 +137,7 @@ def online_case3(repeats: int) -> dict[str, dict[str, float]]:
 
     with TemporaryDirectory() as tmp, initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=[f"cache_dir={Path.cwd() / 'outputs' / 'cache'}"]))
-        ctrl = experiment.make_case3(cfg, 1e-4, Path(tmp))
+        ctrl = experiment.case3(cfg, 1e-4, Path(tmp))
     plant = BuckConverter(1e-4)
     grid = TimeGrid(1e-4, 1e-4, 1.0)
     walls = [run(plant, ctrl, Sine(), grid, -1.0, 1.0, 500.0).wall_s for _ in range(repeats)]

@@ -31,8 +31,9 @@ from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
-from narmax_ctrl import offline, rlo
+from narmax_ctrl import build, offline, rlo
 from narmax_ctrl.config import TrainOfflineConfig
+from narmax_ctrl.offline.cache import objects
 
 
 def load(*overrides: str) -> TrainOfflineConfig:
@@ -43,22 +44,21 @@ def load(*overrides: str) -> TrainOfflineConfig:
 def fit_model(cfg: TrainOfflineConfig, method: str) -> dict:
     """Data for cfg.seed, then one way of fitting the model; test metrics."""
     torch.manual_seed(cfg.seed)
-    plant = offline.make_plant(cfg.plant, cfg.plant.Ts, cfg.seed)
-    d = offline.identification_data(cfg, plant, offline.make_reference(cfg.scenario.reference),
-                                    np.random.default_rng(cfg.seed))  # fmt: skip
+    plant, reference, settings = objects(cfg)
+    d = offline.identification_data(plant, reference, settings, np.random.default_rng(cfg.seed))
     u, y, X, Y, k, parts, Xs = d.u, d.y, d.X, d.Y, d.k, d.parts, d.Xs
     kt = k[parts["test"]]
     if method == "arx":
-        arx = offline.LinearARX(X[parts["train"]], Y[parts["train"]], offline.make_model(cfg.model))
+        arx = offline.LinearARX(X[parts["train"]], Y[parts["train"]], build.narx_model(settings.model))
         m = offline.model_metrics(arx, u, y, kt, Xs["test"], predict=arx)
         return {k_: v for k_, v in m.items() if not k_.startswith("_")} | {"fit_s": 0.0}
-    s = offline.rlo_settings(cfg.model.rlo, cfg.seed, "model.rlo")
+    s = build.rlo_settings(cfg.model.rlo, cfg.seed, "model.rlo")
     budget = s.particles * s.iterations * s.epochs
     if method == "single":
         s = dataclasses.replace(s, particles=1, iterations=1, epochs=budget, mode="multistart")
     elif method == "multistart":
         s = dataclasses.replace(s, iterations=1, epochs=budget // s.particles, mode="multistart")
-    problem = offline.narx_problem(cfg, d)
+    problem = offline.narx_problem(settings, d)
     res = rlo.train(problem, s)
     m = offline.model_metrics(res.model, u, y, kt, Xs["test"])
     return {k_: v for k_, v in m.items() if not k_.startswith("_")} | {"fit_s": res.fit_s}

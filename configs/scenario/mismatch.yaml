@@ -4,6 +4,7 @@
 # earn its place against a fixed controller. Run for 3 s: duration=3.
 defaults:
   - base_scenario
+  - /reference/base_reference@reference
   - _self_
 
 name: mismatch

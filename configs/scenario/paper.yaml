@@ -3,6 +3,7 @@
 # paper must have simulated). Use scenario=physical for a reachable target.
 defaults:
   - base_scenario
+  - /reference/base_reference@reference
   - _self_
 
 name: paper

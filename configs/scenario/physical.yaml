@@ -1,6 +1,7 @@
 # A reference the converter can reach with a real duty ratio u in [0, 1].
 defaults:
   - base_scenario
+  - /reference/base_reference@reference
   - _self_
 
 name: physical

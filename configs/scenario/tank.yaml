@@ -1,6 +1,7 @@
 # A reference for the heated tank: 45 + 10 sin(2 pi t / 300) degC, heater power u in [0, 1].
 defaults:
   - base_scenario
+  - /reference/base_reference@reference
   - _self_
 
 name: tank

@@ -1,3 +1,64 @@
-"""narmax-ctrl: two-stage neural-fuzzy predictive control of sampled nonlinear plants."""
+"""narmax-ctrl: two-stage neural-fuzzy predictive control of sampled nonlinear plants.
+
+The Python API, without Hydra (a notebook's view of the pipeline)::
+
+    import narmax_ctrl as nc
+
+    plant = nc.BuckConverter(1e-4)                          # or your own nc.Plant subclass
+    reference = nc.Sine(amplitude=12.0, omega=30.0)
+    offline = nc.train_offline(plant, reference, nc.OfflineSettings(u_bounds=(-1.0, 1.0)), "outputs/nb")
+    controller = nc.AdaptivePredictive.from_offline(offline, nc.Case3Settings(), u_bounds=(-1.0, 1.0))
+    traj = nc.run_closed_loop(nc.BuckConverter(1e-4), controller, reference, duration=1.0, u_bounds=(-1.0, 1.0))
+    print(nc.tracking_metrics(traj, settle_s=reference.period, u_min=-1.0, u_max=1.0)["sum_abs_e"])
+"""
 
 __version__ = "0.1.0"
+
+from .closed_loop import TimeGrid, Trajectory
+from .closed_loop import simulate as run_closed_loop
+from .config import ConfigError
+from .controllers import (
+    Controller,
+    DiscretePI,
+    Observation,
+    QuasiStaticInverse,
+    SingleNeuron,
+    TSFuzzyIntegral,
+)
+from .metrics import tracking_metrics
+from .models import FuzzyController, NarxPlant
+from .offline import OfflineResult, OfflineSettings
+from .offline import train as train_offline
+from .online import AdaptivePredictive, Case3Settings
+from .plants import BuckConverter, HeatedTank, Plant, SimResult
+from .signals import Reference, Sine, Step, Tabulated
+
+__all__ = [
+    "AdaptivePredictive",
+    "BuckConverter",
+    "Case3Settings",
+    "ConfigError",
+    "Controller",
+    "DiscretePI",
+    "FuzzyController",
+    "HeatedTank",
+    "NarxPlant",
+    "Observation",
+    "OfflineResult",
+    "OfflineSettings",
+    "Plant",
+    "QuasiStaticInverse",
+    "Reference",
+    "SimResult",
+    "Sine",
+    "SingleNeuron",
+    "Step",
+    "TSFuzzyIntegral",
+    "Tabulated",
+    "TimeGrid",
+    "Trajectory",
+    "__version__",
+    "run_closed_loop",
+    "tracking_metrics",
+    "train_offline",
+]

@@ -21,6 +21,7 @@ so falls with `Ts` whatever the model does; the corner is found on the mean
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import logging
 import math
 from collections.abc import Callable
@@ -30,8 +31,11 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from . import artifacts, rlo
-from .config import ConfigError, TsAnalysisConfig, validate
+from . import artifacts, build, plots, rlo
+from .config import ConfigError, TsAnalysisConfig, normalize, validate
+from .controllers import DiscretePI
+from .offline import identification_data, model_metrics, narx_problem
+from .offline.cache import objects
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)
@@ -85,7 +89,12 @@ def case1_radius(plant: BuckConverter, Ts: float, K1=(0.0476, 0.9348), K2: float
     return float(max(abs(np.linalg.eigvals(L))))
 
 
-def pi_radius(plant: BuckConverter, Ts: float, Kp: float = 0.03, Ki: float = 100.0, u0: float = 0.0) -> float:
+#: the shipped PI's gains (`DiscretePI`'s defaults)
+PI_GAINS = tuple(inspect.signature(DiscretePI).parameters[k].default for k in ("Kp", "Ki"))
+
+
+def pi_radius(plant: BuckConverter, Ts: float, Kp: float = PI_GAINS[0], Ki: float = PI_GAINS[1],
+              u0: float = 0.0) -> float:  # fmt: skip
     """Spectral radius of the sampled loop of the discrete PI on the measured output (delay term left out)."""
     A, B, c = _linearised(plant, u0)
     Phi, Gam = _zoh(A, B, Ts)
@@ -115,10 +124,8 @@ def stability_limit(
 
 def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     """Identify the model at every `Ts` of `cfg.ts_grid`; write `ts_analysis.json` and `fig1_ts.png`."""
-    from . import plots
-    from .offline import identification_data, make_plant, make_reference, model_metrics, narx_problem, rlo_settings
-
     validate(cfg)
+    cfg = normalize(cfg)
     grid = cfg.ts_grid
     if not grid or not all(isinstance(v, float | int) and math.isfinite(v) and v > 0 for v in grid):
         raise ConfigError(f"ts_grid must be a non-empty list of periods > 0 [s] (got {list(grid)})")
@@ -135,9 +142,9 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         )
         row: dict[str, Any] = {"Ts": Ts, "n_samples": n}
         try:
-            plant = make_plant(c.plant, Ts, c.seed)
-            d = identification_data(c, plant, make_reference(c.scenario.reference), np.random.default_rng(c.seed))
-            res = rlo.train(narx_problem(c, d), rlo_settings(c.model.rlo, c.seed, "model.rlo"))
+            plant, reference, settings = objects(c)
+            d = identification_data(plant, reference, settings, np.random.default_rng(c.seed))
+            res = rlo.train(narx_problem(settings, d), build.rlo_settings(c.model.rlo, c.seed, "model.rlo"))
             m = model_metrics(res.model, d.u, d.y, d.k[d.parts["test"]], d.Xs["test"])
             row |= {k: v for k, v in m.items() if not k.startswith("_")}
             row["mean_abs_emod_test"] = m["sum_abs_emod_test"] / d.k[d.parts["test"]].size
@@ -162,7 +169,12 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         "case1": stability_limit(lambda T: case1_radius(buck, T)),
         "pi": stability_limit(lambda T: pi_radius(buck, T)),
     }
-    fig = plots.ts_figure(out)
+    periods = np.logspace(-6, -2.5, 80)
+    kp, ki = PI_GAINS
+    radii = {"Case 1, eq. (38)": (periods, np.array([case1_radius(buck, T) for T in periods])),
+             f"PI (Kp {kp:g}, Ki {ki:g})": (periods, np.array([pi_radius(buck, T, kp, ki) for T in periods])),
+             }  # fmt: skip
+    fig = plots.ts_figure(out, radii)
     fig.savefig(out_dir / "fig1_ts.png", dpi=120)
     plots.close(fig)
     artifacts.write_json(out_dir / "ts_analysis.json", out)

@@ -13,20 +13,29 @@ numbers equal those of one-by-one runs to rounding.
 
 from __future__ import annotations
 
+import argparse
 import ctypes
 import dataclasses
 import hashlib
+import itertools
+import logging
 import math
+import sys
 import time
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
 
-from . import export_c
+from . import artifacts, build, export_c, report
 from .closed_loop import TimeGrid, Trajectory
-from .config import BuckCfg, Case3Cfg, ConfigError, RunOnlineConfig, resolve, validate
+from .config import BuckCfg, Case3Cfg, ConfigError, RunOnlineConfig, register_configs, resolve, validate
+from .experiment import case3, offline_config
 from .metrics import tracking_metrics
+from .offline import config_hash
 from .online.case3 import AdaptivePredictive
 from .plants import BuckConverter
 
@@ -84,9 +93,6 @@ class Batch:
 
 def shareable(cfgs: list[RunOnlineConfig]) -> str | None:
     """Why these configurations cannot run as one batch, or None when they can."""
-    from .experiment import offline_config
-    from .offline import config_hash
-
     first = cfgs[0]
 
     def stage(c: RunOnlineConfig) -> str:
@@ -116,8 +122,6 @@ def shareable(cfgs: list[RunOnlineConfig]) -> str | None:
 
 def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[str, Any]], float]:
     """Run the configurations as one batch; their metrics (as run-online's) and the wall time of the loop."""
-    from .experiment import make_case3, make_plant, make_reference
-
     cfgs = [resolve(c) for c in cfgs]
     for c in cfgs:
         validate(c)
@@ -130,11 +134,11 @@ def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[s
         raise ConfigError("batched runs need the controller period equal to report_dt")
     grid = TimeGrid(Ts, c0.report_dt, c0.duration)
     N = grid.n_sim
-    plant = make_plant(c0.plant, Ts, c0.seed, c0.scenario)
-    ctrls = [make_case3(c, Ts, build_dir / "offline") for c in cfgs]
+    plant = build.plant(c0.plant, Ts, c0.seed, c0.scenario)
+    ctrls = [case3(c, Ts, build_dir / "offline") for c in cfgs]
     batch = Batch(ctrls[0], plant, build_dir)
     t = (np.arange(N) + 1) * Ts
-    refs = [make_reference(c.scenario.reference) for c in cfgs]
+    refs = [build.reference(c.scenario.reference) for c in cfgs]
     r = np.stack([ref(t) for ref in refs])
     noise = np.zeros((len(cfgs), N + 1))
     for i, c in enumerate(cfgs):
@@ -164,8 +168,6 @@ def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[s
 
 def expand(overrides: list[str]) -> list[list[str]]:
     """Hydra-style sweep overrides (`key=a,b`) into the list of every combination."""
-    import itertools
-
     axes = []
     for o in overrides:
         key, _, values = o.partition("=")
@@ -176,17 +178,7 @@ def expand(overrides: list[str]) -> list[list[str]]:
 
 def main(argv: list[str] | None = None) -> int:
     """`run-batch key=a,b key2=c,d ...`: the grid of configurations as one compiled batch (Case 3, buck)."""
-    import argparse
-    import logging
-    import sys
-    from datetime import datetime
-
-    from hydra import compose, initialize_config_module
-    from omegaconf import OmegaConf
-
-    from . import artifacts, report
-    from . import cli as _cli  # noqa: F401  (importing it registers the schemas)
-
+    register_configs()
     ap = argparse.ArgumentParser(prog="run-batch", description=main.__doc__)
     ap.add_argument("overrides", nargs="*", help="run-online overrides; comma lists are swept (key=a,b)")
     ap.add_argument("--out", type=Path, default=None, help="results folder (default outputs/batch/<time>)")

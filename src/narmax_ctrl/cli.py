@@ -1,4 +1,4 @@
-"""Console entry points (Hydra apps): `run-online`, `train-offline`.
+"""Console entry points (Hydra apps): `run-online`, `train-offline`, `export-c`, `ts-analysis`.
 
 Kept thin: compose and type-check the config, call the Hydra-free pipeline,
 turn user mistakes into one logged line and a non-zero exit.
@@ -15,12 +15,16 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from . import analysis, experiment, offline
+from .artifacts import check_writable
+from .checkpoint import CheckpointError
 from .config import ConfigError, register_configs
 
 log = logging.getLogger("narmax_ctrl")
@@ -53,8 +57,6 @@ def _one_thread_in_parallel_jobs() -> None:
     """Jobs of a parallel launcher share the cores: one torch thread each (torch takes every core by default)."""
     launcher = str(HydraConfig.get().launcher.get("_target_", ""))
     if "joblib" in launcher or "submitit" in launcher:
-        import torch
-
         torch.set_num_threads(1)
 
 
@@ -86,16 +88,20 @@ def _refuse_added_keys() -> None:
 def _to_object(cfg: DictConfig):
     _refuse_added_keys()
     try:
-        return OmegaConf.to_object(cfg)
+        c = OmegaConf.to_object(cfg)
     except OmegaConfBaseException as exc:
         log.error("invalid configuration: %s", str(exc).splitlines()[0])
         sys.exit(EXIT_USAGE)
+    choices = HydraConfig.get().runtime.choices
+    for group in ("plant", "case"):  # a plug-in without a `name` is called by its option (plant=<name>)
+        node = getattr(c, group, None)
+        if isinstance(node, dict) and "name" not in node and choices.get(group):
+            node["name"] = choices[group]
+    return c
 
 
 def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> tuple[Path, Any]:
     """Type-check the config, run `fn(config, out_dir)`, turn user mistakes and Ctrl-C into a line and an exit."""
-    from .checkpoint import CheckpointError
-
     c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
     _one_thread_in_parallel_jobs()
@@ -118,10 +124,8 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="run_online")
 def run_online(cfg: DictConfig) -> float | None:
     """Run one closed-loop experiment; returns `sum_abs_e` (for sweepers)."""
-    from .experiment import run_online as run  # after Hydra set up logging
-
     # Ctrl-C inside the loop is handled there (it saves the partial run); this catches the rest
-    out, m = _call(cfg, run, "interrupted before the loop started or while writing results in %s")
+    out, m = _call(cfg, experiment.run_online, "interrupted before the loop started or while writing results in %s")
     if m is None:  # refused inside a sweep
         return None
     stopped = "interrupted" if m["interrupted"] else "diverged"
@@ -146,9 +150,8 @@ def run_online(cfg: DictConfig) -> float | None:
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="train_offline")
 def train_offline(cfg: DictConfig) -> float | None:
     """Offline stage: identify the plant model, train the inverse controller; returns the free-run NRMSE."""
-    from .offline import train_offline as train
-
-    out, res = _call(cfg, train, "train-offline interrupted; what was trained is in %s, nothing in the cache")
+    stopped = "train-offline interrupted; what was trained is in %s, nothing in the cache"
+    out, res = _call(cfg, offline.train_configured, stopped)
     if res is None:
         return None
     m, s = res.metrics, res.metrics["controller_structure"]
@@ -172,10 +175,9 @@ def train_offline(cfg: DictConfig) -> float | None:
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="export_c")
 def export_c(cfg: DictConfig) -> None:
     """Write the Case 3 controller of this configuration as a C99 library, compile and check it."""
-    from .export_c import export
 
     def go(c: Any, run_dir: Path) -> dict:  # c: an ExportConfig
-        return export(c, Path(c.export.out_dir) if c.export.out_dir else run_dir)
+        return experiment.export(c, Path(c.export.out_dir) if c.export.out_dir else run_dir)
 
     _, report = _call(cfg, go, "export-c interrupted (%s)")
     if report is None:
@@ -188,9 +190,7 @@ def export_c(cfg: DictConfig) -> None:
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="ts_analysis")
 def ts_analysis(cfg: DictConfig) -> None:
     """Sampling-time analysis (Remark 1, Fig. 1): model error against Ts, CSP, UBSP, stability limits."""
-    from .analysis import ts_study
-
-    out, res = _call(cfg, ts_study, "ts-analysis interrupted; the periods done so far are logged in %s")
+    out, res = _call(cfg, analysis.ts_study, "ts-analysis interrupted; the periods done so far are logged in %s")
     if res is None:
         return
     lim = res["stability_limit"]
@@ -214,8 +214,6 @@ def export_c_main() -> None:
 
 def _output_dirs_writable(argv: list[str]) -> bool:
     """Before Hydra starts: the run or sweep folder asked for (or ./outputs) can be created and written."""
-    from .artifacts import check_writable
-
     dirs = [a.split("=", 1)[1] for a in argv if a.startswith(("hydra.run.dir=", "hydra.sweep.dir="))]
     for d in dirs or ["outputs"]:
         try:

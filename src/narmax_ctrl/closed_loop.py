@@ -181,3 +181,12 @@ def run(
     if traj.stop_reason:
         log.warning("run stopped: %s", traj.stop_reason)
     return traj
+
+
+def simulate(plant: Plant, controller: Controller, reference: Reference, duration: float,
+             u_bounds: tuple[float, float] = (-1.0, 1.0), report_dt: float | None = None, y_bound: float = 500.0,
+             progress: bool = False) -> Trajectory:  # fmt: skip
+    """`run` on the grid of the controller's period (reported every `report_dt`, default that period);
+    the plant must be stepped at `min(controller.Ts, report_dt)`."""
+    grid = TimeGrid(controller.Ts, report_dt if report_dt is not None else controller.Ts, duration)
+    return run(plant, controller, reference, grid, u_bounds[0], u_bounds[1], y_bound, progress)

@@ -1,7 +1,7 @@
-"""`run-online` without Hydra: config -> plant, controller, reference -> loop -> results.
+"""`run-online` and `export-c` without Hydra: configuration -> objects (`build`) -> loop -> results.
 
-Builders turn config dataclasses into objects; a component's own range check
-(a `ValueError` from its constructor) becomes a `ConfigError` naming the key.
+Case 3 starts from its offline stage (`offline.cache`: the cached checkpoints of the configuration's
+hash, trained first when absent); the other cases are built directly.
 """
 
 from __future__ import annotations
@@ -15,94 +15,16 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__, artifacts, closed_loop, plots, tb
-from .config import (
-    BuckCfg,
-    Case1Cfg,
-    Case2Cfg,
-    Case3Cfg,
-    CaseCfg,
-    ConfigError,
-    OracleCfg,
-    PICfg,
-    PlantCfg,
-    ReferenceCfg,
-    RunOnlineConfig,
-    ScenarioCfg,
-    TankCfg,
-    TrainOfflineConfig,
-    resolve,
-    validate,
-)
-from .controllers import Controller, DiscretePI, QuasiStaticInverse, SingleNeuron, TSFuzzyIntegral
+from . import __version__, artifacts, build, closed_loop, export_c, plots, tb
+from .config import Case3Cfg, ConfigError, ExportConfig, RunOnlineConfig, TrainOfflineConfig, resolve, validate
+from .controllers import Controller
 from .metrics import tracking_metrics
-from .plants import BuckConverter, BuckParams, HeatedTank, Plant
-from .signals import Reference, Sine, Step, Tabulated
+from .offline import load_checkpoints, load_or_train
+from .online import AdaptivePredictive
+from .plants import Plant
+from .signals import Reference, Tabulated
 
 log = logging.getLogger(__name__)
-
-
-def _as_config_error(group: str, exc: Exception) -> ConfigError:
-    return ConfigError(f"{group}.{exc}")
-
-
-def make_plant(cfg: PlantCfg, Ts: float, seed: int, scenario: ScenarioCfg | None = None) -> Plant:
-    """The plant named by `cfg`, stepped every `Ts`, with the scenario's online-only changes when given."""
-    if isinstance(cfg, TankCfg):
-        if scenario is not None and (scenario.load_step or scenario.vin_step):
-            raise ConfigError("scenario.load_step / scenario.vin_step change the buck converter's load and supply; "
-                              f"plant={cfg.name} has neither (set them to null)")  # fmt: skip
-        try:
-            return HeatedTank(Ts, tau=cfg.tau, K=cfg.K, T_a=cfg.T_a, c=cfg.c, delay=cfg.delay,
-                              history_dt=cfg.history_dt, noise_std=cfg.noise_std, seed=seed)  # fmt: skip
-        except ValueError as exc:
-            raise _as_config_error("plant", exc) from exc
-    if not isinstance(cfg, BuckCfg):
-        raise ConfigError(f"plant.name: unknown plant {cfg.name!r}")
-    params = {f.name: getattr(cfg, f.name) for f in dataclasses.fields(BuckParams)}
-    try:
-        return BuckConverter(
-            Ts,
-            integrator=cfg.integrator,
-            uncertainty=cfg.uncertainty,
-            delay=cfg.delay,
-            noise_std=cfg.noise_std,
-            seed=seed,
-            history_dt=cfg.history_dt,
-            delay_rtol=cfg.delay_rtol,
-            x0=cfg.x0,
-            load_step=scenario.load_step if scenario else None,
-            vin_step=scenario.vin_step if scenario else None,
-            **params,
-        )
-    except ValueError as exc:
-        raise _as_config_error("plant", exc) from exc
-
-
-def make_controller(
-    cfg: CaseCfg,
-    Ts: float,
-    u_bounds: tuple[float, float] = (-1.0, 1.0),
-    plant: Plant | None = None,
-    reference: Reference | None = None,
-) -> Controller:
-    """The controller of the chosen case, acting every `Ts` (the oracle also needs the plant and reference)."""
-    try:
-        if isinstance(cfg, Case1Cfg):
-            return TSFuzzyIntegral(
-                Ts, K1=cfg.K1, K2=cfg.K2, premise=cfg.premise, premise_lo=cfg.premise_lo, premise_hi=cfg.premise_hi
-            )
-        if isinstance(cfg, Case2Cfg):
-            return SingleNeuron(Ts, cfg.eta, cfg.P2, cfg.a0, cfg.b0, cfg.phi0)
-        if isinstance(cfg, PICfg):
-            return DiscretePI(Ts, cfg.Kp, cfg.Ki, u_bounds)
-        if isinstance(cfg, OracleCfg):
-            if not isinstance(plant, BuckConverter) or reference is None:
-                raise ConfigError("case=oracle needs the buck converter plant (it inverts its known equations)")
-            return QuasiStaticInverse(Ts, plant, reference)
-    except ValueError as exc:
-        raise _as_config_error("case", exc) from exc
-    raise ConfigError(f"case.name: unknown case {cfg.name!r}")
 
 
 def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
@@ -114,46 +36,22 @@ def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
     )  # fmt: skip
 
 
-def make_case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> Controller:
-    """Case 3 around the cached offline stage (trained first when absent)."""
-    from .offline import load_checkpoints, load_or_train
-    from .online import AdaptivePredictive, Case3Settings
-
-    c: Case3Cfg = cfg.case  # type: ignore[assignment]
-    names = {f.name for f in dataclasses.fields(Case3Settings)}
-    try:
-        settings = Case3Settings(**{k: getattr(c, k) for k in names if k != "b0_band"}, b0_band=tuple(c.b0_band))
-        settings.check()
-    except (ValueError, TypeError) as exc:
-        raise ConfigError(f"case.{exc}") from exc
+def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> AdaptivePredictive:
+    """Case 3 around the offline stage: from `offline_dir`, or the cache (trained first when absent)."""
+    cfg = resolve(cfg)
+    settings = build.case3_settings(cfg.case)
     ocfg = offline_config(cfg, Ts)
     if cfg.offline_dir:
         off = load_checkpoints(ocfg, Path(cfg.offline_dir))
         log.info("offline stage: checkpoints from %s", off.cache_dir)
     else:
         off = load_or_train(ocfg, out_dir / "offline")
-    rmse = off.metrics["model"]["one_step_rmse"]
-    b0 = off.metrics["controller_structure"]["b0"]
-    u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
-    return AdaptivePredictive(Ts, off.model, off.controller, settings, u_bounds, rmse, b0)
+    return AdaptivePredictive.from_offline(off, settings, (cfg.scenario.u_min, cfg.scenario.u_max), Ts)
 
 
-def make_reference(cfg: ReferenceCfg) -> Reference:
-    key = "scenario.reference"
-    if cfg.kind == "sine":
-        return Sine(cfg.amplitude, cfg.omega, cfg.offset, cfg.phase)
-    if cfg.kind == "step":
-        return Step(cfg.step_initial, cfg.step_final, cfg.step_time)
-    try:
-        if cfg.kind == "table":
-            return Tabulated(cfg.table_t, cfg.table_r)
-        if cfg.kind == "file":
-            if not cfg.file:
-                raise ValueError("kind=file needs scenario.reference.file, a CSV path with columns t, r")
-            return Tabulated.from_csv(cfg.file)
-    except (ValueError, OSError) as exc:
-        raise ConfigError(f"{key}: {exc}") from exc
-    raise ConfigError(f"{key}.kind must be one of ('sine', 'step', 'table', 'file') (got {cfg.kind!r})")
+def controller_period(cfg: RunOnlineConfig) -> float:
+    """The case's own period, else the plant's."""
+    return cfg.case.Ts if cfg.case.Ts is not None else cfg.plant.Ts
 
 
 def check_sampling(Ts: float, reference: Reference, key: str) -> None:
@@ -220,17 +118,17 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     """Run one closed-loop experiment and write its results into `out_dir`; returns the metrics."""
     validate(cfg)
     cfg = resolve(cfg)
-    Ts = cfg.case.Ts if cfg.case.Ts is not None else cfg.plant.Ts
+    Ts = controller_period(cfg)
     try:
         grid = closed_loop.TimeGrid(Ts, cfg.report_dt, cfg.duration)
     except ValueError as exc:
         raise ConfigError(f"report_dt: {exc}") from exc
     check_size(grid)
-    reference = make_reference(cfg.scenario.reference)
+    reference = build.reference(cfg.scenario.reference)
     if isinstance(reference, Tabulated) and reference.t[-1] < cfg.duration:
         log.warning("scenario.reference: the table ends at %g s, before the end of the run (%g s); it is held at its "
                     "last value, %g", reference.t[-1], cfg.duration, reference.r[-1])  # fmt: skip
-    plant = make_plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
+    plant = build.plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
     check_sampling(Ts, reference, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
     whole = cfg.duration / cfg.report_dt
@@ -240,19 +138,18 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     artifacts.check_writable(out_dir)
     if cfg.online.backend not in ("python", "c"):
         raise ConfigError(f"online.backend must be 'python' or 'c' (got {cfg.online.backend!r})")
+    controller: Controller
     if isinstance(cfg.case, Case3Cfg):
-        controller = make_case3(cfg, Ts, out_dir)
+        controller = case3(cfg, Ts, out_dir)
         if cfg.online.backend == "c":
-            from .export_c import CStep
-
             try:
-                controller = CStep(controller, cfg.online.c_dtype, build_dir=Path(cfg.cache_dir) / "c")
+                controller = export_c.CStep(controller, cfg.online.c_dtype, build_dir=Path(cfg.cache_dir) / "c")
             except (ValueError, RuntimeError) as exc:
                 raise ConfigError(f"online.backend=c: {exc}") from exc
     elif cfg.online.backend == "c":
         raise ConfigError("online.backend=c exports Case 3 only (case=case3)")
     else:
-        controller = make_controller(cfg.case, Ts, u_bounds, plant, reference)
+        controller = build.controller(cfg.case, Ts, u_bounds, plant, reference)
     settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
 
     log.info(
@@ -310,3 +207,17 @@ def write_results(out_dir: Path, cfg: RunOnlineConfig, traj: closed_loop.Traject
     for fig in figures.values():
         plots.close(fig)
     artifacts.write_json(out_dir / "metrics.json", metrics)  # last: its presence marks a finished write
+
+
+def export(cfg: ExportConfig, out_dir: Path) -> dict:
+    """`export-c` without Hydra: the Case 3 controller of `cfg` (offline stage from the cache) as C files."""
+    validate(cfg)
+    cfg = resolve(cfg)
+    if not isinstance(cfg.case, Case3Cfg):
+        raise ConfigError("export-c exports Case 3 (case=case3)")
+    if cfg.export.dtype not in ("double", "float"):
+        raise ConfigError(f"export.dtype must be 'double' or 'float' (got {cfg.export.dtype!r})")
+    artifacts.check_writable(out_dir)
+    report = export_c.export(case3(cfg, controller_period(cfg), out_dir), out_dir, cfg.export.dtype)
+    artifacts.write_json(out_dir / "export.json", report)
+    return report

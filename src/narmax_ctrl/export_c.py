@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import ExportConfig
 from .controllers.base import Controller, Observation
 from .online.case3 import SIGNALS, AdaptivePredictive
 from .online.jacobians import FuzzyJacobian, NarxJacobian
@@ -136,24 +135,12 @@ def write(ctrl: AdaptivePredictive, out_dir: Path, dtype: str = "double") -> lis
     return paths
 
 
-def export(cfg: ExportConfig, out_dir: Path) -> dict:
-    """`export-c` without Hydra: the Case 3 controller of `cfg` (offline stage from the cache) as C files."""
-    from . import artifacts
-    from .config import ConfigError, validate
-    from .experiment import make_case3
-
-    validate(cfg)
-    if cfg.case.name != "case3":
-        raise ConfigError("export-c exports Case 3 (case=case3)")
-    if cfg.export.dtype not in ("double", "float"):
-        raise ConfigError(f"export.dtype must be 'double' or 'float' (got {cfg.export.dtype!r})")
-    artifacts.check_writable(out_dir)
-    Ts = cfg.case.Ts if cfg.case.Ts is not None else cfg.plant.Ts
-    ctrl = make_case3(cfg, Ts, out_dir)
-    paths = write(ctrl, out_dir, cfg.export.dtype)
-    size = 8 if cfg.export.dtype == "double" else 4
+def export(ctrl: AdaptivePredictive, out_dir: Path, dtype: str = "double") -> dict:
+    """The controller's C library into `out_dir`, compiled beside it when a compiler is there; a report."""
+    paths = write(ctrl, out_dir, dtype)
+    size = 8 if dtype == "double" else 4
     report = {"header": str(out_dir / "narmax_ctrl.h"), "source": str(out_dir / "narmax_ctrl.c"),
-              "dtype": cfg.export.dtype, "compiler": compiler(), "files": sorted(p.name for p in paths),
+              "dtype": dtype, "compiler": compiler(), "files": sorted(p.name for p in paths),
               "constant_bytes": (ctrl.P.theta.size + ctrl.C.theta.size) * size, "state_bytes": None}  # fmt: skip
     if report["compiler"]:
         with tempfile.TemporaryDirectory() as tmp:
@@ -162,7 +149,6 @@ def export(cfg: ExportConfig, out_dir: Path) -> dict:
             lib = ctypes.CDLL(str(compile_shared(Path(tmp))))
             lib.narmax_ctrl_state_size.restype = ctypes.c_size_t
             report["state_bytes"] = int(lib.narmax_ctrl_state_size())
-    artifacts.write_json(out_dir / "export.json", report)
     return report
 
 

@@ -177,11 +177,9 @@ def case2_figure(tr: dict, title: str) -> Figure:
     return fig
 
 
-def ts_figure(res: dict) -> Figure:
-    """Fig. 1: sum |e_mod| against Ts (log-log) with the two-segment fit, CSP and UBSP; stability limits."""
-    from .analysis import case1_radius, pi_radius
-    from .plants import BuckConverter
-
+def ts_figure(res: dict, radii: dict[str, tuple[np.ndarray, np.ndarray]]) -> Figure:
+    """Fig. 1: sum |e_mod| against Ts (log-log) with the two-segment fit, CSP and UBSP; below, the spectral
+    radius of each sampled loop against Ts (`radii`: label -> (periods, radii))."""
     fig, (ax, ax_r) = plt.subplots(2, 1, figsize=(7, 8), layout="constrained")
     ok = [r for r in res["grid"] if "mean_abs_emod_test" in r]
     ts = np.array([r["Ts"] for r in ok])
@@ -199,10 +197,8 @@ def ts_figure(res: dict) -> Figure:
     ax.set_ylabel("model error [V]")
     ax.legend()
     ax.grid(alpha=0.3, which="both")
-    grid = np.logspace(-6, -2.5, 80)
-    buck = BuckConverter(uncertainty=False, delay=False)
-    ax_r.loglog(grid, [case1_radius(buck, T) for T in grid], label="Case 1, eq. (38)")
-    ax_r.loglog(grid, [pi_radius(buck, T) for T in grid], label="PI (Kp 0.03, Ki 100)")
+    for label, (periods, rho) in radii.items():
+        ax_r.loglog(periods, rho, label=label)
     ax_r.axhline(1.0, color="k", lw=0.8)
     for name, lim in res["stability_limit"].items():
         if lim:

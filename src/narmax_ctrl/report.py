@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import plots
+
 log = logging.getLogger(__name__)
 
 COLUMNS = ("rank", "run", "case", "scenario", "Ts", "duration_s", "sum_abs_e", "rms_e",
@@ -111,8 +113,6 @@ def markdown(rows: list[dict]) -> str:
 
 
 def figures(runs: list[Run], out: Path) -> list[Path]:
-    from . import plots
-
     written = []
     fig = plots.comparison_figure([(r.label, r.traj) for r in runs])
     written.append(out / "fig5_comparison.png")
@@ -143,8 +143,6 @@ def swept_keys(runs: list[Run]) -> list[str]:
 
 def sweep_figures(runs: list[Run], out: Path) -> list[Path]:
     """One figure per swept key: each metric against the key's values (stopped runs marked at the top)."""
-    from . import plots
-
     written = []
     for key in swept_keys(runs):
         values = [r.overrides.get(key) for r in runs]

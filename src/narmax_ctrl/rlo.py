@@ -122,7 +122,7 @@ class RLOSettings:
     lr: float = 1e-2
     #: local convergence of the winner afterwards: full-batch L-BFGS iterations (or Adam epochs, lr decaying
     #: to lr * final_lr_ratio), in chunks after each of which the best fitness so far is kept
-    final_epochs: int = 0
+    final_epochs: int = 500
     final_optimizer: str = "lbfgs"
     final_lr_ratio: float = 0.01
     rho: float = 0.5  # weight of the training error in Xi

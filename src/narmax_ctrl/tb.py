@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from matplotlib.figure import Figure
+from torch.utils.tensorboard import SummaryWriter
 
 from .closed_loop import Trajectory
 
@@ -52,8 +53,6 @@ def write_run(
     every: int,
 ) -> None:
     """Decimated signals (every `every`-th reporting sample), figures, hparams with final metrics."""
-    from torch.utils.tensorboard import SummaryWriter  # heavy import, only when logging
-
     with SummaryWriter(log_dir=str(log_dir)) as w:
         w.add_custom_scalars(LAYOUT)
         arrays = traj.arrays()
@@ -78,8 +77,6 @@ def write_run(
 def write_offline(log_dir: Path, results: dict[str, Any], figures: dict[str, Figure], hparams: dict[str, Any],
                   metrics: dict[str, Any] | None) -> None:  # fmt: skip
     """Per-epoch losses, fitness per PSO iteration (best and spread), figures, hparams."""
-    from torch.utils.tensorboard import SummaryWriter
-
     with SummaryWriter(log_dir=str(log_dir)) as w:
         for name, res in results.items():
             for epoch, loss in enumerate(res.epoch_losses):

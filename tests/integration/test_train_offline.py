@@ -76,7 +76,7 @@ def test_offline_config_errors_name_the_key(tmp_path, override, message):
     from narmax_ctrl.config import ConfigError
 
     with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
-        offline.train_offline(load(*SMALL, override, f"cache_dir={tmp_path}"), tmp_path / "run")
+        offline.train_configured(load(*SMALL, override, f"cache_dir={tmp_path}"), tmp_path / "run")
 
 
 def test_plain_aprbs_is_refused_for_missing_input_coverage(tmp_path):
@@ -85,7 +85,7 @@ def test_plain_aprbs_is_refused_for_missing_input_coverage(tmp_path):
 
     cfg = load("excitation.kind=aprbs", "excitation.lo=-0.13", "excitation.hi=0.26", f"cache_dir={tmp_path}")
     with pytest.raises(ConfigError, match="excitation.lo"):
-        offline.train_offline(cfg, tmp_path / "run")
+        offline.train_configured(cfg, tmp_path / "run")
 
 
 def test_second_plant_goes_through_the_same_pipeline(tmp_path):

@@ -18,7 +18,7 @@ def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("offline")
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("train_offline", overrides=[*SMALL_OFFLINE, f"cache_dir={root / 'cache'}"]))
-    offline.train_offline(cfg, root / "run")
+    offline.train_configured(cfg, root / "run")
     return root / "run"
 
 

@@ -8,8 +8,9 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl import build
 from narmax_ctrl.config import BuckCfg, Case1Cfg, ConfigError, RunOnlineConfig, validate
-from narmax_ctrl.experiment import make_case3, make_controller, make_plant, make_reference
+from narmax_ctrl.experiment import case3
 from narmax_ctrl.online import Case3Settings
 
 
@@ -37,7 +38,7 @@ def test_every_case_and_scenario_composes(scenario):
 def test_case1_config_builds_the_papers_controller():
     c = load("case=case1", "case.Ts=1e-5")
     assert isinstance(c.case, Case1Cfg) and c.case.Ts == 1e-5 and c.case.K2 == [-426.4969, -426.4969]
-    ctrl = make_controller(c.case, 1e-5)
+    ctrl = build.controller(c.case, 1e-5, (-1.0, 1.0))
     assert ctrl.K1[0] == (0.0476, 0.9348)
 
 
@@ -59,7 +60,7 @@ def test_case3_presets_match_their_settings():
 )  # fmt: skip
 def test_case3_settings_are_checked_before_any_training(tmp_path, override, message):
     with pytest.raises(ConfigError, match=message):
-        make_case3(load(override, f"cache_dir={tmp_path}"), 1e-4, tmp_path)
+        case3(load(override, f"cache_dir={tmp_path}"), 1e-4, tmp_path)
     assert not any(tmp_path.iterdir())  # nothing trained
 
 
@@ -104,13 +105,13 @@ def test_out_of_range_values(override, message):
 def test_component_checks_name_the_key(override, message):
     c = load("case=case1", override)
     with pytest.raises(ConfigError, match=message):
-        make_plant(c.plant, c.plant.Ts, 0)
+        build.plant(c.plant, c.plant.Ts, 0)
 
 
 def test_reference_errors_name_the_key(tmp_path):
     c = load("case=case1", "scenario.reference.kind=file", f"scenario.reference.file={tmp_path}/none.csv")
     with pytest.raises(ConfigError, match="scenario.reference: reference file not found"):
-        make_reference(c.scenario.reference)
+        build.reference(c.scenario.reference)
     c = load("case=case1", "scenario.reference.kind=wave")
     with pytest.raises(ConfigError, match="scenario.reference.kind must be one of"):
-        make_reference(c.scenario.reference)
+        build.reference(c.scenario.reference)

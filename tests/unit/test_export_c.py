@@ -29,7 +29,7 @@ def trained(tmp_path_factory):
     root = tmp_path_factory.mktemp("offline")
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("train_offline", overrides=[f"cache_dir={root}"]))
-    return offline.train_offline(cfg, root / "run")
+    return offline.train_configured(cfg, root / "run")
 
 
 @pytest.fixture

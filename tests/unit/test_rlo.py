@@ -6,9 +6,8 @@ import torch
 from torch import nn
 
 from narmax_ctrl import rlo
-from narmax_ctrl.config import ModelCfg
 from narmax_ctrl.models import NarxPlant
-from narmax_ctrl.offline import free_run_stacked
+from narmax_ctrl.models.narx import free_run_stacked, simulate_parallel
 
 
 class LinearFit(rlo.Problem):
@@ -91,6 +90,12 @@ def test_batched_free_run_matches_each_model():
     stacked = rlo.StackedModules(models)
     u = np.random.default_rng(0).uniform(-0.4, 0.4, 200)
     y = np.random.default_rng(1).normal(0, 5, 200)
-    batched = free_run_stacked(stacked.params, u, y, ModelCfg())
+    m0 = models[0]
+    batched = free_run_stacked(stacked.params, u, y, m0.u_lags, m0.y_lags, m0.S_u, m0.S_y, m0.activation)
     for i, m in enumerate(models):
-        assert batched[i] == pytest.approx(m.free_run(u, y[:3])[3:], rel=1e-10, abs=1e-9)
+        # the reference: the module's own torch forward pass, fed back one step at a time
+        with torch.no_grad():
+            ref = simulate_parallel(lambda x, m=m: float(m(torch.as_tensor(x))), u, y[:3], m.u_lags, m.y_lags,
+                                    m.S_u, m.S_y)  # fmt: skip
+        assert batched[i] == pytest.approx(ref[3:], rel=1e-10, abs=1e-9)
+        assert m.free_run(u, y[:3]) == pytest.approx(ref, rel=1e-10, abs=1e-9)

@@ -23,6 +23,8 @@ class QuasiStaticInverse(Controller):
 
     def __init__(self, Ts: float, plant: BuckConverter, reference: Reference) -> None:
         super().__init__(Ts)
+        if not isinstance(plant, BuckConverter):
+            raise TypeError("case=oracle needs the buck converter plant (it inverts its known equations)")
         self.plant, self.reference = plant, reference
         self.reset()
 

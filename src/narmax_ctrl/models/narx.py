@@ -71,19 +71,50 @@ class NarxPlant(nn.Module):
         """`(..., n_in)` scaled regressors -> `(...)` predictions `y_k` in plant units."""
         return self.out(self.act(self.hidden(x))).squeeze(-1) / self.S_y
 
-    def predictor(self) -> Callable[[np.ndarray], float]:
-        """A float64 NumPy copy of `forward` for one regressor row (fast in loops)."""
-        W1 = self.hidden.weight.detach().double().numpy()
-        b1 = self.hidden.bias.detach().double().numpy()
-        w2 = self.out.weight.detach().double().numpy()[0]
-        b2 = float(self.out.bias.detach()[0])
-        act = {"tanh": np.tanh, "relu": lambda v: np.maximum(v, 0.0), "sigmoid": lambda v: 1 / (1 + np.exp(-v))}
-        f, S_y = act[self.activation], self.S_y
-        return lambda x: float(w2 @ f(W1 @ x + b1) + b2) / S_y
-
     def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
-        """Parallel simulation (30); see `simulate_parallel`."""
-        return simulate_parallel(self.predictor(), u, y_init, self.u_lags, self.y_lags, self.S_u, self.S_y)
+        """Parallel simulation (30) from the measured `y_init` (newest last, at least `max_lag` of them);
+        returns `len(u)` entries, `y_init` first (`free_run_stacked` for one model)."""
+        m = len(y_init)
+        if m < self.max_lag:
+            raise ValueError(f"need at least max lag = {self.max_lag} initial outputs (got {m})")
+        params = {k: v.detach().unsqueeze(0) for k, v in self.named_parameters()}
+        y = np.r_[np.asarray(y_init, dtype=float), np.zeros(len(u) - m)]
+        yhat = free_run_stacked(params, np.asarray(u, dtype=float), y, self.u_lags, self.y_lags, self.S_u, self.S_y,
+                                self.activation, start=m, bound=None)  # fmt: skip
+        return np.r_[y[:m], yhat[0]]
+
+
+NP_ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "tanh": np.tanh, "relu": lambda v: np.maximum(v, 0.0), "sigmoid": lambda v: 1 / (1 + np.exp(-v)),
+}  # fmt: skip
+
+
+def free_run_stacked(params: dict[str, torch.Tensor], u: np.ndarray, y: np.ndarray, u_lags: Sequence[int],
+                     y_lags: Sequence[int], S_u: float, S_y: float, activation: str, start: int | None = None,
+                     bound: float | None = 1e3) -> np.ndarray:  # fmt: skip
+    """Parallel simulation (30) of `H` stacked `NarxPlant`s at once (NumPy float64); `(H, len(u) - start)`.
+
+    `y[:start]` are the measured outputs it starts from (`start` defaults to the largest lag). With a
+    `bound`, diverging particles saturate at `bound (max |y| + 1)`, so they score badly instead of
+    overflowing (RLO's validation free run)."""
+    W1 = params["hidden.weight"].detach().double().numpy()  # (H, h, n_in)
+    b1 = params["hidden.bias"].detach().double().numpy()  # (H, h)
+    w2 = params["out.weight"].detach().double().numpy()[:, 0]  # (H, h)
+    b2 = params["out.bias"].detach().double().numpy()[:, 0]  # (H,)
+    act = NP_ACTIVATIONS[activation]
+    m = max(*u_lags, *y_lags) if start is None else start
+    H, n = W1.shape[0], len(u)
+    Wu, Wy = W1[:, :, : len(u_lags)], W1[:, :, len(u_lags) :]
+    U = np.stack([S_u * np.asarray(u[m - i : n - i], dtype=float) for i in u_lags], -1)  # (n - m, n_u)
+    drive = np.einsum("hjk,tk->thj", Wu, U) + b1  # (n - m, H, h): the input part of every step at once
+    yh = np.empty((H, n))
+    yh[:, :m] = y[:m]
+    lim = np.inf if bound is None else bound * (np.max(np.abs(y)) + 1.0)
+    for k in range(m, n):
+        ylag = np.stack([yh[:, k - j] for j in y_lags], -1) * S_y  # (H, n_y)
+        z = drive[k - m] + np.einsum("hjk,hk->hj", Wy, ylag)
+        yh[:, k] = np.clip(((w2 * act(z)).sum(-1) + b2) / S_y, -lim, lim)
+    return yh[:, m:]
 
 
 def simulate_parallel(

@@ -31,6 +31,7 @@ Float64 throughout; the closed-form Jacobians run in compiled kernels
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -75,6 +76,21 @@ class AdaptivePredictive(Controller):
         self.u_lo, self.u_hi = u_bounds
         self.rmse, self.b0_offline = float(rmse_one_step), float(b0_offline)
         self.reset()
+
+    @classmethod
+    def from_offline(
+        cls,
+        offline: Any,
+        settings: Case3Settings | None = None,
+        u_bounds: tuple[float, float] = (-1.0, 1.0),
+        Ts: float | None = None,
+    ) -> AdaptivePredictive:
+        """Case 3 around a trained offline stage (an `offline.OfflineResult`), at the period it was identified at
+        unless `Ts` is given."""
+        m = offline.metrics
+        period = Ts if Ts is not None else offline.Ts
+        return cls(period, offline.model, offline.controller, settings or Case3Settings(), u_bounds,
+                   m["model"]["one_step_rmse"], m["controller_structure"]["b0"])  # fmt: skip
 
     # -- state ---------------------------------------------------------------------------------------
     def reset(self) -> None:

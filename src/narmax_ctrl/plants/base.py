@@ -47,6 +47,12 @@ class Plant(ABC):
     #: names of the entries of `state`, for logs and figures
     state_names: tuple[str, ...] = ()
     output_name: str = "y"
+    #: the plant's scales, where it knows them (None: the offline stage derives them, `offline.scales`):
+    #: a typical input and output magnitude (the scalers are their inverses) and the output's settling
+    #: time after an input step [s] (the excitation's holds and blocks are multiples of it)
+    input_scale: float | None = None
+    output_scale: float | None = None
+    time_scale: float | None = None
 
     def __init__(self, Ts: float) -> None:
         if not Ts > 0:

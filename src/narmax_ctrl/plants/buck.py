@@ -102,6 +102,9 @@ class BuckConverter(Plant):
 
     state_names = ("i_L", "v_C")
     output_name = "v_o"
+    input_scale = 1.0  # the paper's S_u = 1
+    output_scale = 24.0  # the paper's S_y = 1/24
+    time_scale = 0.0125  # 2 % settling after a step from rest, the echo at tau(0) = 10 ms included (about 12 ms)
 
     def __init__(
         self,

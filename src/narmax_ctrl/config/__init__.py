@@ -1,0 +1,90 @@
+"""The configuration: typed schemas (`schema`), range checks (`checks`), and their registration with Hydra."""
+
+from hydra.core.config_store import ConfigStore
+
+from .checks import MAX_SEED, ConfigError, normalize, resolve, validate
+from .schema import (
+    RESERVED,
+    BuckCfg,
+    Case1Cfg,
+    Case2Cfg,
+    Case3Cfg,
+    CaseCfg,
+    ControllerCfg,
+    DataCfg,
+    ExcitationCfg,
+    ExportCfg,
+    ExportConfig,
+    LogCfg,
+    ModelCfg,
+    OnlineCfg,
+    OracleCfg,
+    PICfg,
+    PlantCfg,
+    PluginCaseCfg,
+    PluginPlantCfg,
+    PluginReferenceCfg,
+    PSOCfg,
+    ReferenceCfg,
+    RLOCfg,
+    RunOnlineConfig,
+    ScenarioCfg,
+    TankCfg,
+    TrainOfflineConfig,
+    TsAnalysisConfig,
+)
+
+__all__ = [
+    "MAX_SEED",
+    "RESERVED",
+    "BuckCfg",
+    "Case1Cfg",
+    "Case2Cfg",
+    "Case3Cfg",
+    "CaseCfg",
+    "ConfigError",
+    "ControllerCfg",
+    "DataCfg",
+    "ExcitationCfg",
+    "ExportCfg",
+    "ExportConfig",
+    "LogCfg",
+    "ModelCfg",
+    "OnlineCfg",
+    "OracleCfg",
+    "PICfg",
+    "PSOCfg",
+    "PlantCfg",
+    "PluginCaseCfg",
+    "PluginPlantCfg",
+    "PluginReferenceCfg",
+    "RLOCfg",
+    "ReferenceCfg",
+    "RunOnlineConfig",
+    "ScenarioCfg",
+    "TankCfg",
+    "TrainOfflineConfig",
+    "TsAnalysisConfig",
+    "normalize",
+    "register_configs",
+    "resolve",
+    "validate",
+]
+
+
+def register_configs() -> None:
+    """Store the schemas in Hydra's ConfigStore (the YAML files extend them)."""
+    cs = ConfigStore.instance()
+    cs.store(name="base_run_online", node=RunOnlineConfig)
+    cs.store(name="base_train_offline", node=TrainOfflineConfig)
+    cs.store(name="base_export_c", node=ExportConfig)
+    cs.store(name="base_ts_analysis", node=TsAnalysisConfig)
+    cs.store(group="plant", name="base_buck", node=BuckCfg)
+    cs.store(group="plant", name="base_tank", node=TankCfg)
+    cs.store(group="scenario", name="base_scenario", node=ScenarioCfg)
+    cs.store(group="reference", name="base_reference", node=ReferenceCfg)  # pulled into the shipped scenarios
+    cs.store(group="case", name="base_case1", node=Case1Cfg)
+    cs.store(group="case", name="base_case2", node=Case2Cfg)
+    cs.store(group="case", name="base_pi", node=PICfg)
+    cs.store(group="case", name="base_oracle", node=OracleCfg)
+    cs.store(group="case", name="base_case3", node=Case3Cfg)

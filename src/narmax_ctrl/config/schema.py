@@ -1,0 +1,395 @@
+"""Typed configuration schemas (Hydra structured configs).
+
+The YAML files under `configs/` fill these dataclasses; a mistyped key or a wrong type is rejected
+by Hydra while composing. Defaults are taken from the classes they configure (`Case3Settings`,
+`RLOSettings`, the constructors' defaults, `BuckParams`), so each is stated once. A component's
+`_target_` names its class (`narmax_ctrl.build` constructs it); a user's plug-in is a plain mapping
+with `_target_`, typed by `checks.normalize` into a `Plugin*Cfg`.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field, fields, make_dataclass
+from typing import Any
+
+from omegaconf import MISSING
+
+from ..controllers import DiscretePI, SingleNeuron, TSFuzzyIntegral
+from ..controllers.case1 import PAPER_K1, PAPER_K2
+from ..online.settings import Case3Settings
+from ..plants.buck import BuckParams
+from ..rlo import RLOSettings
+
+# -- plant --------------------------------------------------------------------------
+#: keys of a component's configuration that are not arguments of its constructor
+RESERVED = ("_target_", "name", "Ts", "kwargs")
+
+
+@dataclass
+class PlantCfg:
+    name: str = MISSING
+    #: sampling period every case uses unless `case.Ts` overrides it [s]
+    Ts: float = 1e-4
+    #: the class (import path); the other keys, but `name` and `Ts`, are its constructor's keyword arguments
+    _target_: str = MISSING
+
+
+@dataclass
+class PluginPlantCfg(PlantCfg):
+    """A user's plant: `_target_` and its constructor's keyword arguments, from the user's YAML file."""
+
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class BuckCfg(PlantCfg):
+    """`narmax_ctrl.plants.BuckConverter`; circuit values from Section 2 of the paper."""
+
+    name: str = "buck"
+    _target_: str = "narmax_ctrl.plants.BuckConverter"
+    integrator: str = "zoh"  # zoh | solve_ivp
+    uncertainty: bool = True  # Delta(t) on the load
+    delay: bool = True  # the zeta v_o(t - tau) term
+    noise_std: float = 0.0  # measurement noise on v_o [V]
+    x0: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    #: spacing of the plant's internal output history (accuracy of the delayed term)
+    history_dt: float = 2.5e-5
+    delay_rtol: float = 1e-9
+    L: float = BuckParams.L
+    C: float = BuckParams.C
+    R_nom: float = BuckParams.R_nom
+    R_L: float = BuckParams.R_L
+    R_C: float = BuckParams.R_C
+    R_M: float = BuckParams.R_M
+    V_in: float = BuckParams.V_in
+    V_D: float = BuckParams.V_D
+    delta_amp: float = BuckParams.delta_amp
+    delta_period: float = BuckParams.delta_period
+    zeta: float = BuckParams.zeta
+    tau0: float = BuckParams.tau0
+    tau_omega: float = BuckParams.tau_omega
+
+
+@dataclass
+class TankCfg(PlantCfg):
+    """`narmax_ctrl.plants.HeatedTank`: the example of a second plant (heated tank, transport delay)."""
+
+    name: str = "tank"
+    _target_: str = "narmax_ctrl.plants.HeatedTank"
+    Ts: float = 2.0
+    tau: float = 60.0  # thermal time constant [s]
+    K: float = 50.0  # temperature rise at full power [K]
+    T_a: float = 20.0  # ambient [degC]
+    c: float = 0.8  # heater nonlinearity
+    delay: float = 1.0  # transport delay [s] (below Ts: u_k must reach y_k for a one-step inverse)
+    history_dt: float = 0.1
+    noise_std: float = 0.0
+
+
+# -- scenario ----------------------------------------------------------------------
+@dataclass
+class ReferenceCfg:
+    kind: str = "sine"  # sine | step | table | file
+    amplitude: float = 12.0
+    omega: float = 30.0
+    offset: float = 0.0
+    phase: float = 0.0
+    step_initial: float = 0.0
+    step_final: float = 12.0
+    step_time: float = 0.0
+    table_t: list[float] = field(default_factory=list)
+    table_r: list[float] = field(default_factory=list)
+    file: str | None = None  # CSV with columns t, r
+
+
+@dataclass
+class PluginReferenceCfg:
+    """A user's reference: `_target_` (a `narmax_ctrl.signals.Reference`) and its keyword arguments."""
+
+    _target_: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class ScenarioCfg:
+    name: str = "paper"
+    u_min: float = -1.0
+    u_max: float = 1.0
+    #: a `ReferenceCfg` (the shipped scenarios pull its schema in) or a user's `_target_` with arguments
+    reference: Any = None
+    #: the run's defaults for this scenario (run-online's duration and report_dt override them)
+    duration: float = 1.0
+    report_dt: float = 1e-4
+    #: plant changes the offline data never saw, applied online only: [time, new value] or null
+    load_step: list[float] | None = None  # load R_nom -> value [Ohm]
+    vin_step: list[float] | None = None  # supply V_in -> value [V]
+
+
+# -- cases ---------------------------------------------------------------------------
+@dataclass
+class CaseCfg:
+    name: str = MISSING
+    #: controller period [s]; None means `plant.Ts`
+    Ts: float | None = None
+
+
+@dataclass
+class PluginCaseCfg(CaseCfg):
+    """A user's controller (a `narmax_ctrl.controllers.Controller`): `_target_` and its keyword arguments."""
+
+    _target_: str = MISSING
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+def _default(cls: type, name: str) -> Any:
+    """The default of a constructor argument: the schema states no default of its own."""
+    return inspect.signature(cls).parameters[name].default
+
+
+@dataclass
+class Case1Cfg(CaseCfg):
+    """Eq. (38): two-rule T-S state feedback with integral term (`TSFuzzyIntegral`)."""
+
+    name: str = "case1"
+    _target_: str = "narmax_ctrl.controllers.TSFuzzyIntegral"
+    K1: list[list[float]] = field(default_factory=lambda: [list(row) for row in PAPER_K1])
+    K2: list[float] = field(default_factory=lambda: list(PAPER_K2))
+    premise: str = _default(TSFuzzyIntegral, "premise")  # i_L | v_C | y
+    premise_lo: float = _default(TSFuzzyIntegral, "premise_lo")
+    premise_hi: float = _default(TSFuzzyIntegral, "premise_hi")
+
+
+@dataclass
+class Case2Cfg(CaseCfg):
+    """Eq. (39): adaptive single neuron; our gradient law for a, b, phi (`SingleNeuron`)."""
+
+    name: str = "case2"
+    _target_: str = "narmax_ctrl.controllers.SingleNeuron"
+    eta: float = _default(SingleNeuron, "eta")
+    P2: float = _default(SingleNeuron, "P2")
+    a0: float = _default(SingleNeuron, "a0")
+    b0: float = _default(SingleNeuron, "b0")
+    phi0: float = _default(SingleNeuron, "phi0")
+
+
+@dataclass
+class PICfg(CaseCfg):
+    """The practitioner's discrete PI on the latest measured error, with conditional integration (`DiscretePI`)."""
+
+    name: str = "pi"
+    _target_: str = "narmax_ctrl.controllers.DiscretePI"
+    Kp: float = _default(DiscretePI, "Kp")  # scripts/tune_pi.py: grid search on the simulated plant
+    Ki: float = _default(DiscretePI, "Ki")
+
+
+@dataclass
+class OracleCfg(CaseCfg):
+    """The exact quasi-static inverse of the known plant as pure feed-forward (a reference line)."""
+
+    name: str = "oracle"
+    _target_: str = "narmax_ctrl.controllers.QuasiStaticInverse"
+
+
+def _schema_fields(settings: type) -> list[tuple[str, type, Any]]:
+    """The fields of a settings dataclass as schema fields (tuples become lists): one source for the defaults."""
+    out = []
+    for f in fields(settings):
+        if isinstance(f.default, tuple):
+            out.append((f.name, list[type(f.default[0])], field(default_factory=lambda d=f.default: list(d))))
+        else:
+            out.append((f.name, type(f.default), field(default=f.default)))
+    return out
+
+
+#: The paper's two-stage adaptive predictive controller: every field of `narmax_ctrl.online.Case3Settings`
+#: (its defaults and comments are the documentation), with the case's `name` and `Ts`.
+Case3Cfg = make_dataclass(
+    "Case3Cfg", [("name", str, field(default="case3")), *_schema_fields(Case3Settings)], bases=(CaseCfg,)
+)
+Case3Cfg.__module__ = __name__
+
+
+# -- logging and the run ---------------------------------------------------------------
+@dataclass
+class LogCfg:
+    tensorboard: bool = True
+    tb_every: int = 100  # reporting samples between TensorBoard points
+    figures: bool = True
+    progress: bool = True  # progress bar (only shown on a terminal)
+
+
+# -- offline stage ------------------------------------------------------------------------------
+@dataclass
+class ExcitationCfg:
+    """Identification input (Step 1); see `narmax_ctrl.excitation`.
+
+    Amplitudes are in units of the plant's input scale and durations in units of its time scale
+    (`narmax_ctrl.offline.scales`: what the plant states, else measured by a step probe), so the
+    same defaults fit any plant; a `*_s` key given in seconds overrides its derived value.
+    """
+
+    kind: str = "blocks"  # blocks | aprbs | white | multisine | chirp
+    n_samples: int = 20_000
+    #: level bounds; null: the steady inputs the scenario's reference needs, widened by `margin`
+    lo: float | None = None
+    hi: float | None = None
+    margin: float = 0.12  # x input scale
+    # blocks: alternating slow (low-passed) and fast APRBS
+    block: float = 8.0  # x time scale
+    fast_hold_min: int = 1
+    fast_hold_max: int = 10
+    fast_amp: float | None = 0.1  # x input scale; null: fast levels anywhere in [lo, hi]
+    slow_hold_min: float = 0.8  # x time scale
+    slow_hold_max: float = 3.2  # x time scale
+    lp_tau: float = 0.16  # x time scale
+    #: the same in seconds (null: derived from the time scale)
+    block_s: float | None = None
+    slow_hold_min_s: float | None = None
+    slow_hold_max_s: float | None = None
+    lp_tau_s: float | None = None
+    # aprbs
+    hold_min: int = 1
+    hold_max: int = 50
+    # multisine / chirp
+    f_min: float = 1.0
+    f_max: float = 1000.0
+    n_freqs: int = 30
+
+
+@dataclass
+class DataCfg:
+    split: list[float] = field(default_factory=lambda: [0.6, 0.2, 0.2])  # train / validation / test, in time order
+    batch_size: int = 256
+    #: condition (27): the data's y range must reach the reference's extremes within this fraction of its span
+    y_tol_frac: float = 0.05
+    #: the needed steady inputs may lie this far outside the data's u range
+    u_tol: float = 0.0
+
+
+@dataclass
+class PSOCfg:
+    variant: str = "paper"  # paper (w = 1, c1 = c2 = 1, one random number per particle) | constriction
+    v_max: float | None = 0.5  # velocity clamp per coordinate
+    inertia: float | None = None  # null: the variant's value
+    c1: float | None = None
+    c2: float | None = None
+    per_dimension: bool | None = None
+
+
+@dataclass
+class RLOCfg:
+    """`narmax_ctrl.rlo.RLOSettings` (the defaults are its own) with the PSO variant by name."""
+
+    particles: int = RLOSettings.particles
+    iterations: int = RLOSettings.iterations
+    epochs: int = RLOSettings.epochs  # BP epochs per particle and iteration
+    lr: float = RLOSettings.lr
+    rho: float = RLOSettings.rho
+    mode: str = RLOSettings.mode  # baldwinian | lamarckian | multistart
+    #: local convergence of the winner: L-BFGS iterations (lbfgs) or epochs (adam)
+    final_epochs: int = RLOSettings.final_epochs
+    final_optimizer: str = RLOSettings.final_optimizer  # lbfgs | adam
+    final_lr_ratio: float = RLOSettings.final_lr_ratio  # adam: learning rate decays to lr * this
+    pso: PSOCfg = field(default_factory=PSOCfg)
+
+
+@dataclass
+class ModelCfg:
+    """`NarxPlant`, eq. (28)."""
+
+    u_lags: list[int] = field(default_factory=lambda: [0, 1, 3])
+    y_lags: list[int] = field(default_factory=lambda: [1, 2])
+    hidden: int = 8
+    activation: str = "tanh"
+    #: input and output scalers (31); null: 1 / the plant's input and output scales (the buck converter's:
+    #: 1 and 1/24, the paper's values)
+    S_u: float | None = None
+    S_y: float | None = None
+    #: RLO fitness: Xi_2 from the free-run (30) error on validation (true) or one-step (28) (false)
+    val_free_run: bool = True
+    rlo: RLOCfg = field(default_factory=RLOCfg)
+
+
+@dataclass
+class ControllerCfg:
+    """`FuzzyController`, eqs. (6a), (7), (8), trained as an inverse of the plant."""
+
+    p: int = 2
+    q: int = 3
+    n: int = 3
+    M: int = 5
+    width_floor: float = 0.05
+    training: str = "specialized"  # specialized (through the frozen model) | direct (the paper's pairs, eq. (29))
+    rlo: RLOCfg = field(default_factory=RLOCfg)
+
+
+@dataclass
+class TrainOfflineConfig:
+    plant: Any = MISSING  # a PlantCfg (the shipped plants' schemas) or a user's plug-in
+    scenario: ScenarioCfg = MISSING
+    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
+    data: DataCfg = field(default_factory=DataCfg)
+    model: ModelCfg = field(default_factory=ModelCfg)
+    controller: ControllerCfg = field(default_factory=ControllerCfg)
+    seed: int = 0
+    #: trained checkpoints are kept under <cache_dir>/<hash of everything above>/
+    cache_dir: str = "outputs/cache"
+    progress: bool = True
+
+
+@dataclass
+class OnlineCfg:
+    #: python: the NumPy/numba step; c: the exported C step, compiled with the system compiler (Case 3 only)
+    backend: str = "python"
+    c_dtype: str = "double"  # double | float (for backend=c)
+
+
+@dataclass
+class ExportCfg:
+    dtype: str = "double"  # double | float
+    #: where the C files go; null: the run folder
+    out_dir: str | None = None
+
+
+@dataclass
+class RunOnlineConfig:
+    plant: Any = MISSING  # a PlantCfg (the shipped plants' schemas) or a user's plug-in
+    scenario: ScenarioCfg = MISSING
+    case: Any = MISSING  # a CaseCfg (the shipped cases' schemas) or a user's plug-in
+    #: the offline stage Case 3 starts from (found in the cache by its hash, or trained first)
+    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
+    data: DataCfg = field(default_factory=DataCfg)
+    model: ModelCfg = field(default_factory=ModelCfg)
+    controller: ControllerCfg = field(default_factory=ControllerCfg)
+    cache_dir: str = "outputs/cache"
+    #: Case 3: take the offline checkpoints from this folder (a train-offline run or a cache entry) instead
+    #: of the cache; they must match the offline configuration
+    offline_dir: str | None = None
+    online: OnlineCfg = field(default_factory=OnlineCfg)
+    #: simulated time [s]; null: the scenario's (1 s for the buck converter's scenarios)
+    duration: float | None = None
+    #: grid of every metric and saved trajectory [s]; null: the scenario's (1e-4 s for the buck converter)
+    report_dt: float | None = None
+    seed: int = 0
+    #: |y| beyond this counts as divergence [V]
+    y_bound: float = 500.0
+    #: metrics skip the first reference period; None: the reference's own period (0 if aperiodic)
+    settle_s: float | None = None
+    log: LogCfg = field(default_factory=LogCfg)
+
+
+@dataclass
+class TsAnalysisConfig(TrainOfflineConfig):
+    """`ts-analysis`: the plant model identified at every `Ts` of a log grid (Remark 1, Fig. 1)."""
+
+    ts_grid: list[float] = field(default_factory=lambda: [2e-5, 5e-5, 1e-4, 2e-4, 5e-4, 1e-3, 2e-3])
+    excitation_s: float = 2.0  # the same excitation duration at every Ts [s]
+    ubsp_factor: float = 2.0  # UBSP: the largest Ts with sum|e_mod| within this factor of the corner's
+
+
+@dataclass
+class ExportConfig(RunOnlineConfig):
+    """`export-c`: the Case 3 controller of a run-online configuration, as a C library."""
+
+    export: ExportCfg = field(default_factory=ExportCfg)

@@ -1,0 +1,18 @@
+"""The offline stage (Section 3.2, Steps 1-3): data -> plant model -> inverse controller -> checkpoints.
+
+- `settings`: what the stage is told (`OfflineSettings`); `scales`: the plant's scales;
+- `identification`: Step 1 (excitation, condition (27), regressors);
+- `problems`: the RLO training problems; `evaluation`: metrics, the ARX baseline, the inverse's structure;
+- `stage`: the pipeline on built objects (`train`);
+- `cache`: the stage of a configuration, kept by its hash (`train_configured`, `load_or_train`).
+"""
+
+from .cache import config_hash, load_cached, load_checkpoints, load_or_train, train_configured
+from .evaluation import LinearARX, inverse_structure, model_metrics
+from .identification import IdentificationData, identification_data
+from .settings import OfflineSettings
+from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, narx_problem, train
+
+__all__ = ["CONTROLLER", "PLANT_MODEL", "IdentificationData", "LinearARX", "OfflineResult", "OfflineSettings",
+           "Provenance", "config_hash", "identification_data", "inverse_structure", "load_cached", "load_checkpoints",
+           "load_or_train", "model_metrics", "narx_problem", "train", "train_configured"]  # fmt: skip

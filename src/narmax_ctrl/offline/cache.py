@@ -1,0 +1,133 @@
+"""The offline stage of a configuration: built, trained once, and kept by the hash of what it depends on.
+
+`train_configured(cfg, out_dir)` is `train-offline` without Hydra; `load_or_train(cfg, out_dir)` is what a
+Case 3 run uses (the cached stage, trained first when absent, one process at a time).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import math
+import os
+import time
+from pathlib import Path
+
+from filelock import FileLock
+
+from .. import artifacts, build, checkpoint
+from ..config import TrainOfflineConfig, normalize, validate
+from ..plants import Plant
+from ..signals import Reference
+from .settings import OfflineSettings
+from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, resolved, save, train
+
+log = logging.getLogger(__name__)
+
+
+def config_hash(cfg: TrainOfflineConfig) -> str:
+    """Hash of everything the offline stage depends on (not logging, not where files go)."""
+    cfg = normalize(cfg)
+    parts = {k: dataclasses.asdict(getattr(cfg, k)) for k in ("plant", "scenario", "excitation", "data", "model",
+                                                              "controller")}  # fmt: skip
+    for key in ("name", "load_step", "vin_step", "duration", "report_dt"):  # online-only parts and the label
+        parts["scenario"].pop(key, None)
+    parts |= {"seed": cfg.seed, "checkpoint_format": checkpoint.FORMAT_VERSION}
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def settings(cfg: TrainOfflineConfig) -> OfflineSettings:
+    """What the stage is told of the configuration."""
+    return OfflineSettings(u_bounds=(cfg.scenario.u_min, cfg.scenario.u_max), excitation=cfg.excitation,
+                           data=cfg.data, model=cfg.model, controller=cfg.controller, seed=cfg.seed,
+                           progress=cfg.progress)  # fmt: skip
+
+
+def objects(cfg: TrainOfflineConfig) -> tuple[Plant, Reference, OfflineSettings]:
+    """The plant (identified at its own `Ts`), the reference and the settings (scalers resolved) of a configuration."""
+    cfg = normalize(cfg)
+    plant, reference = build.plant(cfg.plant, cfg.plant.Ts, cfg.seed), build.reference(cfg.scenario.reference)
+    return plant, reference, resolved(settings(cfg), plant, reference)
+
+
+def provenance(cfg: TrainOfflineConfig) -> Provenance:
+    return Provenance(dataclasses.asdict(normalize(cfg)), config_hash(cfg))
+
+
+def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
+    """`train-offline`: run the stage; checkpoints go to `out_dir` and to the cache folder of the hash."""
+    validate(cfg)
+    plant, reference, s = objects(cfg)
+    prov = provenance(cfg)
+    cache = Path(cfg.cache_dir).expanduser() / prov.config_hash
+    artifacts.check_writable(cache.parent)
+    result = train(plant, reference, s, out_dir, prov)
+    artifacts.replace_folder(cache, lambda folder: save(folder, result, prov))  # appears whole or not at all
+    return dataclasses.replace(result, cache_dir=cache)
+
+
+def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
+    """The offline stage saved in `folder`, checked against `cfg` (structure and configuration hash)."""
+    h = config_hash(cfg)
+    folder = Path(folder).expanduser().resolve()
+    plant, _, s = objects(cfg)
+    model = build.narx_model(s.model)
+    ctrl = build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
+    files = {kind: folder / f"{kind}.pt" for kind in (PLANT_MODEL, CONTROLLER)}
+    ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, model.structure(), h)
+    ck_c = checkpoint.load(files[CONTROLLER], CONTROLLER, ctrl.structure(), h)
+    mfile = folder / "metrics.json"
+    try:
+        metrics = json.loads(mfile.read_text()) if mfile.is_file() else {}
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise checkpoint.CheckpointError(f"{mfile} is unreadable or corrupt: {exc}") from exc
+    if not isinstance(metrics, dict) or metrics.get("interrupted"):
+        raise checkpoint.CheckpointError(f"{folder} holds an interrupted train-offline (a partial stage): train again")
+    if "model" not in metrics or "controller_structure" not in metrics:  # bare checkpoints: their own metrics
+        metrics = {"model": ck_m["metrics"], "controller_structure": ck_c["metrics"]}
+    for key, part in (("one_step_rmse", "model"), ("b0", "controller_structure")):
+        value = (metrics.get(part) or {}).get(key)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise checkpoint.CheckpointError(f"{folder}: the metrics lack a positive {part}.{key} (got {value!r})")
+    model = checkpoint.restore(model, ck_m, str(files[PLANT_MODEL]))
+    ctrl = checkpoint.restore(ctrl, ck_c, str(files[CONTROLLER]))
+    return OfflineResult(model, ctrl, metrics, folder, h, plant.Ts)
+
+
+def load_cached(cfg: TrainOfflineConfig) -> OfflineResult | None:
+    """The checkpoints of this exact offline configuration from the cache, or None when absent.
+
+    An entry that is there but unusable (truncated, corrupt, partial, not a folder) is moved aside to
+    `<hash>.bad-<time>` (kept for inspection, not deleted) and reported; the caller then trains anew."""
+    cache = Path(cfg.cache_dir).expanduser() / config_hash(cfg)
+    if not cache.exists() and not cache.is_symlink():
+        return None
+    try:
+        if not cache.is_dir():
+            raise checkpoint.CheckpointError(f"{cache} is not a folder")
+        return load_checkpoints(cfg, cache)
+    except checkpoint.CheckpointError as exc:
+        aside = cache.with_name(f"{cache.name}.bad-{time.strftime('%Y%m%d-%H%M%S')}")
+        os.replace(cache, aside)
+        log.warning("offline stage: the cache entry was unusable (%s); moved to %s, training again", exc, aside)
+        return None
+
+
+def load_or_train(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
+    """The cached offline stage of this configuration, trained first when it is not there.
+
+    A lock file in the cache folder makes concurrent runs that need the same
+    stage wait for the one that trains it, then reuse its checkpoints.
+    """
+    cache_root = Path(cfg.cache_dir).expanduser()
+    artifacts.check_writable(cache_root)
+    h = config_hash(cfg)
+    with FileLock(str(cache_root / f".{h}.lock")):
+        cached = load_cached(cfg)
+        if cached is not None:
+            log.info("offline stage: reusing %s", cached.cache_dir.resolve())
+            return cached
+        log.info("offline stage: no cached checkpoints for hash %s; training", h)
+        return train_configured(cfg, out_dir)

@@ -1,0 +1,73 @@
+"""How good the offline stage is: the model's one-step and free-run errors, the ARX baseline, the inverse."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..models import FuzzyController, NarxPlant
+from ..models.narx import simulate_parallel
+
+
+def model_metrics(model: NarxPlant, u: np.ndarray, y: np.ndarray, k_test: np.ndarray, X_test: torch.Tensor,
+                  predict=None) -> dict[str, Any]:  # fmt: skip
+    """One-step and free-run errors on the test part. NRMSE = RMSE / std(y_test)."""
+    y_test = y[k_test]
+    sd = float(np.std(y_test))
+    with torch.no_grad():
+        one = model(X_test).double().numpy() if predict is None else predict(X_test.double().numpy())
+    k0, m = int(k_test[0]), max(*model.u_lags, *model.y_lags)
+    seg = slice(k0 - m, int(k_test[-1]) + 1)
+    free = model.free_run(u[seg], y[k0 - m : k0])[m:]
+    e1, ef = one - y_test, free - y_test
+    return {
+        "one_step_rmse": float(np.sqrt(np.mean(e1**2))),
+        "one_step_nrmse": float(np.sqrt(np.mean(e1**2)) / sd),
+        "free_run_rmse": float(np.sqrt(np.mean(ef**2))),
+        "free_run_nrmse": float(np.sqrt(np.mean(ef**2)) / sd),
+        "sum_abs_emod_test": float(np.sum(np.abs(ef))),
+        "sum_abs_emod_one_step_test": float(np.sum(np.abs(e1))),
+        "max_abs_emod_test": float(np.max(np.abs(ef))),
+        "_one_step": one,
+        "_free_run": free,
+    }
+
+
+class LinearARX:
+    """Least-squares ARX on the same regressors, with a bias: the baseline the network must beat."""
+
+    def __init__(self, X: np.ndarray, Y: np.ndarray, lags: NarxPlant) -> None:
+        A = np.hstack([X, np.ones((X.shape[0], 1))])
+        self.theta = np.linalg.lstsq(A, Y, rcond=None)[0]
+        self.u_lags, self.y_lags, self.S_u, self.S_y = lags.u_lags, lags.y_lags, lags.S_u, lags.S_y
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        return X @ self.theta[:-1] + self.theta[-1]
+
+    def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
+        w, b = self.theta[:-1], float(self.theta[-1])
+        return simulate_parallel(lambda x: float(w @ x) + b, u, y_init, self.u_lags, self.y_lags, self.S_u, self.S_y)
+
+
+def inverse_structure(ctrl: FuzzyController, model: NarxPlant, D: torch.Tensor, X: torch.Tensor) -> dict[str, Any]:
+    """Acceptance of a controller on its structure, not its fit.
+
+    `S` = sum of `du_k/du_{k-i}` (a true inverse has `S < 1`; "repeat the last
+    u" has `S ~ 1`); `du/dy_k` against `1/b0`, `b0 = d yhat_k / d u_k` of the
+    model; medians over the test data. Accepted: `S < 1` and
+    `b0 * du/dy_k` in `[0.5, 2]`.
+    """
+    D = D.detach().clone().requires_grad_(True)
+    (gd,) = torch.autograd.grad(ctrl(D).sum(), D)
+    X = X.detach().clone().requires_grad_(True)
+    (gx,) = torch.autograd.grad(model(X).sum(), X)
+    du_dy = gd[:, 0] * ctrl.S_y  # per volt
+    S = gd[:, ctrl.p + 1 :].sum(-1) * ctrl.S_u
+    b0 = gx[:, model.u_lags.index(0)] * model.S_u if 0 in model.u_lags else torch.full_like(du_dy, math.nan)
+    s_med, dy_med, b0_med = float(S.median()), float(du_dy.median()), float(b0.median())
+    ratio = dy_med * b0_med
+    return {"sum_past_u_sensitivity": s_med, "du_dy": dy_med, "b0": b0_med, "inverse_gain_ratio": ratio,
+            "accepted": bool(s_med < 1.0 and 0.5 <= ratio <= 2.0)}  # fmt: skip

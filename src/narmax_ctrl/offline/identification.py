@@ -1,0 +1,122 @@
+"""Step 1 of the offline stage: excite the plant, check condition (27) and the input coverage, build regressors."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from .. import data, excitation
+from ..config import ConfigError, ExcitationCfg
+from ..plants import Plant
+from ..signals import Reference
+from . import scales
+from .settings import OfflineSettings
+
+log = logging.getLogger(__name__)
+
+PARTS = ("train", "val", "test")
+
+
+def excitation_signal(c: ExcitationCfg, rng: np.random.Generator, Ts: float, levels: tuple[float, float]) -> np.ndarray:
+    """The excitation of `c` (durations in seconds, `scales.excitation_seconds`) between `levels`."""
+    lo, hi = levels
+    params: dict[str, Any] = {"lo": lo, "hi": hi}
+    if c.kind == "blocks":
+        params |= {k: getattr(c, k) for k in ("block_s", "fast_hold_min", "fast_hold_max", "fast_amp",
+                                              "slow_hold_min_s", "slow_hold_max_s", "lp_tau_s")}  # fmt: skip
+    elif c.kind == "aprbs":
+        params |= {"hold_min": c.hold_min, "hold_max": c.hold_max}
+    elif c.kind == "multisine":
+        params |= {"f_min": c.f_min, "f_max": c.f_max, "n_freqs": c.n_freqs}
+    elif c.kind == "chirp":
+        params |= {"f0": c.f_min, "f1": c.f_max}
+    try:
+        return excitation.make(c.kind, rng, c.n_samples, Ts, **params)
+    except ValueError as exc:
+        raise ConfigError(f"excitation: {exc}") from exc
+
+
+def tensors(arrays: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+    return {k: torch.as_tensor(v, dtype=torch.float32) for k, v in arrays.items()}
+
+
+def split_parts(n: int, fractions: list[float]) -> dict[str, slice]:
+    """Train / validation / test slices of `n` rows, in time order."""
+    return dict(zip(PARTS, data.split(n, fractions), strict=True))
+
+
+def reference_period(reference: Reference, Ts: float, n_samples: int) -> np.ndarray:
+    """One period of the reference on the sample grid (the whole excitation's length if aperiodic)."""
+    period = reference.period or n_samples * Ts
+    return reference(np.arange(1, round(period / Ts) + 1) * Ts)
+
+
+def needed_inputs(plant: Plant, r: np.ndarray) -> np.ndarray | None:
+    """The steady inputs the reference needs, or None for a plant without a steady-state inverse."""
+    try:
+        return np.asarray(plant.steady_input(r), dtype=float)
+    except NotImplementedError:
+        return None
+
+
+@dataclass
+class IdentificationData:
+    """The record of Step 1 and the model's regressors, split in time order."""
+
+    u: np.ndarray
+    y: np.ndarray
+    r: np.ndarray  # one period of the reference the data were checked against
+    u_needed: np.ndarray | None
+    levels: tuple[float, float]
+    report: data.ExcitationReport
+    lags: data.Lags
+    X: np.ndarray
+    Y: np.ndarray
+    k: np.ndarray
+    parts: dict[str, slice]
+    Xs: dict[str, torch.Tensor]
+    Ys: dict[str, torch.Tensor]
+
+
+def levels(s: OfflineSettings, u_needed: np.ndarray | None, sc: scales.Scales) -> tuple[float, float]:
+    """The excitation's level bounds: given, or the needed steady inputs widened by the margin."""
+    ex, (u_lo, u_hi) = s.excitation, s.u_bounds
+    margin = ex.margin * sc.input
+    lo = ex.lo if ex.lo is not None else (u_lo if u_needed is None else max(u_lo, float(u_needed.min()) - margin))
+    hi = ex.hi if ex.hi is not None else (u_hi if u_needed is None else min(u_hi, float(u_needed.max()) + margin))
+    return lo, hi
+
+
+def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
+                        rng: np.random.Generator) -> IdentificationData:  # fmt: skip
+    """Step 1: excite the plant, check condition (27) and the input coverage, build the regressors (28).
+
+    `s.model` must have its scalers resolved (`scales.model_scalers`)."""
+    Ts, ex = plant.Ts, s.excitation
+    r = reference_period(reference, Ts, ex.n_samples)
+    u_needed = needed_inputs(plant, r)
+    sc = scales.scales(plant, r, s.u_bounds)
+    lo, hi = levels(s, u_needed, sc)
+    timed = ("block_s", "slow_hold_min_s", "slow_hold_max_s", "lp_tau_s")
+    probe = ex.kind == "blocks" and any(getattr(ex, k) is None for k in timed)
+    T = scales.time_scale(plant, (lo, hi)) if probe else 1.0
+    ex = scales.excitation_seconds(ex, T, sc)
+    u, y = data.collect(plant, excitation_signal(ex, rng, Ts, (lo, hi)))
+    if u_needed is None:
+        log.info("%s has no steady-state inverse: the input coverage is not checked", type(plant).__name__)
+    covered = u_needed if u_needed is not None else np.clip([u.min(), u.max()], *s.u_bounds)
+    try:
+        report = data.check_excitation(u, y, r, covered, s.u_bounds, y_tol_frac=s.data.y_tol_frac,
+                                       u_tol=s.data.u_tol)  # fmt: skip
+    except data.DataCoverageError as exc:
+        raise ConfigError(f"excitation: {exc}") from exc
+    log.info("excitation %s in [%.3f, %.3f]: y in [%.2f, %.2f]", ex.kind, lo, hi, y.min(), y.max())
+    lags = data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
+    X, Y, k = data.regressors(u, y, lags, s.model.S_u, s.model.S_y)
+    parts = split_parts(len(k), s.data.split)
+    Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
+    return IdentificationData(u, y, r, u_needed, (lo, hi), report, lags, X, Y, k, parts, Xs, Ys)

@@ -1,0 +1,131 @@
+"""The offline stage's three training problems for RLO: the plant model (28) and the inverse controller (29)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from .. import build, rlo
+from ..config import ModelCfg
+from ..models import NarxPlant
+from ..models.narx import free_run_stacked
+
+
+def _seeded(make, generator: torch.Generator) -> nn.Module:
+    torch.manual_seed(int(torch.randint(0, 2**31 - 1, (1,), generator=generator)))
+    return make()
+
+
+class NarxProblem(rlo.Problem):
+    """Series-parallel fit of eq. (28): MSE in scaled units, errors in volts.
+
+    `Xi_1` is the one-step MAE on the training part; `Xi_2` on the validation
+    part is the free-run (30) MAE when `val_free_run` (the model runs
+    recurrently online, so that is the error that matters; a model can be good
+    one step ahead and unstable in parallel), else one-step.
+    """
+
+    def __init__(self, model_cfg: ModelCfg, X: dict[str, torch.Tensor], Y: dict[str, torch.Tensor], loader,
+                 val_run: tuple[np.ndarray, np.ndarray] | None = None) -> None:  # fmt: skip
+        self.cfg, self.X, self.Y, self.loader = model_cfg, X, Y, loader  # cfg: scalers resolved
+        self.val_run = val_run  # (u segment, y segment) of the validation part, with max_lag leading samples
+
+    def make(self, generator: torch.Generator) -> nn.Module:
+        return _seeded(lambda: build.narx_model(self.cfg), generator)
+
+    def batches(self):
+        return self.loader
+
+    def full_batches(self):
+        return [((self.X["train"], self.Y["train"]), 1.0)]
+
+    def loss(self, models: rlo.StackedModules, batch) -> torch.Tensor:
+        x, y = batch
+        return ((models(x) - y) * self.cfg.S_y).pow(2).mean(-1)
+
+    def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
+        if part == "val" and self.val_run is not None:
+            u, y = self.val_run
+            c = self.cfg
+            yhat = free_run_stacked(models.params, u, y, c.u_lags, c.y_lags, c.S_u, c.S_y, c.activation)
+            m = len(y) - yhat.shape[1]
+            return torch.as_tensor(np.abs(yhat - y[m:]).mean(-1))
+        return (models(self.X[part]) - self.Y[part]).abs().mean(-1)
+
+
+class DirectInverseProblem(rlo.Problem):
+    """The paper's inverse fit (29): `u_k` from `[y_k, ..., y_{k-p}, u_{k-1}, ..., u_{k-q}]`."""
+
+    def __init__(self, make_ctrl, h_bounds, D: dict[str, torch.Tensor], U: dict[str, torch.Tensor], loader) -> None:
+        self.make_ctrl, self.h_bounds, self.D, self.U, self.loader = make_ctrl, h_bounds, D, U, loader
+
+    def make(self, generator: torch.Generator) -> nn.Module:
+        return self.make_ctrl(generator)
+
+    def batches(self):
+        return self.loader
+
+    def full_batches(self):
+        return [((self.D["train"], self.U["train"]), 1.0)]
+
+    def loss(self, models: rlo.StackedModules, batch) -> torch.Tensor:
+        d, u = batch
+        return (models(d) - u).pow(2).mean(-1)
+
+    def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
+        return (models(self.D[part]) - self.U[part]).abs().mean(-1)
+
+    def project(self, params: dict[str, torch.Tensor]) -> None:
+        _project_consequents(params, self.h_bounds)
+
+
+def _project_consequents(params: dict[str, torch.Tensor], h_bounds: tuple[float, float]) -> None:
+    """Stacked consequents onto `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` does for one model)."""
+    params["consequents"].data.clamp_(*h_bounds)
+
+
+class SpecializedInverseProblem(rlo.Problem):
+    """Specialised inverse learning (Psaltis et al.): train `C_F` through the frozen plant model.
+
+    For each recorded `k`, the controller sees the training data vector
+    `d_k = [y_k, ..., y_{k-p}, u_{k-1}, ..., u_{k-q}]` (6b); its output replaces
+    `u_k` in the model's regressor, and the loss is the model's one-step miss
+    `(S_y (P(C_F(d_k), u_{k-1}, ..., y_{k-1}, ...) - y_k))^2`. The controller
+    thus learns to invert the *model*: the unmodelled part of the measured `y_k`
+    (the delayed echo) no longer sits in a regressor of the target `u_k`, which
+    in the direct fit (29) shrinks `du/dy_k` (errors in variables). Errors in
+    volts.
+    """
+
+    def __init__(self, make_ctrl, h_bounds, model: NarxPlant, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
+                 Y: dict[str, torch.Tensor], loader) -> None:  # fmt: skip
+        self.make_ctrl, self.h_bounds, self.model, self.loader = make_ctrl, h_bounds, model, loader
+        self.D, self.X, self.Y = D, X, Y
+        for p in model.parameters():
+            p.requires_grad_(False)
+        self.i_u0 = model.u_lags.index(0)
+
+    def make(self, generator: torch.Generator) -> nn.Module:
+        return self.make_ctrl(generator)
+
+    def batches(self):
+        return self.loader
+
+    def full_batches(self):
+        return [((self.D["train"], self.X["train"], self.Y["train"]), 1.0)]
+
+    def errors(self, models: rlo.StackedModules, d: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        u = models(d)  # (H, B)
+        x = x.expand(models.H, *x.shape).clone()
+        x[..., self.i_u0] = u * self.model.S_u
+        return self.model(x) - y
+
+    def loss(self, models: rlo.StackedModules, batch) -> torch.Tensor:
+        return (self.errors(models, *batch) * self.model.S_y).pow(2).mean(-1)
+
+    def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
+        return self.errors(models, self.D[part], self.X[part], self.Y[part]).abs().mean(-1)
+
+    def project(self, params: dict[str, torch.Tensor]) -> None:
+        _project_consequents(params, self.h_bounds)

@@ -1,0 +1,241 @@
+"""The offline stage (Section 3.2, Steps 1-3) on built objects: plant and reference in, checkpoints out.
+
+`train(plant, reference, settings, out_dir)`:
+
+1. excite the plant and check condition (27) and the input coverage (`identification`);
+2. fit `NarxPlant` (28) by RLO on series-parallel regressors, evaluate it one-step and free-run (30)
+   on the test part, beside a least-squares ARX (`evaluation`);
+3. fit `FuzzyController` (6a) as an inverse by RLO, `direct` on the exchanged pairs (29) or
+   `specialized` through the frozen model, and check its structure;
+4. write checkpoints, metrics, figures and TensorBoard events into `out_dir`.
+
+The configuration-level cache (`offline.cache`) calls this and keeps a copy by configuration hash.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from .. import artifacts, build, checkpoint, data, plots, rlo, tb
+from ..config import ConfigError
+from ..models import FuzzyController, NarxPlant
+from ..plants import Plant
+from ..signals import Reference
+from . import scales
+from .evaluation import LinearARX, inverse_structure, model_metrics
+from .identification import IdentificationData, identification_data, reference_period, split_parts, tensors
+from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
+from .settings import OfflineSettings
+
+log = logging.getLogger(__name__)
+
+PLANT_MODEL, CONTROLLER = "plant_model", "controller"
+TRAININGS = ("direct", "specialized")
+
+
+@dataclass
+class OfflineResult:
+    model: NarxPlant
+    controller: FuzzyController
+    metrics: dict[str, Any]
+    cache_dir: Path  # the folder its checkpoints are in
+    config_hash: str
+    Ts: float  # the period it was identified at
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """What a checkpoint records of where it came from: the configuration and its hash."""
+
+    config: dict[str, Any]
+    config_hash: str
+
+    @classmethod
+    def of(cls, plant: Plant, reference: Reference, settings: OfflineSettings) -> Provenance:
+        """For a stage trained without a configuration (the Python API): the settings and the objects' types."""
+        config = {"plant": type(plant).__qualname__, "Ts": plant.Ts, "reference": repr(reference),
+                  "settings": dataclasses.asdict(settings)}  # fmt: skip
+        return cls(config, hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()[:16])
+
+
+def resolved(settings: OfflineSettings, plant: Plant, reference: Reference) -> OfflineSettings:
+    """The settings with the model's scalers filled in from the plant's scales (`scales`)."""
+    r = reference_period(reference, plant.Ts, settings.excitation.n_samples)
+    model = scales.model_scalers(settings.model, scales.scales(plant, r, settings.u_bounds))
+    return dataclasses.replace(settings, model=model)
+
+
+def check(settings: OfflineSettings) -> None:
+    """Structure errors before any simulation (the models, RLO, the split)."""
+    s = settings
+    build.rlo_settings(s.model.rlo, s.seed, "model.rlo")
+    build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
+    if s.controller.training not in TRAININGS:
+        raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
+    build.narx_model(s.model)
+    build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
+    try:
+        data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
+        data.split(1000, s.data.split)
+    except ValueError as exc:
+        raise ConfigError(f"model/data: {exc}") from exc
+
+
+def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
+    """Step 2 as an RLO problem: shuffled training pairs, validation free run."""
+    loader = data.make_loader(d.X[d.parts["train"]], d.Y[d.parts["train"]], s.data.batch_size, s.seed)
+    kv, m = d.k[d.parts["val"]], d.lags.max_lag
+    val_run = (d.u[kv[0] - m : kv[-1] + 1], d.y[kv[0] - m : kv[-1] + 1])
+    return NarxProblem(s.model, d.Xs, d.Ys, loader, val_run if s.model.val_free_run else None)
+
+
+def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant) -> tuple[rlo.Problem, Any]:
+    """Step 3 as an RLO problem; also the test part's data vectors and targets `(D_test, u_test)`."""
+    c, S_u, S_y = s.controller, s.model.S_u, s.model.S_y
+
+    def new_ctrl(generator: torch.Generator | None = None) -> FuzzyController:
+        return build.fuzzy_controller(c, S_u, S_y, s.u_bounds, generator)
+
+    h_bounds = (s.u_bounds[0] * S_u, s.u_bounds[1] * S_u)  # the consequents' range (u = h / S_u)
+    D, Uk, kd = data.inverse_pairs(d.u, d.y, c.p, c.q, S_u, S_y)
+    dparts = split_parts(len(kd), s.data.split)
+    Ds, Us = tensors({p: D[sl] for p, sl in dparts.items()}), tensors({p: Uk[sl] for p, sl in dparts.items()})
+    if c.training == "direct":
+        loader = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
+        problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
+    else:  # align the controller's data vectors with the model's regressors on the same k
+        k_common = np.intersect1d(d.k, kd)
+        Dc, Xc, Yc = D[np.searchsorted(kd, k_common)], d.X[np.searchsorted(d.k, k_common)], d.y[k_common]
+        cparts = split_parts(len(k_common), s.data.split)
+        Dt, Xt, Yt = (tensors({p: A[sl] for p, sl in cparts.items()}) for A in (Dc, Xc, Yc))
+        loader = torch.utils.data.DataLoader(
+            torch.utils.data.TensorDataset(Dt["train"], Xt["train"], Yt["train"]), batch_size=s.data.batch_size,
+            shuffle=True, generator=torch.Generator().manual_seed(s.seed),
+        )  # fmt: skip
+        problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, Dt, Xt, Yt, loader)
+    return problem, (Ds["test"], Uk[dparts["test"]])
+
+
+def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir: Path | str,
+          provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
+    """Run the offline stage for `plant` and `reference`; checkpoints and outputs go to `out_dir`."""
+    t_start = time.perf_counter()
+    out_dir = Path(out_dir)
+    s = resolved(settings, plant, reference)
+    check(s)
+    prov = provenance or Provenance.of(plant, reference, settings)
+    artifacts.check_writable(out_dir)
+    torch.manual_seed(s.seed)
+    rng = np.random.default_rng(s.seed)
+    model_rlo = build.rlo_settings(s.model.rlo, s.seed, "model.rlo")
+    ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
+
+    # Step 1: excitation and data
+    d = identification_data(plant, reference, s, rng)
+    test = d.k[d.parts["test"]]
+
+    # Step 2: plant model
+    log.info("plant model: RLO with %d particles x %d iterations", model_rlo.particles, model_rlo.iterations)
+    res_m = rlo.train(narx_problem(s, d), model_rlo, s.progress, "plant model")
+    model: NarxPlant = res_m.model
+    if res_m.interrupted:
+        _save_partial(out_dir, prov, {"model": res_m}, {PLANT_MODEL: model})
+    mm = model_metrics(model, d.u, d.y, test, d.Xs["test"])
+    arx = LinearARX(d.X[d.parts["train"]], d.Y[d.parts["train"]], model)
+    am = model_metrics(arx, d.u, d.y, test, d.Xs["test"], predict=arx)
+    log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
+             am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res_m.fit_s)  # fmt: skip
+
+    # Step 3: inverse controller
+    c = s.controller
+    problem, (D_test, u_test) = inverse_problem(s, d, model)
+    log.info("controller (%s): RLO with %d particles x %d iterations", c.training, ctrl_rlo.particles,
+             ctrl_rlo.iterations)  # fmt: skip
+    res_c = rlo.train(problem, ctrl_rlo, s.progress, "controller")
+    ctrl: FuzzyController = res_c.model
+    if res_c.interrupted:
+        _save_partial(out_dir, prov, {"model": res_m, "controller": res_c}, {PLANT_MODEL: model, CONTROLLER: ctrl},
+                      {"model": mm, "arx": am})  # fmt: skip
+    for p in model.parameters():
+        p.requires_grad_(True)
+    with torch.no_grad():
+        u_fit = ctrl(D_test).double().numpy()
+    structure = inverse_structure(ctrl, model, D_test, d.Xs["test"])
+    verdict = "accepted" if structure["accepted"] else "NOT accepted"
+    log.info("controller: S = %.3f, du/dy = %.4g /V, 1/b0 = %.4g /V -> %s", structure["sum_past_u_sensitivity"],
+             structure["du_dy"], 1 / structure["b0"], verdict)  # fmt: skip
+
+    public = {k: v for k, v in mm.items() if not k.startswith("_")}
+    metrics: dict[str, Any] = {
+        "config_hash": prov.config_hash,
+        "excitation": d.report.as_dict() | {"lo": d.levels[0], "hi": d.levels[1]},
+        "scalers": {"S_u": s.model.S_u, "S_y": s.model.S_y},
+        "model": public,
+        "arx": {k: v for k, v in am.items() if not k.startswith("_")},
+        "one_step_nrmse": mm["one_step_nrmse"],
+        "free_run_nrmse": mm["free_run_nrmse"],
+        "sum_abs_emod_test": mm["sum_abs_emod_test"],
+        "controller_training": c.training,
+        "controller_fit_rmse": float(np.sqrt(np.mean((u_fit - u_test) ** 2))),
+        "controller_structure": structure,
+        "model_fit_s": res_m.fit_s,
+        "controller_fit_s": res_c.fit_s,
+        "model_fitness": res_m.fitness,
+        "controller_fitness": res_c.fitness,
+        "model_pso_history": res_m.history,
+        "controller_pso_history": res_c.history,
+    }
+    metrics["fit_s"] = time.perf_counter() - t_start
+    result = OfflineResult(model, ctrl, metrics, out_dir, prov.config_hash, plant.Ts)
+    save(out_dir, result, prov)
+    figs = {
+        "model_fit": plots.model_fit_figure((test + 1) * plant.Ts, d.y[test], mm["_one_step"], mm["_free_run"]),
+        "controller_fit": plots.inverse_fit_figure((test + 1) * plant.Ts, u_test, u_fit, c.training),
+        "fitness": plots.fitness_figure({"plant model": res_m.history, "controller": res_c.history}),
+    }
+    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+    for name, fig in figs.items():
+        fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
+    tb.write_offline(out_dir / "tb", {"model": res_m, "controller": res_c}, figs, tb.flatten(prov.config), metrics)
+    for fig in figs.values():
+        plots.close(fig)
+    artifacts.write_json(out_dir / "metrics.json", metrics)  # again: last, its presence marks a finished write
+    return result
+
+
+def save(folder: Path, result: OfflineResult, prov: Provenance) -> None:
+    """The two checkpoints and metrics.json into `folder`."""
+    m, c = result.model, result.controller
+    checkpoint.save(folder / f"{PLANT_MODEL}.pt", PLANT_MODEL, m, m.structure(), prov.config, prov.config_hash,
+                    result.metrics["model"])  # fmt: skip
+    checkpoint.save(folder / f"{CONTROLLER}.pt", CONTROLLER, c, c.structure(), prov.config, prov.config_hash,
+                    result.metrics["controller_structure"])  # fmt: skip
+    artifacts.write_json(folder / "metrics.json", result.metrics)
+
+
+def _save_partial(out_dir: Path, prov: Provenance, results: dict[str, rlo.RLOResult], models: dict[str, nn.Module],
+                  metrics: dict[str, Any] | None = None) -> None:  # fmt: skip
+    """Ctrl-C: keep what was trained (best so far) in the run folder, never in the cache; then stop."""
+    for kind, m in models.items():
+        checkpoint.save(out_dir / f"{kind}.pt", kind, m, m.structure(), prov.config, prov.config_hash,
+                        {"interrupted": True})  # fmt: skip
+    partial = {"interrupted": True, "config_hash": prov.config_hash,
+               "finished": [k for k, r in results.items() if not r.interrupted],
+               "pso_history": {k: r.history for k, r in results.items()}}  # fmt: skip
+    for part, m in (metrics or {}).items():
+        partial[part] = {k: v for k, v in m.items() if not k.startswith("_")}
+    tb.write_offline(out_dir / "tb", results, {}, tb.flatten(prov.config), None)
+    artifacts.write_json(out_dir / "metrics.json", partial)
+    log.warning("interrupted: the partial offline stage is in %s (not cached)", out_dir.resolve())
+    raise KeyboardInterrupt
