@@ -1,0 +1,305 @@
+"""Validation statistics of identified models: NRMSE / fit and the correlation tests of Billings & Voon.
+
+The correlation tests (S. A. Billings and W. S. F. Voon, "Correlation based model validity tests for
+non-linear models", Int. J. Control 44(1), 1986) ask whether the residuals of a model still hold
+anything that the input or the past residuals can predict. For a valid model every normalised
+correlation below is zero apart from sampling noise, i.e. inside +/- 1.96 / sqrt(N) (95 %):
+
+| key        | correlation                                          | lags              |
+| ---------- | ---------------------------------------------------- | ----------------- |
+| `phi_ee`   | e_k with e_{k-tau} (must be 1 at tau = 0 only)       | 0 .. max_lag      |
+| `phi_ue`   | e_k with u_{k-tau}                                   | -max_lag .. max_lag |
+| `phi_e_eu` | e_k with (e u)_{k-1-tau}                             | 0 .. max_lag      |
+| `phi_u2e`  | e_k with (u^2)'_{k-tau}                              | -max_lag .. max_lag |
+| `phi_u2e2` | (e^2)'_k with (u^2)'_{k-tau}                         | -max_lag .. max_lag |
+
+The tests with the input hold "for all tau" in Billings & Voon, so negative lags (the residual leading
+the input, as feedback would make it) are included. Every signal has its mean removed before use;
+`(u^2)'` is the square of the mean-removed input with its own mean removed (so that it tests for a
+quadratic term, not a second copy of the linear one), `(e^2)'` likewise, and `e u` is the product of
+the mean-removed signals, mean removed.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from statistics import NormalDist
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+__all__ = [
+    "BAND_Z",
+    "CHANCE_LEVEL",
+    "DEFAULT_MAX_LAG",
+    "MIN_FRACTION_INSIDE",
+    "P_OUTSIDE",
+    "SPIKE_LEVEL",
+    "TESTS",
+    "chance_limit",
+    "correlation_figure",
+    "correlation_tests",
+    "fit_percent",
+    "nrmse",
+    "report_to_json",
+    "spike_band",
+    "validation_report",
+]
+
+log = logging.getLogger(__name__)
+
+#: Normal quantile of the two-sided 95 % band: values inside +/- BAND_Z / sqrt(N) are "zero".
+BAND_Z = 1.96
+DEFAULT_MAX_LAG = 20
+#: Probability that one value of white residuals falls outside the band.
+P_OUTSIDE = 0.05
+#: `chance_limit`: the most values outside the band that white residuals reach with this probability.
+CHANCE_LEVEL = 0.95
+#: False-alarm probability, per test, of the spike band: the band that none of a test's m values of white
+#: residuals crosses with probability 1 - SPIKE_LEVEL (two-sided, Bonferroni over the m values).
+SPIKE_LEVEL = 0.01
+#: The fraction rule reported as `passed_fraction_rule`: at least this fraction of the values inside the band.
+MIN_FRACTION_INSIDE = 0.95
+#: The tests, in report and figure order, with a label for the figure.
+TESTS: dict[str, str] = {
+    "phi_ee": r"$\phi_{ee}(\tau)$",
+    "phi_ue": r"$\phi_{ue}(\tau)$",
+    "phi_e_eu": r"$\phi_{e(eu)}(\tau)$",
+    "phi_u2e": r"$\phi_{u^{2\prime}e}(\tau)$",
+    "phi_u2e2": r"$\phi_{u^{2\prime}e^2}(\tau)$",
+}
+_FIGURE_WIDTH_IN = 7.0
+_PANEL_HEIGHT_IN = 1.9
+
+
+def _pair(y: np.ndarray, yhat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    y = np.asarray(y, dtype=np.float64).ravel()
+    yhat = np.asarray(yhat, dtype=np.float64).ravel()
+    if y.size != yhat.size or y.size < 2:
+        raise ValueError(f"y and yhat must have the same length >= 2 (got {y.size} and {yhat.size})")
+    return y, yhat
+
+
+def nrmse(y: np.ndarray, yhat: np.ndarray) -> float:
+    """Normalised RMSE: `RMSE(y - yhat) / std(y)` (population std), 0 for a perfect model, 1 for `yhat = mean(y)`.
+
+    This equals `||y - yhat|| / ||y - mean(y)||`, the quantity in MATLAB `compare`'s NRMSE fit and
+    SysIdentPy's `root_relative_squared_error`.
+    """
+    y, yhat = _pair(y, yhat)
+    spread = float(np.std(y))
+    if spread == 0.0:
+        raise ValueError("y is constant: the NRMSE is undefined")
+    return float(np.sqrt(np.mean((y - yhat) ** 2)) / spread)
+
+
+def fit_percent(y: np.ndarray, yhat: np.ndarray) -> float:
+    """Fit in percent, `100 (1 - NRMSE)`: 100 for a perfect model, 0 for the mean (MATLAB `compare`'s NRMSE fit)."""
+    return 100.0 * (1.0 - nrmse(y, yhat))
+
+
+def _centred(x: np.ndarray) -> np.ndarray:
+    return x - x.mean()
+
+
+def _xcorr(a: np.ndarray, b: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """Normalised cross-correlation `sum_k a_k b_{k-tau} / sqrt(sum a^2 sum b^2)` for each tau in `lags`.
+
+    `a` and `b` are used as given (already centred); the sum runs over the overlapping samples and the
+    normalisation over all of them (the usual biased estimate).
+    """
+    n = a.size
+    scale = math.sqrt(float(np.dot(a, a)) * float(np.dot(b, b)))
+    if scale == 0.0:
+        raise ValueError("a correlated signal is constant (all zero after removing its mean)")
+    out = np.empty(lags.size)
+    for i, tau in enumerate(lags):
+        tau = int(tau)
+        if abs(tau) >= n:
+            out[i] = 0.0
+        elif tau >= 0:
+            out[i] = np.dot(a[tau:], b[: n - tau])
+        else:
+            out[i] = np.dot(a[: n + tau], b[-tau:])
+    return out / scale
+
+
+def chance_limit(m: int, p: float = P_OUTSIDE, level: float = CHANCE_LEVEL) -> int:
+    """Smallest k with P(X <= k) >= level for X ~ Binomial(m, p): how many of m values of white residuals
+    may fall outside the band by chance (at that level)."""
+    total = 0.0
+    for k in range(m + 1):
+        total += math.comb(m, k) * p**k * (1.0 - p) ** (m - k)
+        if total >= level:
+            return k
+    return m
+
+
+def spike_band(m: int, n: int, level: float = SPIKE_LEVEL) -> float:
+    """The band that none of m correlation values of white residuals (N = n) crosses with probability 1 - level."""
+    return NormalDist().inv_cdf(1.0 - level / (2.0 * m)) / math.sqrt(n)
+
+
+def correlation_tests(
+    u: np.ndarray,
+    e: np.ndarray,
+    max_lag: int = DEFAULT_MAX_LAG,
+    min_fraction_inside: float = MIN_FRACTION_INSIDE,
+) -> dict[str, Any]:
+    """The five correlation tests of Billings & Voon on residuals `e` of a model driven by input `u`.
+
+    Args:
+        u: the input, aligned with `e` (same length, sample by sample).
+        e: the residuals `y - yhat`.
+        max_lag: the largest lag tested.
+        min_fraction_inside: the threshold of the fraction rule (`passed_fraction_rule`).
+
+    Returns:
+        `{"tests": {key: result}, "n_samples": N, "max_lag": max_lag, "band": 1.96 / sqrt(N),
+        "passed": every test passed}`; keys as in `TESTS`. Each result holds:
+
+        - `lags`, `values` (arrays) and `band`;
+        - `inside`: every value inside the band (`phi_ee` at lag 0 excepted, as in all that follows);
+        - `fraction_inside`, `n_outside`: how many of the m values are inside / outside the band;
+        - `max_abs`: the largest |value|;
+        - `passed`: `n_outside <= chance_limit(m)` and `max_abs <= spike_band(m, N)`;
+        - `passed_fraction_rule`: `fraction_inside >= min_fraction_inside`.
+
+    Why `passed` is not the fraction rule: with a 95 % band, one value in twenty of white residuals lies
+    outside on average, so "at least 95 % inside" fails a valid model about one test in three (all five
+    tests pass together for about one seed in eight, N = 5000, 300 seeds); and it passes a model that
+    misses one term, whose residuals show a single large value (one value in 41 outside is 97.6 %
+    inside). `passed` therefore allows as many values outside as chance makes likely (binomial, at
+    `CHANCE_LEVEL`) and no value beyond the spike band (`SPIKE_LEVEL`). White residuals then pass each
+    test about 97 % of the time and all five about 88 % of the time (same seeds).
+    """
+    u = np.asarray(u, dtype=np.float64).ravel()
+    e = np.asarray(e, dtype=np.float64).ravel()
+    if u.size != e.size:
+        raise ValueError(f"u and e must have the same length (got {u.size} and {e.size})")
+    if isinstance(max_lag, bool) or int(max_lag) != max_lag or max_lag < 1:
+        raise ValueError(f"max_lag must be an integer >= 1 (got {max_lag!r})")
+    n = e.size
+    if n <= 2 * max_lag:
+        raise ValueError(f"{n} samples are too few for max_lag = {max_lag}")
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(e))):
+        raise ValueError("u and e must be finite")
+
+    uc, ec = _centred(u), _centred(e)
+    u2 = _centred(uc**2)
+    e2 = _centred(ec**2)
+    eu = _centred(ec * uc)
+    pos = np.arange(0, max_lag + 1)
+    both = np.arange(-max_lag, max_lag + 1)
+    band = BAND_Z / math.sqrt(n)
+
+    raw = {
+        "phi_ee": (pos, _xcorr(ec, ec, pos)),
+        "phi_ue": (both, _xcorr(ec, uc, both)),
+        "phi_e_eu": (pos, _xcorr(ec, eu, pos + 1)),
+        "phi_u2e": (both, _xcorr(ec, u2, both)),
+        "phi_u2e2": (both, _xcorr(e2, u2, both)),
+    }
+    tests: dict[str, dict[str, Any]] = {}
+    for key, (lags, values) in raw.items():
+        judged = np.abs(values[lags != 0] if key == "phi_ee" else values)
+        m = int(judged.size)
+        n_outside = int(np.sum(judged > band))
+        fraction = 1.0 - n_outside / m
+        max_abs = float(judged.max())
+        tests[key] = {
+            "lags": lags,
+            "values": values,
+            "band": band,
+            "inside": n_outside == 0,
+            "fraction_inside": fraction,
+            "n_outside": n_outside,
+            "max_abs": max_abs,
+            "passed": n_outside <= chance_limit(m) and max_abs <= spike_band(m, n),
+            "passed_fraction_rule": fraction >= min_fraction_inside,
+        }
+    passed = all(t["passed"] for t in tests.values())
+    log.debug("correlation tests on %d samples: %s", n, {k: t["n_outside"] for k, t in tests.items()})
+    return {"tests": tests, "n_samples": n, "max_lag": int(max_lag), "band": band, "passed": passed}
+
+
+def validation_report(
+    u: np.ndarray,
+    y: np.ndarray,
+    yhat_free: np.ndarray,
+    yhat_one_step: np.ndarray,
+    max_lag: int = DEFAULT_MAX_LAG,
+) -> dict[str, Any]:
+    """Validation statistics of a model on one record.
+
+    Args:
+        u, y: the measured input and output.
+        yhat_free: the free-run (simulation) prediction: the model fed its own past outputs.
+        yhat_one_step: the one-step-ahead prediction: the model fed the measured past outputs.
+        max_lag: the largest lag of the correlation tests.
+
+    All four arrays are aligned sample by sample and have the same length; the caller drops the
+    samples that only serve as initial conditions (the first `max_lag` of the model) beforehand.
+
+    Returns:
+        `free_run_nrmse`, `one_step_nrmse`, `fit_percent` (of the free run), `one_step_fit_percent`,
+        `n_samples`, and `correlation`: `correlation_tests` on the one-step residuals `y - yhat_one_step`.
+        The one-step residuals are the standard choice for the tests: they estimate the model's noise
+        sequence, which a valid model leaves white and unrelated to the input; free-run errors are
+        coloured by the model's own dynamics even when the model is right.
+    """
+    u = np.asarray(u, dtype=np.float64).ravel()
+    y, yhat_free = _pair(y, yhat_free)
+    _, yhat_one_step = _pair(y, yhat_one_step)
+    if u.size != y.size:
+        raise ValueError(f"u and y must have the same length (got {u.size} and {y.size})")
+    free = nrmse(y, yhat_free)
+    one = nrmse(y, yhat_one_step)
+    return {
+        "free_run_nrmse": free,
+        "one_step_nrmse": one,
+        "fit_percent": 100.0 * (1.0 - free),
+        "one_step_fit_percent": 100.0 * (1.0 - one),
+        "n_samples": int(y.size),
+        "correlation": correlation_tests(u, y - yhat_one_step, max_lag=max_lag),
+    }
+
+
+def report_to_json(report: dict[str, Any]) -> dict[str, Any]:
+    """A copy of a `validation_report` or `correlation_tests` result with arrays as lists (for `json.dump`)."""
+
+    def convert(value: Any) -> Any:
+        if isinstance(value, dict):
+            return {k: convert(v) for k, v in value.items()}
+        if isinstance(value, np.ndarray):
+            return value.tolist()
+        if isinstance(value, np.generic):
+            return value.item()
+        return value
+
+    return convert(report)
+
+
+def correlation_figure(report: dict[str, Any]) -> Figure:
+    """One panel per correlation test: the values as stems, the 95 % band as dashed lines, pass/fail in the title.
+
+    `report` is a `validation_report` result or a `correlation_tests` result. The figure is built
+    without pyplot (no backend needed); save it with `fig.savefig(path)`.
+    """
+    corr = report.get("correlation", report)
+    tests = corr["tests"]
+    fig = Figure(figsize=(_FIGURE_WIDTH_IN, _PANEL_HEIGHT_IN * len(tests)), layout="constrained")
+    axes = fig.subplots(len(tests), 1, squeeze=False)[:, 0]
+    for ax, (key, result) in zip(axes, tests.items(), strict=True):
+        lags, values, band = np.asarray(result["lags"]), np.asarray(result["values"]), float(result["band"])
+        ax.stem(lags, values, basefmt=" ")
+        ax.axhline(band, linestyle="--", color="tab:red", linewidth=1)
+        ax.axhline(-band, linestyle="--", color="tab:red", linewidth=1)
+        ax.axhline(0.0, color="black", linewidth=0.5)
+        verdict = "passed" if result["passed"] else "failed"
+        ax.set_title(f"{TESTS.get(key, key)}: {verdict} ({100 * result['fraction_inside']:.0f} % inside)")
+        ax.set_xlabel(r"$\tau$")
+        ax.set_xlim(lags.min() - 1, lags.max() + 1)
+    return fig
