@@ -1,0 +1,253 @@
+"""Peer comparison: SysIdentPy's FROLS polynomial NARX and a least-squares ARX on one measured record.
+
+Both models are fitted on the first part of the record and judged on the validation and test parts:
+free-run NRMSE / fit % (the model fed its own past outputs, started from the true initial lags of
+the part) and one-step NRMSE / fit % (the model fed the measured past outputs).
+
+SysIdentPy pins numpy below 2.4, so it is not a dependency of narmax-ctrl: run this script in a
+separate environment with the `peer` extra (`pip install sysidentpy==0.9.0 numpy`). It needs only
+numpy, SysIdentPy and the package's `records` and `validation` modules (found through the
+repository's `src/` when narmax-ctrl is not installed; neither module imports torch):
+
+    python scripts/peer_sysidentpy.py --out peer.json
+
+`frols_and_arx(u, y, split, ylag, xlag, degree)` does the work and can be called with any record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+try:
+    import narmax_ctrl.records  # noqa: F401  (installed, or on PYTHONPATH)
+except ImportError:  # a checkout: use its src/
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from sysidentpy.basis_function import Polynomial
+from sysidentpy.model_structure_selection import FROLS
+from sysidentpy.parameter_estimation import LeastSquares
+from sysidentpy.utils.display_results import results as frols_terms
+
+from narmax_ctrl.records import RecordError, dataset_path, load_records
+from narmax_ctrl.validation import DEFAULT_MAX_LAG, correlation_tests, nrmse
+
+log = logging.getLogger("peer_sysidentpy")
+
+DEFAULT_SPLIT = (0.6, 0.2, 0.2)
+DEFAULT_LAG = 2  # ylag = xlag = 2 and degree 2: SysIdentPy's buck-converter example
+DEFAULT_DEGREE = 2
+DEFAULT_DATASET = "buck_id.csv"
+#: FROLS settings of SysIdentPy's buck-converter example: AIC chooses the number of terms among the
+#: first N_INFO_VALUES candidates ranked by the error reduction ratio; parameters by least squares.
+INFO_CRITERION = "aic"
+N_INFO_VALUES = 8
+PARTS = ("train", "validation", "test")
+
+
+def split_samples(n: int, fractions: Sequence[float] = DEFAULT_SPLIT) -> tuple[slice, slice, slice]:
+    """Contiguous, time-ordered (train, validation, test) slices of `n` samples.
+
+    The same rule as the package's `narmax_ctrl.data.split`: the train and validation lengths are
+    `round(f * n)`, the test part takes the rest. The package applies it to its regressor rows
+    (samples `max_lag ... n - 1`); here it is applied to the samples, and each part's first `max_lag`
+    samples serve as its initial conditions, so a part's scored samples start `max_lag` later.
+    """
+    f = [float(x) for x in fractions]
+    if len(f) != len(PARTS) or not all(x > 0 for x in f) or not math.isclose(sum(f), 1.0, abs_tol=1e-9):
+        raise ValueError(f"split must be three positive fractions summing to 1 (got {list(fractions)})")
+    n_train, n_val = round(f[0] * n), round(f[1] * n)
+    if min(n_train, n_val, n - n_train - n_val) < 1:
+        raise ValueError(f"split of {n} samples by {f} leaves an empty part")
+    return slice(0, n_train), slice(n_train, n_train + n_val), slice(n_train + n_val, n)
+
+
+def _scores(u: np.ndarray, y: np.ndarray, free: np.ndarray, one: np.ndarray, max_lag: int) -> dict[str, Any]:
+    """NRMSE and fit % of a part, on its samples after the `max_lag` initial conditions, and the
+    correlation tests of its one-step residuals (`narmax_ctrl.validation.correlation_tests`)."""
+    u, y, free, one = u[max_lag:], y[max_lag:], free[max_lag:], one[max_lag:]
+    out: dict[str, Any] = {"n_scored": int(y.size)}
+    for name, yhat in (("free_run", free), ("one_step", one)):
+        if np.all(np.isfinite(yhat)):
+            e = nrmse(y, yhat)
+            out[f"{name}_nrmse"], out[f"{name}_fit_percent"] = e, 100.0 * (1.0 - e)
+        else:  # a free run that diverged
+            out[f"{name}_nrmse"] = out[f"{name}_fit_percent"] = None
+    tests = correlation_tests(u, y - one, max_lag=min(DEFAULT_MAX_LAG, (y.size - 1) // 2))["tests"]
+    out["correlation_passed"] = {key: bool(t["passed"]) for key, t in tests.items()}
+    return out
+
+
+def _arx_rows(u: np.ndarray, y: np.ndarray, ylag: int, xlag: int) -> np.ndarray:
+    """Regressor rows `[1, y_{k-1} .. y_{k-ylag}, u_{k-1} .. u_{k-xlag}]` for k = max_lag .. n - 1."""
+    m = max(ylag, xlag)
+    n = y.size
+    cols = [np.ones(n - m)]
+    cols += [y[m - i : n - i] for i in range(1, ylag + 1)]
+    cols += [u[m - i : n - i] for i in range(1, xlag + 1)]
+    return np.column_stack(cols)
+
+
+def _arx_free_run(theta: np.ndarray, u: np.ndarray, y0: np.ndarray, ylag: int, xlag: int) -> np.ndarray:
+    """Simulate the ARX from the initial outputs `y0` (length max_lag) over the whole input `u`."""
+    m = max(ylag, xlag)
+    yhat = np.empty(u.size)
+    yhat[:m] = y0
+    a, b = theta[1 : 1 + ylag], theta[1 + ylag :]
+    for k in range(m, u.size):
+        yhat[k] = theta[0] + a @ yhat[k - ylag : k][::-1] + b @ u[k - xlag : k][::-1]
+    return yhat
+
+
+def frols_and_arx(
+    u: np.ndarray,
+    y: np.ndarray,
+    split: Sequence[float] = DEFAULT_SPLIT,
+    ylag: int = DEFAULT_LAG,
+    xlag: int = DEFAULT_LAG,
+    degree: int = DEFAULT_DEGREE,
+) -> dict[str, Any]:
+    """Fit SysIdentPy's FROLS (polynomial NARX) and a least-squares ARX on the train part; score all parts.
+
+    Args:
+        u, y: one record (1-D, equal length).
+        split: train/validation/test fractions (see `split_samples`).
+        ylag, xlag: the output and input lags (lags 1 .. ylag and 1 .. xlag, for both models).
+        degree: the polynomial degree of FROLS's candidate terms.
+
+    Returns:
+        `{"n_samples", "split": {part: [start, stop]}, "settings", "frols": {...}, "arx": {...}}`, each
+        model with `terms` (FROLS: regressor, parameter, ERR; ARX: names and parameters), `fit_seconds`
+        and, per part, `free_run_nrmse`, `free_run_fit_percent`, `one_step_nrmse`,
+        `one_step_fit_percent` (None where a free run diverged), `n_scored` and `correlation_passed`
+        (the Billings-Voon tests on the one-step residuals, max lag 20: test name -> passed).
+    """
+    u = np.asarray(u, dtype=np.float64).ravel()
+    y = np.asarray(y, dtype=np.float64).ravel()
+    if u.size != y.size:
+        raise ValueError(f"u and y must have the same length (got {u.size} and {y.size})")
+    m = max(ylag, xlag)
+    parts = dict(zip(PARTS, split_samples(y.size, split), strict=True))
+    if min(p.stop - p.start for p in parts.values()) <= 2 * m:
+        raise ValueError(f"a part of {y.size} samples split by {list(split)} is too short for lags {ylag}, {xlag}")
+    train = parts["train"]
+
+    t0 = time.perf_counter()
+    model = FROLS(
+        order_selection=True,
+        info_criteria=INFO_CRITERION,
+        n_info_values=N_INFO_VALUES,
+        ylag=ylag,
+        xlag=xlag,
+        estimator=LeastSquares(),
+        basis_function=Polynomial(degree=degree),
+    )
+    model.fit(X=u[train, None], y=y[train, None])
+    frols: dict[str, Any] = {
+        "fit_seconds": time.perf_counter() - t0,
+        "terms": [list(row) for row in frols_terms(model.final_model, model.theta, model.err, model.n_terms)],
+    }
+    for name, part in parts.items():
+        X, Y = u[part, None], y[part, None]
+        free = model.predict(X=X, y=Y, steps_ahead=None).ravel()
+        one = model.predict(X=X, y=Y, steps_ahead=1).ravel()
+        frols[name] = _scores(u[part], y[part], free, one, m)
+
+    t0 = time.perf_counter()
+    theta, *_ = np.linalg.lstsq(_arx_rows(u[train], y[train], ylag, xlag), y[train][m:], rcond=None)
+    names = ["1", *[f"y(k-{i})" for i in range(1, ylag + 1)], *[f"u(k-{i})" for i in range(1, xlag + 1)]]
+    arx: dict[str, Any] = {
+        "fit_seconds": time.perf_counter() - t0,
+        "terms": [[n, float(t)] for n, t in zip(names, theta, strict=True)],
+    }
+    for name, part in parts.items():
+        up, yp = u[part], y[part]
+        with np.errstate(over="ignore", invalid="ignore"):
+            free = _arx_free_run(theta, up, yp[:m], ylag, xlag)
+        one = np.concatenate([yp[:m], _arx_rows(up, yp, ylag, xlag) @ theta])
+        arx[name] = _scores(up, yp, free, one, m)
+
+    return {
+        "n_samples": int(y.size),
+        "split": {name: [p.start, p.stop] for name, p in parts.items()},
+        "settings": {
+            "ylag": ylag,
+            "xlag": xlag,
+            "degree": degree,
+            "split": [float(f) for f in split],
+            "frols": {"info_criteria": INFO_CRITERION, "n_info_values": N_INFO_VALUES, "estimator": "LeastSquares"},
+            "arx": "affine ARX (constant term), least squares",
+        },
+        "frols": frols,
+        "arx": arx,
+    }
+
+
+def _passed(flags: dict[str, bool]) -> str:
+    failed = [key for key, ok in flags.items() if not ok]
+    return f"{len(flags) - len(failed)}/{len(flags)}" + (f" (failed: {', '.join(failed)})" if failed else "")
+
+
+def markdown_table(result: dict[str, Any]) -> str:
+    """The scores of `frols_and_arx` as a markdown table (validation and test parts)."""
+
+    def cell(x: float | None, fmt: str) -> str:
+        return "diverged" if x is None else format(x, fmt)
+
+    lines = [
+        "| model | part | samples scored | free-run NRMSE | free-run fit % | one-step NRMSE | one-step fit % "
+        "| correlation tests passed |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for model, label in (("frols", f"FROLS ({len(result['frols']['terms'])} terms)"), ("arx", "ARX")):
+        for part in ("validation", "test"):
+            s = result[model][part]
+            lines.append(
+                f"| {label} | {part} | {s['n_scored']} | {cell(s['free_run_nrmse'], '.3f')} | "
+                f"{cell(s['free_run_fit_percent'], '.1f')} | {cell(s['one_step_nrmse'], '.3f')} | "
+                f"{cell(s['one_step_fit_percent'], '.1f')} | {_passed(s['correlation_passed'])} |"
+            )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: fit both models on a record, print the table, write the JSON."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--csv", type=Path, default=None, help=f"record file (default: shipped {DEFAULT_DATASET})")
+    parser.add_argument("--Ts", type=float, default=None, help="sampling period, when the file has no time column")
+    parser.add_argument("--split", type=float, nargs=3, default=list(DEFAULT_SPLIT), metavar=("TRAIN", "VAL", "TEST"))
+    parser.add_argument("--ylag", type=int, default=DEFAULT_LAG)
+    parser.add_argument("--xlag", type=int, default=DEFAULT_LAG)
+    parser.add_argument("--degree", type=int, default=DEFAULT_DEGREE)
+    parser.add_argument("--out", type=Path, default=None, help="write the results here as JSON")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+
+    path = args.csv if args.csv is not None else dataset_path(DEFAULT_DATASET)
+    try:
+        records = load_records(path, Ts=args.Ts)
+    except RecordError as exc:
+        parser.error(str(exc))
+    if len(records) != 1:
+        parser.error(f"{path} holds {len(records)} records; give a file with one")
+    record = records[0]
+    result = frols_and_arx(record.u, record.y, args.split, args.ylag, args.xlag, args.degree)
+    result["record"] = {"name": record.name, "Ts": record.Ts}
+    print(markdown_table(result))
+    if args.out is not None:
+        args.out.write_text(json.dumps(result, indent=2) + "\n")
+        log.info("wrote %s", args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
