@@ -242,6 +242,7 @@ def validation_report(
 
     All four arrays are aligned sample by sample and have the same length; the caller drops the
     samples that only serve as initial conditions (the first `max_lag` of the model) beforehand.
+    A free run that diverged (inf or NaN in `yhat_free`) gives a non-finite `free_run_nrmse`.
 
     Returns:
         `free_run_nrmse`, `one_step_nrmse`, `fit_percent` (of the free run), `one_step_fit_percent`,
