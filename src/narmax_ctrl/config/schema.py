@@ -18,8 +18,15 @@ from omegaconf import MISSING
 from ..controllers import DiscretePI, SingleNeuron, TSFuzzyIntegral
 from ..controllers.case1 import PAPER_K1, PAPER_K2
 from ..online.settings import Case3Settings
+from ..plants import BuckConverter, HeatedTank
 from ..plants.buck import BuckParams
 from ..rlo import RLOSettings
+
+
+def _default(cls: type, name: str) -> Any:
+    """The default of a constructor argument: the schema states no default of its own."""
+    return inspect.signature(cls).parameters[name].default
+
 
 # -- plant --------------------------------------------------------------------------
 #: keys of a component's configuration that are not arguments of its constructor
@@ -48,14 +55,14 @@ class BuckCfg(PlantCfg):
 
     name: str = "buck"
     _target_: str = "narmax_ctrl.plants.BuckConverter"
-    integrator: str = "zoh"  # zoh | solve_ivp
-    uncertainty: bool = True  # Delta(t) on the load
-    delay: bool = True  # the zeta v_o(t - tau) term
-    noise_std: float = 0.0  # measurement noise on v_o [V]
-    x0: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    integrator: str = _default(BuckConverter, "integrator")  # zoh | solve_ivp
+    uncertainty: bool = _default(BuckConverter, "uncertainty")  # Delta(t) on the load
+    delay: bool = _default(BuckConverter, "delay")  # the zeta v_o(t - tau) term
+    noise_std: float = _default(BuckConverter, "noise_std")  # measurement noise on v_o [V]
+    x0: list[float] = field(default_factory=lambda: list(_default(BuckConverter, "x0")))
     #: spacing of the plant's internal output history (accuracy of the delayed term)
-    history_dt: float = 2.5e-5
-    delay_rtol: float = 1e-9
+    history_dt: float = _default(BuckConverter, "history_dt")
+    delay_rtol: float = _default(BuckConverter, "delay_rtol")
     L: float = BuckParams.L
     C: float = BuckParams.C
     R_nom: float = BuckParams.R_nom
@@ -77,14 +84,14 @@ class TankCfg(PlantCfg):
 
     name: str = "tank"
     _target_: str = "narmax_ctrl.plants.HeatedTank"
-    Ts: float = 2.0
-    tau: float = 60.0  # thermal time constant [s]
-    K: float = 50.0  # temperature rise at full power [K]
-    T_a: float = 20.0  # ambient [degC]
-    c: float = 0.8  # heater nonlinearity
-    delay: float = 1.0  # transport delay [s] (below Ts: u_k must reach y_k for a one-step inverse)
-    history_dt: float = 0.1
-    noise_std: float = 0.0
+    Ts: float = _default(HeatedTank, "Ts")
+    tau: float = _default(HeatedTank, "tau")  # thermal time constant [s]
+    K: float = _default(HeatedTank, "K")  # temperature rise at full power [K]
+    T_a: float = _default(HeatedTank, "T_a")  # ambient [degC]
+    c: float = _default(HeatedTank, "c")  # heater nonlinearity
+    delay: float = _default(HeatedTank, "delay")  # transport delay [s] (below Ts: u_k must reach y_k)
+    history_dt: float = _default(HeatedTank, "history_dt")
+    noise_std: float = _default(HeatedTank, "noise_std")
 
 
 # -- scenario ----------------------------------------------------------------------
@@ -140,11 +147,6 @@ class PluginCaseCfg(CaseCfg):
 
     _target_: str = MISSING
     kwargs: dict[str, Any] = field(default_factory=dict)
-
-
-def _default(cls: type, name: str) -> Any:
-    """The default of a constructor argument: the schema states no default of its own."""
-    return inspect.signature(cls).parameters[name].default
 
 
 @dataclass
