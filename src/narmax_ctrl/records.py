@@ -7,10 +7,8 @@ A record is one experiment: an input `u`, an output `y` and the sampling period 
 
 from __future__ import annotations
 
-import csv
 import logging
 import math
-import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -19,16 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .readers import DEFAULT_COLUMNS, Raw, RecordError, number_text, read_file
+
 __all__ = ["DEFAULT_COLUMNS", "Record", "RecordError", "dataset_path", "load_records"]
 
 log = logging.getLogger(__name__)
 
-#: Column names tried, in order, for each role when `columns` does not name one.
-DEFAULT_COLUMNS: dict[str, tuple[str, ...]] = {
-    "u": ("u", "input"),
-    "y": ("y", "output"),
-    "t": ("t", "time", "sampling_time"),
-}
 #: Largest relative deviation of a time step from the median step for the time column to count as uniform,
 #: and largest relative disagreement between a stated `Ts` and the period of the time column.
 TS_REL_TOL = 1e-3
@@ -39,13 +33,6 @@ MIN_SAMPLES = 50
 DATASETS_PACKAGE = "narmax_ctrl.datasets"
 _ROLES = ("u", "y", "t", "record")
 _NON_DATA_SUFFIXES = (".py", ".pyc")
-
-
-class RecordError(ValueError):
-    """A record file that cannot be used; the message is one line naming the file and the row or column."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(" ".join(str(message).split()))  # one line, whatever an underlying error said
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,21 +67,6 @@ class Record:
 
     def __len__(self) -> int:
         return self.n_samples
-
-
-@dataclass
-class _Raw:
-    """Columns of one record as read from a file, before the checks common to CSV and NPZ."""
-
-    name: str
-    u: np.ndarray
-    y: np.ndarray
-    t: np.ndarray | None
-    rows: np.ndarray  # the 1-based row (CSV) or sample (NPZ) number of each sample, for messages
-    u_col: str
-    y_col: str
-    t_col: str | None
-    where: str  # "row" (CSV) or "sample" (NPZ)
 
 
 def load_records(
@@ -156,7 +128,7 @@ def load_records(
     records: list[Record] = []
     for p in paths:
         p = Path(p)
-        for raw in _read_file(p, names):
+        for raw in read_file(p, names):
             records.append(_check(p, raw, Ts, min_samples))
     log.info("loaded %d record(s) from %d file(s)", len(records), len(paths))
     return records
@@ -180,217 +152,7 @@ def dataset_path(name: str) -> Path:
 # --- reading ---------------------------------------------------------------------------------------------------
 
 
-def _read_file(path: Path, names: Mapping[str, str]) -> list[_Raw]:
-    if not path.exists():
-        raise RecordError(f"{path}: no such file")
-    if not path.is_file():
-        raise RecordError(f"{path}: not a file")
-    suffix = path.suffix.lower()
-    if suffix == ".csv":
-        return _read_csv(path, names)
-    if suffix == ".npz":
-        return _read_npz(path, names)
-    raise RecordError(f"{path}: unsupported file type {path.suffix!r} (use .csv or .npz)")
-
-
-def _pick(path: Path, available: Sequence[str], names: Mapping[str, str], role: str, what: str) -> str | None:
-    """The column (or array base name) for `role`: the one named in `names`, else the first default present."""
-    if role in names:
-        if names[role] not in available:
-            raise RecordError(
-                f"{path}: {what} {names[role]!r} ({role}) absent; {what}s there: {', '.join(map(repr, available))}"
-            )
-        return names[role]
-    for candidate in DEFAULT_COLUMNS.get(role, ()):
-        if candidate in available:
-            return candidate
-    if role in ("u", "y"):
-        tried = " or ".join(repr(c) for c in DEFAULT_COLUMNS[role])
-        raise RecordError(
-            f"{path}: no {role} {what} (tried {tried}; name it with columns={{'{role}': ...}}); "
-            f"{what}s there: {', '.join(map(repr, available))}"
-        )
-    return None
-
-
-def _read_csv(path: Path, names: Mapping[str, str]) -> list[_Raw]:
-    try:
-        with path.open(newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = next(reader, None)
-            while header is not None and not any(cell.strip() for cell in header):
-                header = next(reader, None)  # leading blank lines
-            if header is None:
-                raise RecordError(f"{path}: empty file (no header row)")
-            header_line = reader.line_num
-            header = [cell.strip() for cell in header]
-            u_col = _pick(path, header, names, "u", "column")
-            y_col = _pick(path, header, names, "y", "column")
-            t_col = _pick(path, header, names, "t", "column")
-            r_col = _pick(path, header, names, "record", "column")
-            wanted = [c for c in (u_col, y_col, t_col) if c is not None]
-            index = {c: header.index(c) for c in [*wanted, *([r_col] if r_col else [])]}
-            values: dict[str, list[float]] = {c: [] for c in wanted}
-            ids: list[str] = []
-            rows: list[int] = []
-            for cells in reader:
-                row = reader.line_num - header_line
-                if not any(cell.strip() for cell in cells):
-                    continue  # a blank line (e.g. at the end of the file)
-                if len(cells) != len(header):
-                    raise RecordError(f"{path}: row {row}: {len(cells)} fields, the header has {len(header)}")
-                for c in wanted:
-                    values[c].append(_number(path, cells[index[c]], f"row {row}, column {c!r}"))
-                if r_col is not None:
-                    ids.append(cells[index[r_col]].strip())
-                rows.append(row)
-    except UnicodeDecodeError as exc:
-        raise RecordError(f"{path}: unreadable (not UTF-8 text: {exc.reason} at byte {exc.start})") from None
-    except csv.Error as exc:
-        raise RecordError(f"{path}: unreadable CSV ({exc})") from None
-    except OSError as exc:
-        raise RecordError(f"{path}: unreadable ({exc.strerror or exc})") from None
-    if not rows:
-        raise RecordError(f"{path}: no data rows after the header")
-
-    cols = {c: np.asarray(v, dtype=np.float64) for c, v in values.items()}
-    row_numbers = np.asarray(rows)
-    blocks = [(path.stem, 0, len(rows))] if r_col is None else _blocks(path, ids, rows, r_col)
-    return [
-        _Raw(
-            name=name,
-            u=cols[u_col][a:b],
-            y=cols[y_col][a:b],
-            t=None if t_col is None else cols[t_col][a:b],
-            rows=row_numbers[a:b],
-            u_col=u_col,
-            y_col=y_col,
-            t_col=t_col,
-            where="row",
-        )
-        for name, a, b in blocks
-    ]
-
-
-def _blocks(path: Path, ids: list[str], rows: list[int], r_col: str) -> list[tuple[str, int, int]]:
-    """(name, start, stop) of each run of consecutive rows with the same record id."""
-    blocks: list[tuple[str, int, int]] = []
-    seen: set[str] = set()
-    start = 0
-    for i in range(1, len(ids) + 1):
-        if i < len(ids) and ids[i] == ids[start]:
-            continue
-        rid = ids[start]
-        if rid == "":
-            raise RecordError(f"{path}: row {rows[start]}, column {r_col!r}: empty record id")
-        name = f"{path.stem}/{rid}" if rid not in seen else f"{path.stem}/{rid}@row{rows[start]}"
-        seen.add(rid)
-        blocks.append((name, start, i))
-        start = i
-    return blocks
-
-
-def _number(path: Path, cell: str, where: str) -> float:
-    text = cell.strip()
-    if text == "":
-        raise RecordError(f"{path}: {where}: empty cell")
-    try:
-        return float(text)
-    except ValueError:
-        raise RecordError(f"{path}: {where}: not a number ({text!r})") from None
-
-
-def _read_npz(path: Path, names: Mapping[str, str]) -> list[_Raw]:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {key: np.asarray(data[key]) for key in data.files}
-    except (zipfile.BadZipFile, ValueError, EOFError) as exc:
-        raise RecordError(f"{path}: unreadable .npz ({exc})") from None
-    except OSError as exc:
-        raise RecordError(f"{path}: unreadable ({exc.strerror or exc})") from None
-    if not arrays:
-        raise RecordError(f"{path}: empty .npz (no arrays)")
-    if "record" in names:
-        raise RecordError(f"{path}: a record column applies to CSV; an .npz numbers its records (u_0, y_0, ...)")
-
-    # the base names present: plain ("u") and numbered ("u_0" -> "u")
-    bases = sorted({key.rsplit("_", 1)[0] if _numbered(key) else key for key in arrays})
-    u_base = _pick(path, bases, names, "u", "array")
-    y_base = _pick(path, bases, names, "y", "array")
-    t_base = _pick(path, bases, names, "t", "array")
-    if u_base in arrays:  # the single-record form
-        keys = [(path.stem, u_base, y_base, t_base if t_base in arrays else None)]
-        if y_base not in arrays:
-            raise RecordError(f"{path}: array {u_base!r} is there but not {y_base!r}")
-    else:
-        keys = []
-        i = 0
-        while f"{u_base}_{i}" in arrays:
-            t_key = f"{t_base}_{i}" if t_base is not None and f"{t_base}_{i}" in arrays else None
-            if f"{y_base}_{i}" not in arrays:
-                raise RecordError(f"{path}: array {u_base + '_' + str(i)!r} is there but not {y_base + '_' + str(i)!r}")
-            keys.append((f"{path.stem}/{i}", f"{u_base}_{i}", f"{y_base}_{i}", t_key))
-            i += 1
-        if not keys:
-            raise RecordError(f"{path}: no array {u_base!r} or {u_base}_0; arrays there: {', '.join(sorted(arrays))}")
-        stray = sorted(k for k in arrays if _numbered(k) and k.rsplit("_", 1)[0] == u_base and _index(k) >= i)
-        if stray:
-            raise RecordError(
-                f"{path}: array {stray[0]!r} does not follow {u_base}_0 ... {u_base}_{i - 1} without a hole"
-            )
-
-    raws = []
-    for name, u_key, y_key, t_key in keys:
-        cols = {}
-        for key in (u_key, y_key, t_key):
-            if key is None:
-                continue
-            a = arrays[key]
-            if a.ndim != 1:
-                raise RecordError(
-                    f"{path}: array {key!r} has shape {a.shape}; arrays must be 1-D (several records: {key}_0, ...)"
-                )
-            if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_):
-                raise RecordError(f"{path}: array {key!r}: not numeric (dtype {a.dtype})")
-            cols[key] = a.astype(np.float64)
-        n = cols[u_key].size
-        for key, a in cols.items():
-            if a.size != n:
-                raise RecordError(f"{path}: array {key!r} has {a.size} samples, {u_key!r} has {n}")
-        raws.append(
-            _Raw(
-                name=name,
-                u=cols[u_key],
-                y=cols[y_key],
-                t=None if t_key is None else cols[t_key],
-                rows=np.arange(1, n + 1),
-                u_col=u_key,
-                y_col=y_key,
-                t_col=t_key,
-                where="sample",
-            )
-        )
-    return raws
-
-
-def _numbered(key: str) -> bool:
-    base, _, tail = key.rpartition("_")
-    return bool(base) and tail.isdigit()
-
-
-def _num(x: float) -> str:
-    """A time value as written in the file (the shortest text that reads back to the same float)."""
-    return repr(float(x))
-
-
-def _index(key: str) -> int:
-    return int(key.rpartition("_")[2])
-
-
-# --- checks ----------------------------------------------------------------------------------------------------
-
-
-def _check(path: Path, raw: _Raw, Ts: float | None, min_samples: int) -> Record:
+def _check(path: Path, raw: Raw, Ts: float | None, min_samples: int) -> Record:
     what = "column" if raw.where == "row" else "array"
     label = f"{path}" if raw.name == path.stem else f"{path} (record {raw.name})"
     for col, a in ((raw.u_col, raw.u), (raw.y_col, raw.y), (raw.t_col, raw.t)):
@@ -412,7 +174,7 @@ def _check(path: Path, raw: _Raw, Ts: float | None, min_samples: int) -> Record:
     return Record(u=raw.u, y=raw.y, Ts=period, name=raw.name)
 
 
-def _period(path: Path, label: str, raw: _Raw, Ts: float | None) -> float:
+def _period(path: Path, label: str, raw: Raw, Ts: float | None) -> float:
     if raw.t is None:
         if Ts is None:
             tried = ", ".join(repr(c) for c in DEFAULT_COLUMNS["t"])
@@ -431,12 +193,12 @@ def _period(path: Path, label: str, raw: _Raw, Ts: float | None) -> float:
     if back.size:
         k = back[0] + 1
         verb = "goes back" if dt[back[0]] < 0 else "stands still"
-        raise RecordError(f"{label}: {raw.where} {rows[k]}: time {verb} from {_num(t[k - 1])} to {_num(t[k])}")
+        raise RecordError(f"{label}: {raw.where} {rows[k]}: time {verb} from {num(t[k - 1])} to {num(t[k])}")
     step = float(np.median(dt))
     gaps = np.flatnonzero(dt > GAP_FACTOR * step)
     if gaps.size:
         k = gaps[0] + 1
-        raise RecordError(f"{label}: gap at {raw.where} {rows[k]}: t jumps from {_num(t[k - 1])} to {_num(t[k])}")
+        raise RecordError(f"{label}: gap at {raw.where} {rows[k]}: t jumps from {num(t[k - 1])} to {num(t[k])}")
     dev = np.abs(dt - step) / step
     off = np.flatnonzero(dev > TS_REL_TOL)
     if off.size:
