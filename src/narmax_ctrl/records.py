@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .readers import DEFAULT_COLUMNS, Raw, RecordError, number_text, read_file
+from .readers import DEFAULT_COLUMNS, Raw, RecordError, num, read_file
 
 __all__ = ["DEFAULT_COLUMNS", "Record", "RecordError", "dataset_path", "load_records"]
 
