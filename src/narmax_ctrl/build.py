@@ -72,9 +72,8 @@ def locate(group: str, target: str, base: type) -> type:
     return cls
 
 
-def component(group: str, target: str, kwargs: dict[str, Any], runtime: dict[str, Any], base: type) -> Any:
-    """Instantiate `target(**kwargs, **the runtime values it names)`; it must be a `base`."""
-    cls = locate(group, target, base)
+def component(group: str, cls: type, kwargs: dict[str, Any], runtime: dict[str, Any]) -> Any:
+    """Instantiate `cls(**kwargs, **the runtime values it names)` (`cls` from `locate`)."""
     names, any_kwargs = accepted(cls)
     unknown = sorted(set(kwargs) - names) if not any_kwargs else []
     if unknown:
@@ -83,7 +82,8 @@ def component(group: str, target: str, kwargs: dict[str, Any], runtime: dict[str
     extra = {k: v for k, v in runtime.items() if k in names}
     # the configured arguments through Hydra; the run's objects passed as they are (Hydra would turn a
     # dataclass, such as a reference, into a config node)
-    make = instantiate({"_target_": target, "_partial_": True, **kwargs}, _convert_="all")
+    make = instantiate({"_target_": f"{cls.__module__}.{cls.__qualname__}", "_partial_": True, **kwargs},
+                       _convert_="all")  # fmt: skip
     try:
         return make(**extra)
     except (ValueError, TypeError) as exc:
@@ -94,19 +94,20 @@ def plant(cfg: PlantCfg, Ts: float, seed: int, scenario: ScenarioCfg | None = No
     """The configured plant, stepped every `Ts`, with the scenario's online-only changes when given."""
     target, kwargs = target_and_kwargs(cfg)
     changes = {k: getattr(scenario, k) for k in SCENARIO_CHANGES if scenario is not None and getattr(scenario, k)}
-    names, any_kwargs = accepted(locate("plant", target, Plant))
+    cls = locate("plant", target, Plant)
+    names, any_kwargs = accepted(cls)
     missing = [k for k in changes if k not in names and not any_kwargs]
     if missing:
         raise ConfigError(f"scenario.{' / scenario.'.join(missing)} change the buck converter's load and supply; "
                           f"plant={cfg.name} has neither (set them to null)")  # fmt: skip
-    return component("plant", target, kwargs, {"Ts": Ts, "seed": seed, **changes}, Plant)
+    return component("plant", cls, kwargs, {"Ts": Ts, "seed": seed, **changes})
 
 
 def reference(cfg: ReferenceCfg | PluginReferenceCfg) -> Reference:
     """The scenario's reference `r(t)`."""
     key = "scenario.reference"
     if isinstance(cfg, PluginReferenceCfg):
-        return component(key, cfg._target_, dict(cfg.kwargs), {}, Reference)
+        return component(key, locate(key, cfg._target_, Reference), dict(cfg.kwargs), {})
     if cfg.kind == "sine":
         return Sine(cfg.amplitude, cfg.omega, cfg.offset, cfg.phase)
     if cfg.kind == "step":
@@ -130,7 +131,7 @@ def controller(cfg: CaseCfg, Ts: float, u_bounds: tuple[float, float], plant: Pl
         raise ConfigError("case=case3 is built around its offline stage (narmax_ctrl.experiment.case3)")
     target, kwargs = target_and_kwargs(cfg)
     runtime = {"Ts": Ts, "u_bounds": u_bounds, "plant": plant, "reference": ref}
-    return component("case", target, kwargs, runtime, Controller)
+    return component("case", locate("case", target, Controller), kwargs, runtime)
 
 
 def case3_settings(c: Case3Cfg) -> Case3Settings:

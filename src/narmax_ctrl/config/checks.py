@@ -58,12 +58,12 @@ def _plugin(group: str, node: Any, cls: type) -> Any:
     if "_target_" not in d:
         raise ConfigError(f"{group}: a plug-in names its class with _target_: module.Class (got the keys {sorted(d)})")
     target = d.pop("_target_")
-    common = {k: d.pop(k) for k in ("name", "Ts") if k in d and k in {f.name for f in fields(cls)}}
-    if cls is PluginPlantCfg:
+    own = {f.name for f in fields(cls)}
+    common = {k: d.pop(k) for k in ("name", "Ts") if k in d and k in own}
+    if "name" in own:
+        common.setdefault("name", target.rsplit(".", 1)[-1])
+    if cls is PluginPlantCfg:  # a case may leave its period to the plant; a plant cannot
         _require("Ts" in common, "plant.Ts", "given in a plug-in plant's YAML (its sampling period [s])", None)
-        common.setdefault("name", target.rsplit(".", 1)[-1])
-    if cls is PluginCaseCfg:
-        common.setdefault("name", target.rsplit(".", 1)[-1])
     return cls(_target_=target, kwargs=d, **common)
 
 

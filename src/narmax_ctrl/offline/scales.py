@@ -58,7 +58,7 @@ def settling_time(plant: Plant, u0: float, u1: float, steps: int = PROBE_STEPS, 
     """2 % settling time [s] of the output after a step from `u0` (held `hold` periods from rest) to `u1`
     (held `steps` periods)."""
     y0 = plant.reset()
-    res = plant.simulate(np.r_[np.full(hold, u0), np.full(steps, u1)], reset=True)
+    res = plant.simulate(np.r_[np.full(hold, u0), np.full(steps, u1)], reset=False)
     y = res.y[hold - 1 :] if hold > 0 else np.r_[y0, res.y]
     final = float(np.mean(y[-max(1, steps // 20) :]))
     size = abs(final - y[0])

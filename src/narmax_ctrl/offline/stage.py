@@ -76,11 +76,11 @@ def resolved(settings: OfflineSettings, plant: Plant, reference: Reference) -> O
     return dataclasses.replace(settings, model=model)
 
 
-def check(settings: OfflineSettings) -> None:
-    """Structure errors before any simulation (the models, RLO, the split)."""
+def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
+    """Structure errors before any simulation (the models, RLO, the split); the two RLO settings."""
     s = settings
-    build.rlo_settings(s.model.rlo, s.seed, "model.rlo")
-    build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
+    model_rlo = build.rlo_settings(s.model.rlo, s.seed, "model.rlo")
+    ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
     if s.controller.training not in TRAININGS:
         raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
     build.narx_model(s.model)
@@ -90,6 +90,7 @@ def check(settings: OfflineSettings) -> None:
         data.split(1000, s.data.split)
     except ValueError as exc:
         raise ConfigError(f"model/data: {exc}") from exc
+    return model_rlo, ctrl_rlo
 
 
 def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
@@ -133,13 +134,11 @@ def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
     s = resolved(settings, plant, reference)
-    check(s)
+    model_rlo, ctrl_rlo = check(s)
     prov = provenance or Provenance.of(plant, reference, settings)
     artifacts.check_writable(out_dir)
     torch.manual_seed(s.seed)
     rng = np.random.default_rng(s.seed)
-    model_rlo = build.rlo_settings(s.model.rlo, s.seed, "model.rlo")
-    ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
 
     # Step 1: excitation and data
     d = identification_data(plant, reference, s, rng)
