@@ -22,7 +22,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from . import analysis, experiment, offline
+from . import analysis, assess, experiment, offline
 from .artifacts import check_writable
 from .checkpoint import CheckpointError
 from .config import ConfigError, register_configs
@@ -154,22 +154,32 @@ def train_offline(cfg: DictConfig) -> float | None:
     out, res = _call(cfg, offline.train_configured, stopped)
     if res is None:
         return None
-    m, s = res.metrics, res.metrics["controller_structure"]
-    log.info(
-        "plant model: free-run NRMSE %.4g, one-step NRMSE %.4g (ARX: %.4g, %.4g); controller (%s): S = %.3f, "
-        "du/dy * b0 = %.3f, %s; %.1f s",
-        m["free_run_nrmse"],
-        m["one_step_nrmse"],
-        m["arx"]["free_run_nrmse"],
-        m["arx"]["one_step_nrmse"],
-        m["controller_training"],
-        s["sum_past_u_sensitivity"],
-        s["inverse_gain_ratio"],
-        "accepted" if s["accepted"] else "NOT accepted",
-        m["fit_s"],
-    )
+    m = res.metrics
+    arx = m["arx"]
+    model = (f"plant model: free-run NRMSE {m['free_run_nrmse']:.4g} (fit {m['fit_percent']:.1f} %), one-step NRMSE "
+             f"{m['one_step_nrmse']:.4g} (ARX: {arx['free_run_nrmse']:.4g}, {arx['one_step_nrmse']:.4g})")  # fmt: skip
+    if res.controller is None:
+        log.info("%s; %.1f s; model and validation written to %s", model, m["fit_s"], out)
+        return m["free_run_nrmse"]
+    s = m["controller_structure"]
+    log.info("%s; controller (%s): S = %.3f, du/dy * b0 = %.3f, %s; %.1f s", model, m["controller_training"],
+             s["sum_past_u_sensitivity"], s["inverse_gain_ratio"], "accepted" if s["accepted"] else "NOT accepted",
+             m["fit_s"])  # fmt: skip
     log.info("checkpoints written to %s (cache) and %s", res.cache_dir.resolve(), out)
     return m["free_run_nrmse"]
+
+
+@hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="validate_model")
+def validate_model(cfg: DictConfig) -> float | None:
+    """A plant model of a train-offline folder against a measured record: NRMSE, fit %, correlation tests."""
+    out, rep = _call(cfg, assess.validate_model, "validate-model interrupted (%s)")
+    if rep is None:
+        return None
+    failed = [name for name, t in rep["correlation"]["tests"].items() if not t["passed"]]
+    log.info("free-run NRMSE %.4g (fit %.1f %%), one-step NRMSE %.4g on %d samples; correlation tests: %s; "
+             "validation.json and figures in %s", rep["free_run_nrmse"], rep["fit_percent"], rep["one_step_nrmse"],
+             rep["n_samples"], "all inside" if not failed else "outside: " + ", ".join(failed), out)  # fmt: skip
+    return rep["free_run_nrmse"]
 
 
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="export_c")
@@ -241,3 +251,10 @@ def train_offline_main() -> None:
 
 def _fmt(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.4g}"
+
+
+def validate_model_main() -> None:
+    """Console entry point of `validate-model`."""
+    if not _output_dirs_writable(sys.argv[1:]):
+        sys.exit(EXIT_USAGE)
+    validate_model()

@@ -39,6 +39,9 @@ def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
 def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> AdaptivePredictive:
     """Case 3 around the offline stage: from `offline_dir`, or the cache (trained first when absent)."""
     cfg = resolve(cfg)
+    if cfg.data.path:
+        raise ConfigError("data.path identifies a plant model from a measured record; Case 3 also needs the inverse "
+                          "controller, trained on a simulated plant: leave data.path null for run-online")  # fmt: skip
     settings = build.case3_settings(cfg.case)
     ocfg = offline_config(cfg, Ts)
     if cfg.offline_dir:

@@ -87,5 +87,6 @@ def write_offline(log_dir: Path, results: dict[str, Any], figures: dict[str, Fig
         for tag, fig in figures.items():
             w.add_figure(f"{FIGURES}/{tag}", fig, close=False)
         if metrics is not None:  # a finished stage
-            keys = ("one_step_nrmse", "free_run_nrmse", "sum_abs_emod_test", "controller_fit_rmse", "fit_s")
-            w.add_hparams(hparams, {f"hparam/{k}": float(metrics[k]) for k in keys}, run_name=".")
+            keys = ("one_step_nrmse", "free_run_nrmse", "fit_percent", "sum_abs_emod_test", "controller_fit_rmse",
+                    "fit_s")  # fmt: skip
+            w.add_hparams(hparams, {f"hparam/{k}": float(metrics[k]) for k in keys if k in metrics}, run_name=".")

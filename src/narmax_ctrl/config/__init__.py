@@ -1,7 +1,9 @@
 """The configuration: typed schemas (`schema`), range checks (`checks`), and their registration with Hydra."""
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import OmegaConf
 
+from ..records import dataset_path
 from .checks import MAX_SEED, ConfigError, normalize, resolve, validate
 from .schema import (
     RESERVED,
@@ -10,6 +12,7 @@ from .schema import (
     Case2Cfg,
     Case3Cfg,
     CaseCfg,
+    ColumnsCfg,
     ControllerCfg,
     DataCfg,
     ExcitationCfg,
@@ -32,6 +35,7 @@ from .schema import (
     TankCfg,
     TrainOfflineConfig,
     TsAnalysisConfig,
+    ValidateModelConfig,
 )
 
 __all__ = [
@@ -42,6 +46,7 @@ __all__ = [
     "Case2Cfg",
     "Case3Cfg",
     "CaseCfg",
+    "ColumnsCfg",
     "ConfigError",
     "ControllerCfg",
     "DataCfg",
@@ -65,6 +70,7 @@ __all__ = [
     "TankCfg",
     "TrainOfflineConfig",
     "TsAnalysisConfig",
+    "ValidateModelConfig",
     "normalize",
     "register_configs",
     "resolve",
@@ -74,11 +80,13 @@ __all__ = [
 
 def register_configs() -> None:
     """Store the schemas in Hydra's ConfigStore (the YAML files extend them)."""
+    OmegaConf.register_new_resolver("dataset", lambda name: str(dataset_path(name)), replace=True)
     cs = ConfigStore.instance()
     cs.store(name="base_run_online", node=RunOnlineConfig)
     cs.store(name="base_train_offline", node=TrainOfflineConfig)
     cs.store(name="base_export_c", node=ExportConfig)
     cs.store(name="base_ts_analysis", node=TsAnalysisConfig)
+    cs.store(name="base_validate_model", node=ValidateModelConfig)
     cs.store(group="plant", name="base_buck", node=BuckCfg)
     cs.store(group="plant", name="base_tank", node=TankCfg)
     cs.store(group="scenario", name="base_scenario", node=ScenarioCfg)

@@ -95,12 +95,16 @@ MAX_SEED = 2**32 - 1
 def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     """The data and lag settings both commands share (the offline stage is trained by either)."""
     d, n = cfg.data, cfg.excitation.n_samples
+    _require(d.Ts is None or d.Ts > 0, "data.Ts", "> 0 (or null: from the time column)", d.Ts)
+    _require(d.min_samples >= 3, "data.min_samples", ">= 3", d.min_samples)
     _require(d.batch_size >= 1, "data.batch_size", ">= 1", d.batch_size)
     _require(d.y_tol_frac >= 0, "data.y_tol_frac", ">= 0", d.y_tol_frac)
     _require(d.u_tol >= 0, "data.u_tol", ">= 0", d.u_tol)
     _require(len(d.split) == 3 and all(f > 0 for f in d.split) and abs(sum(d.split) - 1) < 1e-9, "data.split",
              "three positive fractions (train, validation, test) that sum to 1", d.split)  # fmt: skip
     _require(n >= 100, "excitation.n_samples", ">= 100", n)
+    if d.path:  # the records' lengths are checked when they are read
+        return
     part = int(n * min(d.split))
     lags = {"model.u_lags": max(cfg.model.u_lags, default=0), "model.y_lags": max(cfg.model.y_lags, default=0),
             "controller.p": cfg.controller.p, "controller.q": cfg.controller.q}  # fmt: skip

@@ -260,7 +260,25 @@ class ExcitationCfg:
 
 
 @dataclass
+class ColumnsCfg:
+    """Which columns (CSV) or arrays (NPZ) of a record file hold what; null: the usual names
+    (u / input, y / output, t / time / sampling_time; no record column: one record per file)."""
+
+    u: str | None = None
+    y: str | None = None
+    t: str | None = None
+    record: str | None = None  # an experiment id: every change starts a new record
+
+
+@dataclass
 class DataCfg:
+    #: a measured record file (CSV with a header, or NPZ) to identify the plant model from; null: simulate the
+    #: plant. `${dataset:buck_id.csv}` names a record shipped with the package (`narmax_ctrl.datasets`)
+    path: str | None = None
+    columns: ColumnsCfg = field(default_factory=ColumnsCfg)
+    #: the sampling period of the record [s]; null: from its time column (checked uniform)
+    Ts: float | None = None
+    min_samples: int = 50  # per record
     split: list[float] = field(default_factory=lambda: [0.6, 0.2, 0.2])  # train / validation / test, in time order
     batch_size: int = 256
     #: condition (27): the data's y range must reach the reference's extremes within this fraction of its span
@@ -395,3 +413,12 @@ class ExportConfig(RunOnlineConfig):
     """`export-c`: the Case 3 controller of a run-online configuration, as a C library."""
 
     export: ExportCfg = field(default_factory=ExportCfg)
+
+
+@dataclass
+class ValidateModelConfig:
+    """`validate-model`: an identified plant model (a train-offline folder) against a measured record."""
+
+    offline_dir: str = MISSING
+    data: DataCfg = field(default_factory=DataCfg)
+    max_lag: int = 20  # lags of the correlation tests

@@ -18,11 +18,12 @@ from pathlib import Path
 from filelock import FileLock
 
 from .. import artifacts, build, checkpoint
-from ..config import TrainOfflineConfig, normalize, validate
+from ..config import ConfigError, DataCfg, TrainOfflineConfig, normalize, validate
 from ..plants import Plant
+from ..records import Record, RecordError, load_records
 from ..signals import Reference
 from .settings import OfflineSettings
-from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, resolved, save, train
+from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, resolved, save, train, train_records
 
 log = logging.getLogger(__name__)
 
@@ -56,9 +57,23 @@ def provenance(cfg: TrainOfflineConfig) -> Provenance:
     return Provenance(dataclasses.asdict(normalize(cfg)), config_hash(cfg))
 
 
+def measured_records(c: DataCfg) -> list[Record]:
+    """The records of `data.path`, read with `data.columns` / `data.Ts`; a problem is one `ConfigError` line."""
+    columns = {k: v for k, v in dataclasses.asdict(c.columns).items() if v is not None}
+    try:
+        return load_records(Path(c.path).expanduser(), columns or None, c.Ts, c.min_samples)
+    except RecordError as exc:
+        raise ConfigError(f"data.path: {exc}") from exc
+
+
 def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
-    """`train-offline`: run the stage; checkpoints go to `out_dir` and to the cache folder of the hash."""
+    """`train-offline`: run the stage; checkpoints go to `out_dir` and to the cache folder of the hash.
+
+    With `data.path`, the plant model alone from the measured records, into `out_dir` only (a file's
+    content is not in the hash, so it is not cached)."""
     validate(cfg)
+    if cfg.data.path:
+        return train_records(measured_records(cfg.data), settings(cfg), out_dir, provenance(cfg))
     plant, reference, s = objects(cfg)
     prov = provenance(cfg)
     cache = Path(cfg.cache_dir).expanduser() / prov.config_hash

@@ -12,6 +12,19 @@ from ..models import FuzzyController, NarxPlant
 from ..models.narx import simulate_parallel
 
 
+def segments(k: np.ndarray, m: int) -> list[tuple[int, int]]:
+    """The contiguous runs of the sample indices `k` as `(first sample, end)` windows with `m` leading
+    samples: a free run restarts from measured outputs where `k` jumps (a break between two records)."""
+    cuts = np.flatnonzero(np.diff(k) != 1) + 1
+    return [(int(run[0]) - m, int(run[-1]) + 1) for run in np.split(k, cuts) if run.size]
+
+
+def free_run_rows(model: Any, u: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Parallel simulation (30) over the rows `k`, one run per contiguous segment; aligned with `y[k]`."""
+    m = max(*model.u_lags, *model.y_lags)
+    return np.concatenate([model.free_run(u[a:b], y[a : a + m])[m:] for a, b in segments(k, m)])
+
+
 def model_metrics(model: NarxPlant, u: np.ndarray, y: np.ndarray, k_test: np.ndarray, X_test: torch.Tensor,
                   predict=None) -> dict[str, Any]:  # fmt: skip
     """One-step and free-run errors on the test part. NRMSE = RMSE / std(y_test)."""
@@ -19,9 +32,7 @@ def model_metrics(model: NarxPlant, u: np.ndarray, y: np.ndarray, k_test: np.nda
     sd = float(np.std(y_test))
     with torch.no_grad():
         one = model(X_test).double().numpy() if predict is None else predict(X_test.double().numpy())
-    k0, m = int(k_test[0]), max(*model.u_lags, *model.y_lags)
-    seg = slice(k0 - m, int(k_test[-1]) + 1)
-    free = model.free_run(u[seg], y[k0 - m : k0])[m:]
+    free = free_run_rows(model, u, y, k_test)
     e1, ef = one - y_test, free - y_test
     return {
         "one_step_rmse": float(np.sqrt(np.mean(e1**2))),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -12,6 +13,7 @@ import torch
 from .. import data, excitation
 from ..config import ConfigError, ExcitationCfg
 from ..plants import Plant
+from ..records import Record
 from ..signals import Reference
 from . import scales
 from .settings import OfflineSettings
@@ -67,12 +69,12 @@ def needed_inputs(plant: Plant, r: np.ndarray) -> np.ndarray | None:
 class IdentificationData:
     """The record of Step 1 and the model's regressors, split in time order."""
 
-    u: np.ndarray
+    u: np.ndarray  # the records one after the other (no regressor spans two)
     y: np.ndarray
-    r: np.ndarray  # one period of the reference the data were checked against
+    r: np.ndarray  # one period of the reference the data were checked against (empty for measured records)
     u_needed: np.ndarray | None
     levels: tuple[float, float]
-    report: data.ExcitationReport
+    report: data.ExcitationReport | None  # condition (27) (None for measured records)
     lags: data.Lags
     X: np.ndarray
     Y: np.ndarray
@@ -120,3 +122,26 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     parts = split_parts(len(k), s.data.split)
     Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
     return IdentificationData(u, y, r, u_needed, (lo, hi), report, lags, X, Y, k, parts, Xs, Ys)
+
+
+def record_data(records: Sequence[Record], s: OfflineSettings) -> IdentificationData:
+    """Step 1 from measured records: the regressors (28) of each record (none spans a break), one after the
+    other in file order, split in time order (`s.model` with its scalers resolved)."""
+    lags = data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
+    short = [r.name for r in records if len(r.u) <= 2 * lags.max_lag]
+    if short:
+        raise ConfigError(f"data: record {short[0]} is too short for the model's lags (max lag {lags.max_lag})")
+    rows, offset = [], 0
+    for rec in records:
+        X, Y, k = data.regressors(rec.u, rec.y, lags, s.model.S_u, s.model.S_y)
+        rows.append((X, Y, k + offset))
+        offset += len(rec.u)
+    X, Y, k = (np.concatenate([row[i] for row in rows]) for i in range(3))
+    u, y = np.concatenate([r.u for r in records]), np.concatenate([r.y for r in records])
+    try:
+        parts = split_parts(len(k), s.data.split)
+    except ValueError as exc:
+        raise ConfigError(f"data.split: {exc}") from exc
+    Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
+    return IdentificationData(u, y, np.empty(0), None, (float(u.min()), float(u.max())), None, lags, X, Y, k,
+                              parts, Xs, Ys)  # fmt: skip

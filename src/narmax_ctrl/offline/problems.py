@@ -27,9 +27,10 @@ class NarxProblem(rlo.Problem):
     """
 
     def __init__(self, model_cfg: ModelCfg, X: dict[str, torch.Tensor], Y: dict[str, torch.Tensor], loader,
-                 val_run: tuple[np.ndarray, np.ndarray] | None = None) -> None:  # fmt: skip
+                 val_runs: list[tuple[np.ndarray, np.ndarray]] | None = None) -> None:  # fmt: skip
         self.cfg, self.X, self.Y, self.loader = model_cfg, X, Y, loader  # cfg: scalers resolved
-        self.val_run = val_run  # (u segment, y segment) of the validation part, with max_lag leading samples
+        #: (u, y) of each contiguous segment of the validation part, with max_lag leading samples
+        self.val_runs = val_runs
 
     def make(self, generator: torch.Generator) -> nn.Module:
         return _seeded(lambda: build.narx_model(self.cfg), generator)
@@ -45,12 +46,12 @@ class NarxProblem(rlo.Problem):
         return ((models(x) - y) * self.cfg.S_y).pow(2).mean(-1)
 
     def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
-        if part == "val" and self.val_run is not None:
-            u, y = self.val_run
-            c = self.cfg
-            yhat = free_run_stacked(models.params, u, y, c.u_lags, c.y_lags, c.S_u, c.S_y, c.activation)
-            m = len(y) - yhat.shape[1]
-            return torch.as_tensor(np.abs(yhat - y[m:]).mean(-1))
+        if part == "val" and self.val_runs:
+            c, errors = self.cfg, []
+            for u, y in self.val_runs:
+                yhat = free_run_stacked(models.params, u, y, c.u_lags, c.y_lags, c.S_u, c.S_y, c.activation)
+                errors.append(np.abs(yhat - y[len(y) - yhat.shape[1] :]))
+            return torch.as_tensor(np.concatenate(errors, axis=1).mean(-1))
         return (models(self.X[part]) - self.Y[part]).abs().mean(-1)
 
 

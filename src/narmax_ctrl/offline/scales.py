@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..config import ExcitationCfg, ModelCfg
 from ..plants import Plant
+from ..records import Record
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +48,13 @@ def scales(plant: Plant, r: np.ndarray, u_bounds: tuple[float, float]) -> Scales
     peak = float(np.max(np.abs(r))) if np.size(r) else 0.0
     y_out = plant.output_scale or (2.0 * peak if peak > 0 else 1.0)
     return Scales(float(u_in), float(y_out))
+
+
+def record_scales(records: Sequence[Record]) -> Scales:
+    """Scales of measured records (no plant to ask): the largest input and twice the largest output magnitude."""
+    u_peak = max(float(np.max(np.abs(r.u))) for r in records)
+    y_peak = max(float(np.max(np.abs(r.y))) for r in records)
+    return Scales(u_peak if u_peak > 0 else 1.0, 2.0 * y_peak if y_peak > 0 else 1.0)
 
 
 def model_scalers(c: ModelCfg, s: Scales) -> ModelCfg:

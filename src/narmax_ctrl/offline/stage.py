@@ -27,14 +27,22 @@ import numpy as np
 import torch
 from torch import nn
 
-from .. import artifacts, build, checkpoint, data, plots, rlo, tb
+from .. import artifacts, build, checkpoint, data, plots, rlo, tb, validation
 from ..config import ConfigError
 from ..models import FuzzyController, NarxPlant
 from ..plants import Plant
+from ..records import Record
 from ..signals import Reference
 from . import scales
-from .evaluation import LinearARX, inverse_structure, model_metrics
-from .identification import IdentificationData, identification_data, reference_period, split_parts, tensors
+from .evaluation import LinearARX, inverse_structure, model_metrics, segments
+from .identification import (
+    IdentificationData,
+    identification_data,
+    record_data,
+    reference_period,
+    split_parts,
+    tensors,
+)
 from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
 from .settings import OfflineSettings
 
@@ -47,7 +55,7 @@ TRAININGS = ("direct", "specialized")
 @dataclass
 class OfflineResult:
     model: NarxPlant
-    controller: FuzzyController
+    controller: FuzzyController | None  # None: a model identified from measured records only
     metrics: dict[str, Any]
     cache_dir: Path  # the folder its checkpoints are in
     config_hash: str
@@ -96,9 +104,8 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
 def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
     """Step 2 as an RLO problem: shuffled training pairs, validation free run."""
     loader = data.make_loader(d.X[d.parts["train"]], d.Y[d.parts["train"]], s.data.batch_size, s.seed)
-    kv, m = d.k[d.parts["val"]], d.lags.max_lag
-    val_run = (d.u[kv[0] - m : kv[-1] + 1], d.y[kv[0] - m : kv[-1] + 1])
-    return NarxProblem(s.model, d.Xs, d.Ys, loader, val_run if s.model.val_free_run else None)
+    runs = [(d.u[a:b], d.y[a:b]) for a, b in segments(d.k[d.parts["val"]], d.lags.max_lag)]
+    return NarxProblem(s.model, d.Xs, d.Ys, loader, runs if s.model.val_free_run else None)
 
 
 def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant) -> tuple[rlo.Problem, Any]:
@@ -128,6 +135,57 @@ def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant)
     return problem, (Ds["test"], Uk[dparts["test"]])
 
 
+@dataclass
+class ModelFit:
+    """Step 2's outcome: the model, its RLO run, its test metrics beside the ARX's, the validation report."""
+
+    model: NarxPlant
+    rlo: rlo.RLOResult
+    metrics: dict[str, Any]
+    arx: dict[str, Any]
+    validation: dict[str, Any]
+
+    def public(self) -> dict[str, Any]:
+        """The metrics that go into metrics.json (beside the controller's)."""
+        mm = {k: v for k, v in self.metrics.items() if not k.startswith("_")}
+        return {"model": mm, "arx": {k: v for k, v in self.arx.items() if not k.startswith("_")},
+                "one_step_nrmse": mm["one_step_nrmse"], "free_run_nrmse": mm["free_run_nrmse"],
+                "fit_percent": self.validation["fit_percent"], "sum_abs_emod_test": mm["sum_abs_emod_test"],
+                "model_fit_s": self.rlo.fit_s, "model_fitness": self.rlo.fitness,
+                "model_pso_history": self.rlo.history}  # fmt: skip
+
+
+def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSettings, prov: Provenance,
+              out_dir: Path) -> ModelFit:  # fmt: skip
+    """Step 2: RLO on the series-parallel regressors; test metrics, the ARX baseline, the correlation tests."""
+    log.info("plant model: RLO with %d particles x %d iterations", model_rlo.particles, model_rlo.iterations)
+    res = rlo.train(narx_problem(s, d), model_rlo, s.progress, "plant model")
+    if res.interrupted:
+        _save_partial(out_dir, prov, {"model": res}, {PLANT_MODEL: res.model})
+    test = d.k[d.parts["test"]]
+    mm = model_metrics(res.model, d.u, d.y, test, d.Xs["test"])
+    arx = LinearARX(d.X[d.parts["train"]], d.Y[d.parts["train"]], res.model)
+    am = model_metrics(arx, d.u, d.y, test, d.Xs["test"], predict=arx)
+    log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
+             am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res.fit_s)  # fmt: skip
+    report = validation.validation_report(d.u[test], d.y[test], mm["_free_run"], mm["_one_step"])
+    return ModelFit(res.model, res, mm, am, report)
+
+
+def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult], prov: Provenance,
+                  metrics: dict[str, Any], report: dict[str, Any]) -> None:  # fmt: skip
+    """Figures, validation.json, TensorBoard, then metrics.json (last: its presence marks a finished write)."""
+    figs = figs | {"correlation": validation.correlation_figure(report)}
+    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+    for name, fig in figs.items():
+        fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
+    artifacts.write_json(out_dir / "validation.json", validation.report_to_json(report))
+    tb.write_offline(out_dir / "tb", results, figs, tb.flatten(prov.config), metrics)
+    for fig in figs.values():
+        plots.close(fig)
+    artifacts.write_json(out_dir / "metrics.json", metrics)
+
+
 def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir: Path | str,
           provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
     """Run the offline stage for `plant` and `reference`; checkpoints and outputs go to `out_dir`."""
@@ -145,16 +203,8 @@ def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir
     test = d.k[d.parts["test"]]
 
     # Step 2: plant model
-    log.info("plant model: RLO with %d particles x %d iterations", model_rlo.particles, model_rlo.iterations)
-    res_m = rlo.train(narx_problem(s, d), model_rlo, s.progress, "plant model")
-    model: NarxPlant = res_m.model
-    if res_m.interrupted:
-        _save_partial(out_dir, prov, {"model": res_m}, {PLANT_MODEL: model})
-    mm = model_metrics(model, d.u, d.y, test, d.Xs["test"])
-    arx = LinearARX(d.X[d.parts["train"]], d.Y[d.parts["train"]], model)
-    am = model_metrics(arx, d.u, d.y, test, d.Xs["test"], predict=arx)
-    log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
-             am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res_m.fit_s)  # fmt: skip
+    fit = fit_model(s, d, model_rlo, prov, out_dir)
+    model = fit.model
 
     # Step 3: inverse controller
     c = s.controller
@@ -164,8 +214,8 @@ def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir
     res_c = rlo.train(problem, ctrl_rlo, s.progress, "controller")
     ctrl: FuzzyController = res_c.model
     if res_c.interrupted:
-        _save_partial(out_dir, prov, {"model": res_m, "controller": res_c}, {PLANT_MODEL: model, CONTROLLER: ctrl},
-                      {"model": mm, "arx": am})  # fmt: skip
+        _save_partial(out_dir, prov, {"model": fit.rlo, "controller": res_c}, {PLANT_MODEL: model, CONTROLLER: ctrl},
+                      {"model": fit.metrics, "arx": fit.arx})  # fmt: skip
     for p in model.parameters():
         p.requires_grad_(True)
     with torch.no_grad():
@@ -175,42 +225,60 @@ def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir
     log.info("controller: S = %.3f, du/dy = %.4g /V, 1/b0 = %.4g /V -> %s", structure["sum_past_u_sensitivity"],
              structure["du_dy"], 1 / structure["b0"], verdict)  # fmt: skip
 
-    public = {k: v for k, v in mm.items() if not k.startswith("_")}
     metrics: dict[str, Any] = {
         "config_hash": prov.config_hash,
         "excitation": d.report.as_dict() | {"lo": d.levels[0], "hi": d.levels[1]},
         "scalers": {"S_u": s.model.S_u, "S_y": s.model.S_y},
-        "model": public,
-        "arx": {k: v for k, v in am.items() if not k.startswith("_")},
-        "one_step_nrmse": mm["one_step_nrmse"],
-        "free_run_nrmse": mm["free_run_nrmse"],
-        "sum_abs_emod_test": mm["sum_abs_emod_test"],
+        **fit.public(),
         "controller_training": c.training,
         "controller_fit_rmse": float(np.sqrt(np.mean((u_fit - u_test) ** 2))),
         "controller_structure": structure,
-        "model_fit_s": res_m.fit_s,
         "controller_fit_s": res_c.fit_s,
-        "model_fitness": res_m.fitness,
         "controller_fitness": res_c.fitness,
-        "model_pso_history": res_m.history,
         "controller_pso_history": res_c.history,
     }
     metrics["fit_s"] = time.perf_counter() - t_start
     result = OfflineResult(model, ctrl, metrics, out_dir, prov.config_hash, plant.Ts)
     save(out_dir, result, prov)
+    mm, t_test = fit.metrics, (test + 1) * plant.Ts
     figs = {
-        "model_fit": plots.model_fit_figure((test + 1) * plant.Ts, d.y[test], mm["_one_step"], mm["_free_run"]),
-        "controller_fit": plots.inverse_fit_figure((test + 1) * plant.Ts, u_test, u_fit, c.training),
-        "fitness": plots.fitness_figure({"plant model": res_m.history, "controller": res_c.history}),
+        "model_fit": plots.model_fit_figure(t_test, d.y[test], mm["_one_step"], mm["_free_run"]),
+        "controller_fit": plots.inverse_fit_figure(t_test, u_test, u_fit, c.training),
+        "fitness": plots.fitness_figure({"plant model": fit.rlo.history, "controller": res_c.history}),
     }
-    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
-    for name, fig in figs.items():
-        fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
-    tb.write_offline(out_dir / "tb", {"model": res_m, "controller": res_c}, figs, tb.flatten(prov.config), metrics)
-    for fig in figs.values():
-        plots.close(fig)
-    artifacts.write_json(out_dir / "metrics.json", metrics)  # again: last, its presence marks a finished write
+    write_outputs(out_dir, figs, {"model": fit.rlo, "controller": res_c}, prov, metrics, fit.validation)
     return result
+
+
+def train_records(records: list[Record], settings: OfflineSettings, out_dir: Path | str,
+                  provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
+    """The plant model alone, identified from measured records (no plant to simulate, no reference to track:
+    `controller` is None). Outputs as `train`'s, the controller's left out."""
+    t_start = time.perf_counter()
+    out_dir = Path(out_dir)
+    s = dataclasses.replace(settings, model=scales.model_scalers(settings.model, scales.record_scales(records)))
+    model_rlo, _ = check(s)
+    prov = provenance or Provenance(dataclasses.asdict(s), "")
+    artifacts.check_writable(out_dir)
+    torch.manual_seed(s.seed)
+    d = record_data(records, s)
+    fit = fit_model(s, d, model_rlo, prov, out_dir)
+    test = d.k[d.parts["test"]]
+    metrics = {"config_hash": prov.config_hash, "records": [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts}
+                                                             for r in records],
+               "scalers": {"S_u": s.model.S_u, "S_y": s.model.S_y}, **fit.public()}  # fmt: skip
+    metrics["fit_s"] = time.perf_counter() - t_start
+    checkpoint.save(out_dir / f"{PLANT_MODEL}.pt", PLANT_MODEL, fit.model, fit.model.structure(), prov.config,
+                    prov.config_hash, metrics["model"])  # fmt: skip
+    mm = fit.metrics
+    figs = {"model_fit": plots.model_fit_figure((test + 1) * records[0].Ts, d.y[test], mm["_one_step"],
+                                                mm["_free_run"]),
+            "fitness": plots.fitness_figure({"plant model": fit.rlo.history})}  # fmt: skip
+    write_outputs(out_dir, figs, {"model": fit.rlo}, prov, metrics, fit.validation)
+    log.info("identified from %d record(s): fit %.1f %% (free run, test part); no controller: a measured record "
+             "gives no reference to track (Case 3 trains its controller on a simulated plant, plant=...)",
+             len(records), fit.validation["fit_percent"])  # fmt: skip
+    return OfflineResult(fit.model, None, metrics, out_dir, prov.config_hash, records[0].Ts)
 
 
 def save(folder: Path, result: OfflineResult, prov: Provenance) -> None:

@@ -1,0 +1,70 @@
+"""`validate-model` without Hydra: an identified plant model against measured records.
+
+The model comes from a train-offline folder (`plant_model.pt`, its structure read from the checkpoint);
+every record is predicted one step ahead (28) and in free run (30, restarted from measured outputs at each
+record), and `validation.validation_report` gives NRMSE, fit % and the correlation tests of the one-step
+residuals. Writes `validation.json`, `figures/correlation.png` and `figures/model_fit.png`.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from . import artifacts, checkpoint, data, plots, validation
+from .config import ConfigError, ValidateModelConfig
+from .models import NarxPlant
+from .offline.cache import measured_records
+from .offline.stage import PLANT_MODEL
+
+log = logging.getLogger(__name__)
+
+
+def load_model(folder: Path) -> NarxPlant:
+    """The plant model of a train-offline folder, built from the structure its checkpoint records."""
+    path = Path(folder).expanduser() / f"{PLANT_MODEL}.pt"
+    ck = checkpoint.load(path, PLANT_MODEL)
+    try:
+        model = NarxPlant(**ck["structure"])
+    except (TypeError, ValueError) as exc:
+        raise checkpoint.CheckpointError(f"{path}: its recorded structure is unusable ({exc})") from exc
+    return checkpoint.restore(model, ck, str(path)).double()
+
+
+def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
+    """Validate the model of `cfg.offline_dir` on the records of `cfg.data`; the report (also written)."""
+    if not cfg.data.path:
+        raise ConfigError("data.path must name the record file to validate on (CSV or NPZ)")
+    if cfg.max_lag < 1:
+        raise ConfigError(f"max_lag must be >= 1 (got {cfg.max_lag})")
+    artifacts.check_writable(out_dir)
+    model = load_model(Path(cfg.offline_dir))
+    records = measured_records(cfg.data)
+    lags = data.Lags(model.u_lags, model.y_lags)
+    u, y, one, free = [], [], [], []
+    for rec in records:
+        if len(rec.u) <= lags.max_lag + cfg.max_lag:
+            raise ConfigError(f"data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
+                              f"lags ({lags.max_lag}) and the correlation tests ({cfg.max_lag})")  # fmt: skip
+        X, _, k = data.regressors(rec.u, rec.y, lags, model.S_u, model.S_y)
+        with torch.no_grad():
+            one.append(model(torch.as_tensor(X, dtype=torch.float64)).numpy())
+        free.append(model.free_run(rec.u, rec.y[: lags.max_lag])[lags.max_lag :])
+        u.append(rec.u[k])
+        y.append(rec.y[k])
+    u_all, y_all, one_all, free_all = (np.concatenate(v) for v in (u, y, one, free))
+    report = validation.validation_report(u_all, y_all, free_all, one_all, cfg.max_lag)
+    report["records"] = [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts} for r in records]
+    report["offline_dir"] = str(Path(cfg.offline_dir).expanduser().resolve())
+    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+    t = np.arange(1, y_all.size + 1) * records[0].Ts
+    for name, fig in (("correlation", validation.correlation_figure(report)),
+                      ("model_fit", plots.model_fit_figure(t, y_all, one_all, free_all))):  # fmt: skip
+        fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
+        plots.close(fig)
+    artifacts.write_json(out_dir / "validation.json", validation.report_to_json(report))
+    return report

@@ -1,0 +1,74 @@
+"""Identification from a measured record (the shipped buck-converter data) and validate-model, through the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from test_cli import cli
+
+from narmax_ctrl.records import dataset_path
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("measured")
+    p = cli("train-offline", "experiment=buck_measured", f"hydra.run.dir={root / 'off'}", "progress=false", cwd=root)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return root, p.stdout + p.stderr
+
+
+def test_train_offline_identifies_the_shipped_record_and_validates_on_its_test_part(trained):
+    root, out = trained
+    off = root / "off"
+    m = json.loads((off / "metrics.json").read_text())
+    assert m["records"] == [{"name": "buck_id", "n_samples": 1001, "Ts": pytest.approx(1e-5)}]
+    assert 0 < m["free_run_nrmse"] < 1 and m["arx"]["free_run_nrmse"] > 0
+    v = json.loads((off / "validation.json").read_text())
+    assert v["fit_percent"] == pytest.approx(100 * (1 - m["free_run_nrmse"]))
+    assert v["free_run_nrmse"] == pytest.approx(m["free_run_nrmse"])
+    assert set(v["correlation"]["tests"]) == {"phi_ee", "phi_ue", "phi_e_eu", "phi_u2e", "phi_u2e2"}
+    assert (off / "plant_model.pt").is_file() and not (off / "controller.pt").exists()
+    for fig in ("model_fit", "fitness", "correlation"):
+        assert (off / "figures" / f"{fig}.png").stat().st_size > 5000
+    assert "no controller" in out
+
+
+def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(trained, tmp_path):
+    """The test part written out as its own file (with the model's 3 leading samples): validate-model must give
+    the free-run and one-step errors train-offline reported on it (the same predictions, an independent path)."""
+    root, _ = trained
+    table = np.genfromtxt(dataset_path("buck_id.csv"), delimiter=",", names=True)
+    n_rows = 1001 - 3  # regressor rows: samples 3..1000 (max lag 3)
+    first_test = 3 + round(0.6 * n_rows) + round(0.2 * n_rows)
+    part = table[first_test - 3 :]
+    csv = tmp_path / "test_part.csv"
+    np.savetxt(csv, np.column_stack([part["sampling_time"], part["input"], part["y"]]), delimiter=",",
+               header="sampling_time,input,y", comments="")  # fmt: skip
+    run = tmp_path / "val"
+    p = cli("validate-model", f"offline_dir={root / 'off'}", f"data.path={csv}", "data.columns.u=input",
+            f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    got = json.loads((run / "validation.json").read_text())
+    want = json.loads((root / "off" / "validation.json").read_text())
+    assert got["n_samples"] == want["n_samples"] == 1001 - first_test
+    assert got["free_run_nrmse"] == pytest.approx(want["free_run_nrmse"], rel=1e-9)
+    assert got["one_step_nrmse"] == pytest.approx(want["one_step_nrmse"], rel=1e-4)  # float64 here, float32 there
+    assert (run / "figures" / "correlation.png").is_file()
+
+
+@pytest.mark.parametrize(
+    "command,args,message",
+    [("train-offline", ["data.path={bad}"], "data.path: {bad}: row 3, column 'u': NaN"),
+     ("train-offline", ["data.path={tmp}/none.csv"], "data.path:"),
+     ("run-online", ["experiment=buck_measured"], "data.path identifies a plant model from a measured record"),
+     ("validate-model", ["offline_dir={tmp}"], "data.path must name the record file"),
+     ("validate-model", ["offline_dir={tmp}", "data.path={bad}"], "no checkpoint at")],
+)  # fmt: skip
+def test_measured_data_mistakes_are_one_line(tmp_path, command, args, message):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,u,y\n" + "".join(f"{k * 1e-3},{'nan' if k == 2 else k % 7},{k % 5}\n" for k in range(80)))
+    fill = {"bad": bad, "tmp": tmp_path}
+    p = cli(command, *[a.format(**fill) for a in args], f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    out = p.stdout + p.stderr
+    assert p.returncode == 2, out
+    assert message.format(**fill) in out and "Traceback" not in out
