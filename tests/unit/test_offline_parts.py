@@ -4,8 +4,13 @@ import numpy as np
 import pytest
 import torch
 
+from narmax_ctrl import data
+from narmax_ctrl.config import ModelCfg
 from narmax_ctrl.models import FuzzyController, NarxPlant
-from narmax_ctrl.offline import LinearARX, inverse_structure
+from narmax_ctrl.offline import LinearARX, OfflineSettings, inverse_structure
+from narmax_ctrl.offline.evaluation import free_run_rows, segments
+from narmax_ctrl.offline.identification import record_data
+from narmax_ctrl.records import Record
 
 
 def test_inverse_structure_by_finite_differences():
@@ -45,3 +50,20 @@ def test_arx_recovers_a_linear_system_exactly():
     arx = LinearARX(X, y[k], NarxPlant())
     assert arx.theta == pytest.approx([2.0, 0.4, -0.1, 1.3 * 24, -0.5 * 24, 0.2], abs=1e-9)
     assert arx.free_run(u[200:], y[200:203]) == pytest.approx(y[200:], abs=1e-8)
+
+
+def test_records_are_never_joined_across_a_break():
+    """Two records one after the other: every regressor row is one of its own record's, and the free run over
+    the rows restarts at the break, equal to each record's own free run."""
+    rng = np.random.default_rng(0)
+    recs = [Record(rng.uniform(0, 1, n), rng.normal(5, 1, n), 1e-3, f"r{i}") for i, n in enumerate((120, 90))]
+    s = OfflineSettings(model=ModelCfg(S_u=1.0, S_y=0.1))
+    d = record_data(recs, s)
+    m = d.lags.max_lag
+    own = [data.regressors(r.u, r.y, d.lags, 1.0, 0.1)[0] for r in recs]
+    assert np.array_equal(d.X, np.vstack(own)) and d.X.shape[0] == 120 + 90 - 2 * m
+    assert segments(d.k, m) == [(0, 120), (120, 210)]
+    torch.manual_seed(0)
+    model = NarxPlant(S_y=0.1).double()
+    expect = np.concatenate([model.free_run(r.u, r.y[:m])[m:] for r in recs])
+    assert free_run_rows(model, d.u, d.y, d.k) == pytest.approx(expect, rel=1e-12)
