@@ -126,6 +126,9 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     """Identify the model at every `Ts` of `cfg.ts_grid`; write `ts_analysis.json` and `fig1_ts.png`."""
     validate(cfg)
     cfg = normalize(cfg)
+    if cfg.data.path:
+        raise ConfigError("ts-analysis identifies the simulated plant at every Ts of ts_grid; a measured record has "
+                          "one period (leave data.path null)")  # fmt: skip
     grid = cfg.ts_grid
     if not grid or not all(isinstance(v, float | int) and math.isfinite(v) and v > 0 for v in grid):
         raise ConfigError(f"ts_grid must be a non-empty list of periods > 0 [s] (got {list(grid)})")

@@ -61,6 +61,7 @@ def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(train
     [("train-offline", ["data.path={bad}"], "data.path: {bad}: row 3, column 'u': NaN"),
      ("train-offline", ["data.path={tmp}/none.csv"], "data.path:"),
      ("run-online", ["experiment=buck_measured"], "data.path identifies a plant model from a measured record"),
+     ("ts-analysis", ["experiment=buck_measured"], "a measured record has one period"),
      ("validate-model", ["offline_dir={tmp}"], "data.path must name the record file"),
      ("validate-model", ["offline_dir={tmp}", "data.path={bad}"], "no checkpoint at")],
 )  # fmt: skip
