@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import shutil
@@ -29,6 +30,24 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
 
 def write_json(path: Path, data: dict[str, Any]) -> Path:
     return _atomic(path, lambda p: p.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n"))
+
+
+def write_outputs(out_dir: Path, metrics: dict[str, Any], writers: dict[str, Callable[[], Any]]) -> None:
+    """`metrics.json` first (small: it survives a nearly full disk), then each larger output; one that fails
+    (a full disk) is skipped, listed in `metrics.json` as `unwritten`, and reported at the end as one
+    `OSError` after the others were tried."""
+    write_json(out_dir / "metrics.json", metrics)
+    failed = {}
+    for name, write in writers.items():
+        try:
+            write()
+        except OSError as exc:
+            failed[name] = exc.strerror or str(exc)
+    if failed:
+        write_json(out_dir / "metrics.json", metrics | {"unwritten": sorted(failed)})
+        first = next(iter(failed.values()))
+        code = errno.ENOSPC if "space" in first.lower() else errno.EIO
+        raise OSError(code, f"{', '.join(failed)} could not be written in {out_dir} ({first}); metrics.json is kept")
 
 
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> Path:
@@ -63,6 +82,21 @@ def replace_folder(folder: Path, fill: Callable[[Path], None]) -> Path:
     os.replace(tmp, folder)
     shutil.rmtree(old, ignore_errors=True)
     return folder
+
+
+#: the note a refused run leaves in its folder (its configuration and why), in place of results
+REFUSED = "refused.txt"
+
+
+def check_creatable(folder: Path) -> None:
+    """Fail when `folder` could not be created and written, creating nothing: its nearest existing ancestor
+    must be a writable folder (or `folder` itself, when it exists)."""
+    folder = Path(folder).expanduser().absolute()
+    existing = next(p for p in (folder, *folder.parents) if p.exists())
+    if not existing.is_dir():
+        raise PermissionError(f"folder {folder} cannot be created: {existing} is a file")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise PermissionError(f"folder {folder} cannot be written: {existing} is not writable")
 
 
 def check_writable(folder: Path) -> None:

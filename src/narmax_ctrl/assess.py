@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from . import artifacts, checkpoint, data, plots, validation
-from .config import ConfigError, ValidateModelConfig
+from .config import ConfigError, ValidateModelConfig, validate_data
 from .models import NarxPlant
 from .offline.cache import measured_records
 from .offline.stage import PLANT_MODEL
@@ -37,6 +37,7 @@ def load_model(folder: Path) -> NarxPlant:
 
 def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
     """Validate the model of `cfg.offline_dir` on the records of `cfg.data`; the report (also written)."""
+    validate_data(cfg.data)
     if not cfg.data.path:
         raise ConfigError("data.path must name the record file to validate on (CSV or NPZ)")
     if cfg.max_lag < 1:

@@ -29,8 +29,9 @@ from typing import Any
 import numpy as np
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
+from tqdm.auto import tqdm
 
-from . import artifacts, build, export_c, report
+from . import artifacts, build, export_c, limits, report
 from .closed_loop import TimeGrid, Trajectory
 from .config import BuckCfg, Case3Cfg, ConfigError, RunOnlineConfig, register_configs, resolve, validate
 from .experiment import case3, offline_config
@@ -134,6 +135,9 @@ def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[s
         raise ConfigError("batched runs need the controller period equal to report_dt")
     grid = TimeGrid(Ts, c0.report_dt, c0.duration)
     N = grid.n_sim
+    # r, noise, u, y per configuration, float64 (the C states are small beside them)
+    limits.check_memory(4 * 8.0 * len(cfgs) * N, f"{len(cfgs)} configurations of {N} steps", "batch arrays",
+                        "Fewer combinations or a shorter duration (or split the sweep)")  # fmt: skip
     plant = build.plant(c0.plant, Ts, c0.seed, c0.scenario)
     ctrls = [case3(c, Ts, build_dir / "offline") for c in cfgs]
     batch = Batch(ctrls[0], plant, build_dir)
@@ -187,9 +191,11 @@ def main(argv: list[str] | None = None) -> int:
     log = logging.getLogger("narmax_ctrl.batch")
     out = args.out or Path("outputs") / "batch" / datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     combos = expand(args.overrides)
+    log.info("run-batch: %d configuration(s)", len(combos))
     try:
         with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-            cfgs = [OmegaConf.to_object(compose("run_online", overrides=c)) for c in combos]
+            bar = tqdm(combos, desc="composing", unit="config", disable=len(combos) < 100 or not sys.stderr.isatty())
+            cfgs = [OmegaConf.to_object(compose("run_online", overrides=c)) for c in bar]
         artifacts.check_writable(out)
         results, wall = run_batch(cfgs, Path(cfgs[0].cache_dir) / "c")
     except (ConfigError, PermissionError, RuntimeError) as exc:

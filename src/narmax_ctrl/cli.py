@@ -6,6 +6,7 @@ turn user mistakes into one logged line and a non-zero exit.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import signal
 import sys
@@ -23,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from . import analysis, assess, experiment, offline
-from .artifacts import check_writable
+from .artifacts import REFUSED, check_creatable
 from .checkpoint import CheckpointError
 from .config import ConfigError, register_configs
 
@@ -58,9 +59,6 @@ def _one_thread_in_parallel_jobs() -> None:
     launcher = str(HydraConfig.get().launcher.get("_target_", ""))
     if "joblib" in launcher or "submitit" in launcher:
         torch.set_num_threads(1)
-
-
-REFUSED = "refused.txt"  # written into a sweep job's folder instead of results when its configuration is refused
 
 
 class RefusedJobs(Callback):
@@ -104,17 +102,20 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
     """Type-check the config, run `fn(config, out_dir)`, turn user mistakes and Ctrl-C into a line and an exit."""
     c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
+    (out / REFUSED).unlink(missing_ok=True)  # a note of an earlier refused run in this folder
     _one_thread_in_parallel_jobs()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return out, fn(c, out)
-    except (ConfigError, CheckpointError, PermissionError) as exc:
+    except (ConfigError, CheckpointError, OSError) as exc:  # OSError: a full disk, a folder that cannot be written
         log.error("%s", exc)
+        # noted in the folder, so that an older run's results there are not taken for this one's (compare
+        # skips the folder); in a sweep the other jobs go on and the refusals are reported at the end
+        with contextlib.suppress(OSError):
+            (out / REFUSED).write_text(f"{' '.join(HydraConfig.get().overrides.task)}: {exc}\n")
         if HydraConfig.get().mode != RunMode.MULTIRUN:
             sys.exit(EXIT_USAGE)
-        # in a sweep the other jobs go on; the refusal is noted in the job's folder and reported at the end
-        (out / REFUSED).write_text(f"{' '.join(HydraConfig.get().overrides.task)}: {exc}\n")
         return out, None
     except KeyboardInterrupt:
         log.error(("terminated (SIGTERM): " if _terminated else "") + interrupted, out)
@@ -187,7 +188,7 @@ def export_c(cfg: DictConfig) -> None:
     """Write the Case 3 controller of this configuration as a C99 library, compile and check it."""
 
     def go(c: Any, run_dir: Path) -> dict:  # c: an ExportConfig
-        return experiment.export(c, Path(c.export.out_dir) if c.export.out_dir else run_dir)
+        return experiment.export(c, Path(c.export.out_dir) if c.export.out_dir else run_dir, run_dir)
 
     _, report = _call(cfg, go, "export-c interrupted (%s)")
     if report is None:
@@ -223,11 +224,25 @@ def export_c_main() -> None:
 
 
 def _output_dirs_writable(argv: list[str]) -> bool:
-    """Before Hydra starts: the run or sweep folder asked for (or ./outputs) can be created and written."""
-    dirs = [a.split("=", 1)[1] for a in argv if a.startswith(("hydra.run.dir=", "hydra.sweep.dir="))]
-    for d in dirs or ["outputs"]:
+    """Before Hydra starts: the run or sweep folder asked for (or ./outputs) could be created and written.
+
+    Nothing is created here (a refused command leaves no folder); a value with an interpolation
+    (`${now:...}`) is left to Hydra and checked once the job runs."""
+    given = [a.split("=", 1) for a in argv if a.lstrip("+").startswith(("hydra.run.dir=", "hydra.sweep.dir="))]
+    dirs = []
+    for key, value in given:
+        value = value.strip()
+        if len(value) >= 2 and value[0] == value[-1] and value[0] in "'\"":
+            value = value[1:-1]  # Hydra's quoted form: hydra.run.dir='my runs/a'
+        if not value.strip():
+            print(f"error: {key.lstrip('+')} is empty; give a folder (it would write into the working directory)",
+                  file=sys.stderr)  # fmt: skip
+            return False
+        if "${" not in value:
+            dirs.append(value)
+    for d in dirs if given else ["outputs"]:
         try:
-            check_writable(Path(d))
+            check_creatable(Path(d))
         except PermissionError as exc:
             print(f"error: the output {exc}; choose another with hydra.run.dir=... (or hydra.sweep.dir=...)",
                   file=sys.stderr)  # fmt: skip

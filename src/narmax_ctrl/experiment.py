@@ -8,14 +8,12 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import __version__, artifacts, build, closed_loop, export_c, plots, tb
+from . import __version__, artifacts, build, closed_loop, export_c, limits, plots, tb
 from .config import Case3Cfg, ConfigError, ExportConfig, RunOnlineConfig, TrainOfflineConfig, resolve, validate
 from .controllers import Controller
 from .metrics import tracking_metrics
@@ -88,30 +86,15 @@ def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, f
 
 #: recorded columns per reporting sample, an upper bound (t, r, y, u, u_raw, e, the states, the signals)
 TRAJECTORY_COLUMNS = 40
-#: a run may use at most this share of the machine's memory for its trajectory
-MEMORY_SHARE = 0.5
 #: plant steps above which a run is announced with its expected duration
 LONG_RUN_STEPS = 5_000_000
-
-
-def machine_memory() -> float:
-    """Physical memory of this machine [bytes] (inf where the OS does not tell)."""
-    try:
-        return float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    except (ValueError, OSError, AttributeError):
-        return math.inf
 
 
 def check_size(grid: closed_loop.TimeGrid) -> None:
     """Refuse, before any work, a run whose trajectory cannot fit in memory; announce a long one."""
     need = grid.n_report * TRAJECTORY_COLUMNS * 8.0
-    have = machine_memory()
-    if need > MEMORY_SHARE * have:
-        raise ConfigError(
-            f"duration = {grid.duration:g} s on a report_dt = {grid.report_dt:g} s grid is {grid.n_report:.3g} "
-            f"samples, about {need / 2**30:.3g} GiB of trajectory; this machine has {have / 2**30:.3g} GiB. "
-            "Shorten duration or coarsen report_dt"
-        )
+    what = f"duration = {grid.duration:g} s on a report_dt = {grid.report_dt:g} s grid is {grid.n_report:.3g} samples"
+    limits.check_memory(need, what, "trajectory", "Shorten duration or coarsen report_dt")
     steps = grid.duration / grid.sim_dt
     if steps > LONG_RUN_STEPS:
         log.warning("a long run: %.3g plant steps, %.3g GiB of trajectory", steps, need / 2**30)
@@ -194,26 +177,34 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
 
 
 def write_results(out_dir: Path, cfg: RunOnlineConfig, traj: closed_loop.Trajectory, metrics: dict[str, Any]) -> None:
-    """metrics.json, trajectory.npz, the figure, and TensorBoard events."""
-    artifacts.write_npz(out_dir / "trajectory.npz", traj.arrays())
+    """metrics.json (first: it survives a full disk), trajectory.npz, the figure, and TensorBoard events."""
     figures = {}
     if cfg.log.figures or cfg.log.tensorboard:
         title = f"{cfg.case.name}, {cfg.scenario.name} scenario, Ts = {metrics['Ts']:g} s"
         if metrics["sum_abs_e"] is not None:
             title += f": sum|e| = {metrics['sum_abs_e']:.4g}"
         figures["response"] = plots.response_figure(traj, title)
-    if cfg.log.figures:
+
+    def figure() -> None:
         (out_dir / "figures").mkdir(exist_ok=True)
         figures["response"].savefig(out_dir / "figures" / "response.png", dpi=120)
+
+    writers = {"trajectory.npz": lambda: artifacts.write_npz(out_dir / "trajectory.npz", traj.arrays())}
+    if cfg.log.figures:
+        writers["figures"] = figure
     if cfg.log.tensorboard:
-        tb.write_run(out_dir / "tb", traj, metrics, tb.flatten(cfg), figures, cfg.log.tb_every)
-    for fig in figures.values():
-        plots.close(fig)
-    artifacts.write_json(out_dir / "metrics.json", metrics)  # last: its presence marks a finished write
+        writers["tb"] = lambda: tb.write_run(out_dir / "tb", traj, metrics, tb.flatten(cfg), figures, cfg.log.tb_every)
+    try:
+        artifacts.write_outputs(out_dir, metrics, writers)
+    finally:
+        for fig in figures.values():
+            plots.close(fig)
 
 
-def export(cfg: ExportConfig, out_dir: Path) -> dict:
-    """`export-c` without Hydra: the Case 3 controller of `cfg` (offline stage from the cache) as C files."""
+def export(cfg: ExportConfig, out_dir: Path, run_dir: Path | None = None) -> dict:
+    """`export-c` without Hydra: the Case 3 controller of `cfg` (offline stage from the cache) as C files in
+    `out_dir`; an offline stage trained first goes to `run_dir` (the command's run folder), never among the
+    firmware files. A controller that failed its structure check is refused unless `export.allow_unaccepted`."""
     validate(cfg)
     cfg = resolve(cfg)
     if not isinstance(cfg.case, Case3Cfg):
@@ -221,6 +212,15 @@ def export(cfg: ExportConfig, out_dir: Path) -> dict:
     if cfg.export.dtype not in ("double", "float"):
         raise ConfigError(f"export.dtype must be 'double' or 'float' (got {cfg.export.dtype!r})")
     artifacts.check_writable(out_dir)
-    report = export_c.export(case3(cfg, controller_period(cfg), out_dir), out_dir, cfg.export.dtype)
+    ctrl = case3(cfg, controller_period(cfg), run_dir or out_dir)
+    structure = ctrl.structure_check
+    if not structure.get("accepted", True) and not cfg.export.allow_unaccepted:
+        raise ConfigError(
+            f"export-c: the offline controller failed its structure check (S = "
+            f"{structure['sum_past_u_sensitivity']:.3f}, b0 du/dy = {structure['inverse_gain_ratio']:.3f}; "
+            "docs/interpretation.md): not exported. Retrain it "
+            "(another seed, controller.training=...) or export anyway with export.allow_unaccepted=true"
+        )
+    report = export_c.export(ctrl, out_dir, cfg.export.dtype)
     artifacts.write_json(out_dir / "export.json", report)
     return report

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
+from .artifacts import REFUSED
 
 log = logging.getLogger(__name__)
 
@@ -69,6 +70,10 @@ def find_runs(folders: list[Path]) -> list[Run]:
             folder = mf.parent
             if not (folder / "trajectory.npz").is_file():
                 continue  # an offline stage trained along the way, or an unfinished run
+            if (folder / REFUSED).is_file():
+                log.warning("skipping %s: its last run was refused (%s); the results there are an older run's",
+                            folder, REFUSED)  # fmt: skip
+                continue
             try:
                 m = json.loads(mf.read_text())
                 with np.load(folder / "trajectory.npz") as z:

@@ -102,8 +102,9 @@ def test_export_c_writes_a_compiling_library(tmp_path):
     small = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
              "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
              "controller.rlo.final_epochs=60"]  # fmt: skip
+    # the small budget's controller fails its structure check (export-c refuses it by default: test_outputs.py)
     p = cli("export-c", *small, f"export.out_dir={out}", f"cache_dir={tmp_path / 'cache'}",
-            f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+            "export.allow_unaccepted=true", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((out / "export.json").read_text())
     assert (out / "narmax_ctrl.h").is_file() and (out / "narmax_ctrl.c").is_file()

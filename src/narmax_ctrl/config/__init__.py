@@ -4,7 +4,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
 from ..records import dataset_path
-from .checks import MAX_SEED, ConfigError, normalize, resolve, validate
+from .checks import MAX_SEED, ConfigError, normalize, resolve, validate, validate_data
 from .schema import (
     RESERVED,
     BuckCfg,
@@ -75,6 +75,7 @@ __all__ = [
     "register_configs",
     "resolve",
     "validate",
+    "validate_data",
 ]
 
 

@@ -12,6 +12,7 @@ from dataclasses import fields, is_dataclass
 from typing import Any
 
 from .schema import (
+    DataCfg,
     PluginCaseCfg,
     PluginPlantCfg,
     PluginReferenceCfg,
@@ -92,11 +93,17 @@ def resolve(cfg: RunOnlineConfig) -> RunOnlineConfig:
 MAX_SEED = 2**32 - 1
 
 
+def validate_data(d: DataCfg) -> None:
+    """The record-file settings (`data.path`, `data.Ts`, `data.min_samples`)."""
+    _check_finite(d, "data.")
+    _require(d.Ts is None or d.Ts > 0, "data.Ts", "> 0 (or null: from the time column)", d.Ts)
+    _require(d.min_samples >= 3, "data.min_samples", ">= 3", d.min_samples)
+
+
 def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     """The data and lag settings both commands share (the offline stage is trained by either)."""
     d, n = cfg.data, cfg.excitation.n_samples
-    _require(d.Ts is None or d.Ts > 0, "data.Ts", "> 0 (or null: from the time column)", d.Ts)
-    _require(d.min_samples >= 3, "data.min_samples", ">= 3", d.min_samples)
+    validate_data(d)
     _require(d.batch_size >= 1, "data.batch_size", ">= 1", d.batch_size)
     _require(d.y_tol_frac >= 0, "data.y_tol_frac", ">= 0", d.y_tol_frac)
     _require(d.u_tol >= 0, "data.u_tol", ">= 0", d.u_tol)

@@ -370,6 +370,8 @@ class ExportCfg:
     dtype: str = "double"  # double | float
     #: where the C files go; null: the run folder
     out_dir: str | None = None
+    #: export a controller that failed the offline structure check (S < 1, b0 du/dy in [0.5, 2]) all the same
+    allow_unaccepted: bool = False
 
 
 @dataclass

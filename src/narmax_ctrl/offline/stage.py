@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .. import artifacts, build, checkpoint, data, plots, rlo, tb, validation
+from .. import artifacts, build, checkpoint, data, limits, plots, rlo, tb, validation
 from ..config import ConfigError
 from ..models import FuzzyController, NarxPlant
 from ..plants import Plant
@@ -158,6 +158,12 @@ class ModelFit:
 def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSettings, prov: Provenance,
               out_dir: Path) -> ModelFit:  # fmt: skip
     """Step 2: RLO on the series-parallel regressors; test metrics, the ARX baseline, the correlation tests."""
+    # the largest arrays RLO allocates: every particle's hidden drive over the validation free run (float64),
+    # and the full-batch activations and their gradients of the final L-BFGS (float32)
+    n_val, n_train = d.parts["val"].stop - d.parts["val"].start, d.parts["train"].stop - d.parts["train"].start
+    need = max(8.0 * n_val * model_rlo.particles * s.model.hidden, 3 * 4.0 * n_train * s.model.hidden)
+    what = f"model.hidden = {s.model.hidden} with {model_rlo.particles} particles on {n_train + n_val} rows"
+    limits.check_memory(need, what, "training arrays", "Lower model.hidden or model.rlo.particles")
     log.info("plant model: RLO with %d particles x %d iterations", model_rlo.particles, model_rlo.iterations)
     res = rlo.train(narx_problem(s, d), model_rlo, s.progress, "plant model")
     if res.interrupted:
@@ -174,16 +180,24 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
 
 def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult], prov: Provenance,
                   metrics: dict[str, Any], report: dict[str, Any]) -> None:  # fmt: skip
-    """Figures, validation.json, TensorBoard, then metrics.json (last: its presence marks a finished write)."""
+    """metrics.json (first: it survives a full disk), validation.json, figures, TensorBoard."""
     figs = figs | {"correlation": validation.correlation_figure(report)}
-    (out_dir / "figures").mkdir(parents=True, exist_ok=True)
-    for name, fig in figs.items():
-        fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
-    artifacts.write_json(out_dir / "validation.json", validation.report_to_json(report))
-    tb.write_offline(out_dir / "tb", results, figs, tb.flatten(prov.config), metrics)
-    for fig in figs.values():
-        plots.close(fig)
-    artifacts.write_json(out_dir / "metrics.json", metrics)
+
+    def figures() -> None:
+        (out_dir / "figures").mkdir(parents=True, exist_ok=True)
+        for name, fig in figs.items():
+            fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
+
+    try:
+        artifacts.write_outputs(out_dir, metrics, {
+            "validation.json": lambda: artifacts.write_json(out_dir / "validation.json",
+                                                            validation.report_to_json(report)),
+            "figures": figures,
+            "tb": lambda: tb.write_offline(out_dir / "tb", results, figs, tb.flatten(prov.config), metrics),
+        })  # fmt: skip
+    finally:
+        for fig in figs.values():
+            plots.close(fig)
 
 
 def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir: Path | str,

@@ -75,6 +75,8 @@ class AdaptivePredictive(Controller):
         self.model0, self.ctrl0 = model, controller
         self.u_lo, self.u_hi = u_bounds
         self.rmse, self.b0_offline = float(rmse_one_step), float(b0_offline)
+        #: the offline controller's structure check (`offline.inverse_structure`), when built from an offline stage
+        self.structure_check: dict[str, Any] = {}
         self.reset()
 
     @classmethod
@@ -89,8 +91,10 @@ class AdaptivePredictive(Controller):
         unless `Ts` is given."""
         m = offline.metrics
         period = Ts if Ts is not None else offline.Ts
-        return cls(period, offline.model, offline.controller, settings or Case3Settings(), u_bounds,
+        ctrl = cls(period, offline.model, offline.controller, settings or Case3Settings(), u_bounds,
                    m["model"]["one_step_rmse"], m["controller_structure"]["b0"])  # fmt: skip
+        ctrl.structure_check = dict(m["controller_structure"])
+        return ctrl
 
     # -- state ---------------------------------------------------------------------------------------
     def reset(self) -> None:
