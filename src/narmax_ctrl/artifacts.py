@@ -94,7 +94,7 @@ def check_creatable(folder: Path) -> None:
     folder = Path(folder).expanduser().absolute()
     existing = next(p for p in (folder, *folder.parents) if p.exists())
     if not existing.is_dir():
-        raise PermissionError(f"folder {folder} cannot be created: {existing} is a file")
+        raise PermissionError(f"folder {folder} cannot be written: {existing} is a file")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise PermissionError(f"folder {folder} cannot be written: {existing} is not writable")
 
