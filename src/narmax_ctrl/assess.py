@@ -13,26 +13,21 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
-from . import artifacts, checkpoint, data, plots, validation
+from . import artifacts, checkpoint, data, models, plots, validation
 from .config import ConfigError, ValidateModelConfig, validate_data
-from .models import NarxPlant
+from .models import PlantModel
 from .offline.cache import measured_records
 from .offline.stage import PLANT_MODEL
 
 log = logging.getLogger(__name__)
 
 
-def load_model(folder: Path) -> NarxPlant:
+def load_model(folder: Path) -> PlantModel:
     """The plant model of a train-offline folder, built from the structure its checkpoint records."""
     path = Path(folder).expanduser() / f"{PLANT_MODEL}.pt"
     ck = checkpoint.load(path, PLANT_MODEL)
-    try:
-        model = NarxPlant(**ck["structure"])
-    except (TypeError, ValueError) as exc:
-        raise checkpoint.CheckpointError(f"{path}: its recorded structure is unusable ({exc})") from exc
-    return checkpoint.restore(model, ck, str(path)).double()
+    return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double()
 
 
 def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
@@ -52,8 +47,7 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
             raise ConfigError(f"data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
                               f"lags ({lags.max_lag}) and the correlation tests ({cfg.max_lag})")  # fmt: skip
         X, _, k = data.regressors(rec.u, rec.y, lags, model.S_u, model.S_y)
-        with torch.no_grad():
-            one.append(model(torch.as_tensor(X, dtype=torch.float64)).numpy())
+        one.append(models.one_step(model, X, rec.y[k]))
         free.append(model.free_run(rec.u, rec.y[: lags.max_lag])[lags.max_lag :])
         u.append(rec.u[k])
         y.append(rec.y[k])

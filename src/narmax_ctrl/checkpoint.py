@@ -19,6 +19,7 @@ from torch import nn
 
 from . import __version__
 from .artifacts import _atomic
+from .models import from_structure
 
 FORMAT_VERSION = 1
 
@@ -80,6 +81,14 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
             f"expected {config_hash}): retrain with train-offline or point to the matching checkpoint"
         )
     return ck
+
+
+def rebuild(ck: dict, where: str = "the checkpoint") -> nn.Module:
+    """The plant model a checkpoint's recorded structure describes (network or polynomial), not yet loaded."""
+    try:
+        return from_structure(ck["structure"])
+    except (TypeError, ValueError, KeyError) as exc:
+        raise CheckpointError(f"{where}: its recorded structure is unusable ({exc})") from exc
 
 
 def restore(model: nn.Module, ck: dict, where: str = "the checkpoint") -> nn.Module:

@@ -315,9 +315,29 @@ class RLOCfg:
 
 
 @dataclass
-class ModelCfg:
-    """`NarxPlant`, eq. (28)."""
+class PolyCfg:
+    """The polynomial NARMAX model's search space and estimation (`offline.structure`)."""
 
+    degree: int = 2
+    max_u_lag: int = 3
+    max_y_lag: int = 8
+    max_terms: int = 30
+    #: a larger model must beat the validation free run of the best smaller one by this fraction
+    parsimony: float = 0.02
+    #: lags j of the moving-average noise terms c_j e_{k-j}, estimated by extended least squares
+    #: (empty: no noise model)
+    noise_lags: list[int] = field(default_factory=list)
+    els_iterations: int = 10
+
+
+@dataclass
+class ModelCfg:
+    """The plant model: `NarxPlant`, eq. (28) (`kind: network`) or `PolyNarx` (`kind: polynomial`)."""
+
+    #: network: the paper's MLP on the lags below, trained by RLO; polynomial: terms and lags chosen
+    #: from the data by forward selection (`poly`), coefficients by least squares
+    kind: str = "network"
+    poly: PolyCfg = field(default_factory=PolyCfg)
     u_lags: list[int] = field(default_factory=lambda: [0, 1, 3])
     y_lags: list[int] = field(default_factory=lambda: [1, 2])
     hidden: int = 8

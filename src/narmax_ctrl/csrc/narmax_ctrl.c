@@ -21,6 +21,47 @@ enum { U = 0, UF = 1, Y = 2, YH = 3, R = 4 };
 static real sat(real u) { return u < NC_U_LO ? NC_U_LO : (u > NC_U_HI ? NC_U_HI : u); }
 static real rmin(real a, real b) { return a < b ? a : b; }
 
+#if NC_POLY
+/* the polynomial NARMAX model (PolyNarx): yhat = sum_t theta_t prod_d x[TERMS[t][d]] / S_y, -1: no factor */
+static real poly_phi(int t, const real *x, int skip) {
+    real p = 1;
+    for (int d = 0; d < NC_ND; d++)
+        if (d != skip && TERMS[t][d] >= 0) p *= x[TERMS[t][d]];
+    return p;
+}
+
+static real narx_forward(const real *t, const real *x, real *hd) {
+    real acc = 0;
+    (void)hd;
+    for (int k = 0; k < NC_NP; k++) acc += t[k] * poly_phi(k, x, -1);
+    return acc / NC_S_Y;
+}
+
+static real narx_grads(const real *t, const real *x, real *gx, real *gth) {
+    real acc = 0, inv = (real)1 / NC_S_Y;
+    for (int i = 0; i < NC_NIN; i++) gx[i] = 0;
+    for (int k = 0; k < NC_NP; k++) {
+        real phi = poly_phi(k, x, -1);
+        gth[k] = phi * inv;
+        acc += t[k] * phi;
+        for (int d = 0; d < NC_ND; d++)
+            if (TERMS[k][d] >= 0) gx[TERMS[k][d]] += t[k] * poly_phi(k, x, d) * inv;
+    }
+    return acc * inv;
+}
+
+static real narx_value_gain(const real *t, const real *x, int col, real *gain) {
+    real acc = 0, g = 0;
+    for (int k = 0; k < NC_NP; k++) {
+        acc += t[k] * poly_phi(k, x, -1);
+        for (int d = 0; d < NC_ND; d++)
+            if (TERMS[k][d] == col) g += t[k] * poly_phi(k, x, d);
+    }
+    *gain = g / NC_S_Y;
+    return acc / NC_S_Y;
+}
+#else
+/* the network NarxPlant: yhat = (w2 . tanh(W1 x + b1) + b2) / S_y */
 static real narx_forward(const real *t, const real *x, real *hd) {
     real acc = B2(t);
     for (int j = 0; j < NC_NH; j++) {
@@ -56,6 +97,7 @@ static real narx_value_gain(const real *t, const real *x, int col, real *gain) {
     *gain = g / NC_S_Y;
     return y;
 }
+#endif
 
 static void fuzzy_refresh(narmax_ctrl_state *s) {
     for (int i = 0; i < NC_NR; i++)

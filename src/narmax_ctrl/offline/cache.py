@@ -88,10 +88,14 @@ def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
     h = config_hash(cfg)
     folder = Path(folder).expanduser().resolve()
     plant, _, s = objects(cfg)
-    model = build.narx_model(s.model)
     ctrl = build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
     files = {kind: folder / f"{kind}.pt" for kind in (PLANT_MODEL, CONTROLLER)}
-    ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, model.structure(), h)
+    if s.model.kind == "polynomial":  # its terms come from the data: the checkpoint says which
+        ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, {"kind": "polynomial"}, h)
+        model = checkpoint.rebuild(ck_m, str(files[PLANT_MODEL]))
+    else:
+        model = build.narx_model(s.model)
+        ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, model.structure(), h)
     ck_c = checkpoint.load(files[CONTROLLER], CONTROLLER, ctrl.structure(), h)
     mfile = folder / "metrics.json"
     try:

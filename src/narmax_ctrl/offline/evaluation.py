@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from ..models import FuzzyController, NarxPlant
+from .. import models
+from ..models import FuzzyController, PlantModel
 from ..models.narx import simulate_parallel
 
 
@@ -25,13 +26,20 @@ def free_run_rows(model: Any, u: np.ndarray, y: np.ndarray, k: np.ndarray) -> np
     return np.concatenate([model.free_run(u[a:b], y[a : a + m])[m:] for a, b in segments(k, m)])
 
 
-def model_metrics(model: NarxPlant, u: np.ndarray, y: np.ndarray, k_test: np.ndarray, X_test: torch.Tensor,
+def one_step_rows(model: PlantModel, X: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """One-step predictions (28) over the rows `k` (`X` their regressors), one run per contiguous
+    segment (a noise model's residuals restart at a break); aligned with `y[k]`."""
+    cuts = np.flatnonzero(np.diff(k) != 1) + 1
+    return np.concatenate([models.one_step(model, X[r], y[k[r]]) for r in np.split(np.arange(len(k)), cuts)])
+
+
+def model_metrics(model: PlantModel, u: np.ndarray, y: np.ndarray, k_test: np.ndarray, X_test: torch.Tensor,
                   predict=None) -> dict[str, Any]:  # fmt: skip
     """One-step and free-run errors on the test part. NRMSE = RMSE / std(y_test)."""
     y_test = y[k_test]
     sd = float(np.std(y_test))
-    with torch.no_grad():
-        one = model(X_test).double().numpy() if predict is None else predict(X_test.double().numpy())
+    X = X_test.double().numpy()
+    one = one_step_rows(model, X, y, k_test) if predict is None else predict(X)
     free = free_run_rows(model, u, y, k_test)
     e1, ef = one - y_test, free - y_test
     return {
@@ -50,7 +58,7 @@ def model_metrics(model: NarxPlant, u: np.ndarray, y: np.ndarray, k_test: np.nda
 class LinearARX:
     """Least-squares ARX on the same regressors, with a bias: the baseline the network must beat."""
 
-    def __init__(self, X: np.ndarray, Y: np.ndarray, lags: NarxPlant) -> None:
+    def __init__(self, X: np.ndarray, Y: np.ndarray, lags: PlantModel) -> None:
         A = np.hstack([X, np.ones((X.shape[0], 1))])
         self.theta = np.linalg.lstsq(A, Y, rcond=None)[0]
         self.u_lags, self.y_lags, self.S_u, self.S_y = lags.u_lags, lags.y_lags, lags.S_u, lags.S_y
@@ -63,7 +71,7 @@ class LinearARX:
         return simulate_parallel(lambda x: float(w @ x) + b, u, y_init, self.u_lags, self.y_lags, self.S_u, self.S_y)
 
 
-def inverse_structure(ctrl: FuzzyController, model: NarxPlant, D: torch.Tensor, X: torch.Tensor) -> dict[str, Any]:
+def inverse_structure(ctrl: FuzzyController, model: PlantModel, D: torch.Tensor, X: torch.Tensor) -> dict[str, Any]:
     """Acceptance of a controller on its structure, not its fit.
 
     `S` = sum of `du_k/du_{k-i}` (a true inverse has `S < 1`; "repeat the last

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from .. import data, excitation
-from ..config import ConfigError, ExcitationCfg
+from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..plants import Plant
 from ..records import Record
 from ..signals import Reference
@@ -21,6 +21,13 @@ from .settings import OfflineSettings
 log = logging.getLogger(__name__)
 
 PARTS = ("train", "val", "test")
+
+
+def model_lags(c: ModelCfg) -> data.Lags:
+    """The regressors Step 1 builds: the network's lags, or every candidate lag of the polynomial search."""
+    if c.kind == "polynomial":
+        return data.Lags(tuple(range(c.poly.max_u_lag + 1)), tuple(range(1, c.poly.max_y_lag + 1)))
+    return data.Lags(tuple(c.u_lags), tuple(c.y_lags))
 
 
 def excitation_signal(c: ExcitationCfg, rng: np.random.Generator, Ts: float, levels: tuple[float, float]) -> np.ndarray:
@@ -117,7 +124,7 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     except data.DataCoverageError as exc:
         raise ConfigError(f"excitation: {exc}") from exc
     log.info("excitation %s in [%.3f, %.3f]: y in [%.2f, %.2f]", ex.kind, lo, hi, y.min(), y.max())
-    lags = data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
+    lags = model_lags(s.model)
     X, Y, k = data.regressors(u, y, lags, s.model.S_u, s.model.S_y)
     parts = split_parts(len(k), s.data.split)
     Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
@@ -127,7 +134,7 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
 def record_data(records: Sequence[Record], s: OfflineSettings) -> IdentificationData:
     """Step 1 from measured records: the regressors (28) of each record (none spans a break), one after the
     other in file order, split in time order (`s.model` with its scalers resolved)."""
-    lags = data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
+    lags = model_lags(s.model)
     short = [r.name for r in records if len(r.u) <= 2 * lags.max_lag]
     if short:
         raise ConfigError(f"data: record {short[0]} is too short for the model's lags (max lag {lags.max_lag})")

@@ -33,7 +33,7 @@ from ..models import FuzzyController, NarxPlant
 from ..plants import Plant
 from ..records import Record
 from ..signals import Reference
-from . import scales
+from . import scales, structure
 from .evaluation import LinearARX, inverse_structure, model_metrics, segments
 from .identification import (
     IdentificationData,
@@ -109,7 +109,7 @@ def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
 
 
 def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant) -> tuple[rlo.Problem, Any]:
-    """Step 3 as an RLO problem; also the test part's data vectors and targets `(D_test, u_test)`."""
+    """Step 3 as an RLO problem; also the test part's data vectors, targets and sample indices."""
     c, S_u, S_y = s.controller, s.model.S_u, s.model.S_y
 
     def new_ctrl(generator: torch.Generator | None = None) -> FuzzyController:
@@ -132,7 +132,7 @@ def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant)
             shuffle=True, generator=torch.Generator().manual_seed(s.seed),
         )  # fmt: skip
         problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, Dt, Xt, Yt, loader)
-    return problem, (Ds["test"], Uk[dparts["test"]])
+    return problem, (Ds["test"], Uk[dparts["test"]], kd[dparts["test"]])
 
 
 @dataclass
@@ -144,6 +144,7 @@ class ModelFit:
     metrics: dict[str, Any]
     arx: dict[str, Any]
     validation: dict[str, Any]
+    selection: dict[str, Any] | None = None  # the polynomial's terms and how they were chosen
 
     def public(self) -> dict[str, Any]:
         """The metrics that go into metrics.json (beside the controller's)."""
@@ -152,12 +153,33 @@ class ModelFit:
                 "one_step_nrmse": mm["one_step_nrmse"], "free_run_nrmse": mm["free_run_nrmse"],
                 "fit_percent": self.validation["fit_percent"], "sum_abs_emod_test": mm["sum_abs_emod_test"],
                 "model_fit_s": self.rlo.fit_s, "model_fitness": self.rlo.fitness,
-                "model_pso_history": self.rlo.history}  # fmt: skip
+                "model_pso_history": self.rlo.history,
+                **({"model_selection": self.selection} if self.selection else {})}  # fmt: skip
 
 
 def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSettings, prov: Provenance,
-              out_dir: Path) -> ModelFit:  # fmt: skip
-    """Step 2: RLO on the series-parallel regressors; test metrics, the ARX baseline, the correlation tests."""
+              out_dir: Path) -> tuple[ModelFit, IdentificationData]:  # fmt: skip
+    """Step 2: the network by RLO (or the polynomial by forward selection) on the series-parallel
+    regressors; test metrics, the ARX baseline, the correlation tests. Also the data with the model's
+    own regressors (the polynomial keeps only the lags it chose)."""
+    selection = None
+    if s.model.kind == "polynomial":
+        res, d, selection = fit_polynomial(s, d)
+    else:
+        res = fit_network(s, d, model_rlo, prov, out_dir)
+    test = d.k[d.parts["test"]]
+    mm = model_metrics(res.model, d.u, d.y, test, d.Xs["test"])
+    arx = LinearARX(d.X[d.parts["train"]], d.Y[d.parts["train"]], res.model)
+    am = model_metrics(arx, d.u, d.y, test, d.Xs["test"], predict=arx)
+    log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
+             am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res.fit_s)  # fmt: skip
+    report = validation.validation_report(d.u[test], d.y[test], mm["_free_run"], mm["_one_step"])
+    return ModelFit(res.model, res, mm, am, report, selection), d
+
+
+def fit_network(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSettings, prov: Provenance,
+                out_dir: Path) -> rlo.RLOResult:  # fmt: skip
+    """`NarxPlant` by RLO (PSO seeding, back-propagation)."""
     # the largest arrays RLO allocates: every particle's hidden drive over the validation free run (float64),
     # and the full-batch activations and their gradients of the final L-BFGS (float32)
     n_val, n_train = d.parts["val"].stop - d.parts["val"].start, d.parts["train"].stop - d.parts["train"].start
@@ -168,14 +190,27 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
     res = rlo.train(narx_problem(s, d), model_rlo, s.progress, "plant model")
     if res.interrupted:
         _save_partial(out_dir, prov, {"model": res}, {PLANT_MODEL: res.model})
-    test = d.k[d.parts["test"]]
-    mm = model_metrics(res.model, d.u, d.y, test, d.Xs["test"])
-    arx = LinearARX(d.X[d.parts["train"]], d.Y[d.parts["train"]], res.model)
-    am = model_metrics(arx, d.u, d.y, test, d.Xs["test"], predict=arx)
-    log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
-             am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res.fit_s)  # fmt: skip
-    report = validation.validation_report(d.u[test], d.y[test], mm["_free_run"], mm["_one_step"])
-    return ModelFit(res.model, res, mm, am, report)
+    return res
+
+
+def fit_polynomial(s: OfflineSettings, d: IdentificationData) -> tuple[rlo.RLOResult, IdentificationData, dict]:
+    """`PolyNarx` by forward selection and (extended) least squares (`structure`); the data narrowed to
+    the regressors of the lags it kept, and the selection's report. No swarm: no fitness history."""
+    t0 = time.perf_counter()
+    n_cand = len(structure.candidates(d.X.shape[1], s.model.poly.degree))
+    limits.check_memory(3 * 8.0 * (d.parts["train"].stop - d.parts["train"].start) * n_cand,
+                        f"model.poly with {n_cand} candidate terms", "candidate matrices",
+                        "Lower model.poly.degree, max_u_lag or max_y_lag")  # fmt: skip
+    try:
+        model, report, cols = structure.select(d.X, d.Y, d.k, d.parts, d.u, d.y, d.lags, s.model.poly, s.model.S_u,
+                                               s.model.S_y)  # fmt: skip
+    except ValueError as exc:
+        raise ConfigError(f"model.{exc}") from exc
+    X = d.X[:, cols]
+    d = dataclasses.replace(d, lags=data.Lags(model.u_lags, model.y_lags), X=X,
+                            Xs=tensors({p: X[sl] for p, sl in d.parts.items()}))  # fmt: skip
+    best = min(report["val_free_run_nrmse_by_size"])
+    return rlo.RLOResult(model, 1.0 / (best + 0.01), [], [], time.perf_counter() - t0), d, report
 
 
 def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult], prov: Provenance,
@@ -217,12 +252,12 @@ def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir
     test = d.k[d.parts["test"]]
 
     # Step 2: plant model
-    fit = fit_model(s, d, model_rlo, prov, out_dir)
+    fit, d = fit_model(s, d, model_rlo, prov, out_dir)
     model = fit.model
 
     # Step 3: inverse controller
     c = s.controller
-    problem, (D_test, u_test) = inverse_problem(s, d, model)
+    problem, (D_test, u_test, k_ctrl) = inverse_problem(s, d, model)
     log.info("controller (%s): RLO with %d particles x %d iterations", c.training, ctrl_rlo.particles,
              ctrl_rlo.iterations)  # fmt: skip
     res_c = rlo.train(problem, ctrl_rlo, s.progress, "controller")
@@ -257,7 +292,7 @@ def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir
     mm, t_test = fit.metrics, (test + 1) * plant.Ts
     figs = {
         "model_fit": plots.model_fit_figure(t_test, d.y[test], mm["_one_step"], mm["_free_run"]),
-        "controller_fit": plots.inverse_fit_figure(t_test, u_test, u_fit, c.training),
+        "controller_fit": plots.inverse_fit_figure((k_ctrl + 1) * plant.Ts, u_test, u_fit, c.training),
         "fitness": plots.fitness_figure({"plant model": fit.rlo.history, "controller": res_c.history}),
     }
     write_outputs(out_dir, figs, {"model": fit.rlo, "controller": res_c}, prov, metrics, fit.validation)
@@ -276,7 +311,7 @@ def train_records(records: list[Record], settings: OfflineSettings, out_dir: Pat
     artifacts.check_writable(out_dir)
     torch.manual_seed(s.seed)
     d = record_data(records, s)
-    fit = fit_model(s, d, model_rlo, prov, out_dir)
+    fit, d = fit_model(s, d, model_rlo, prov, out_dir)
     test = d.k[d.parts["test"]]
     metrics = {"config_hash": prov.config_hash, "records": [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts}
                                                              for r in records],

@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 
 from ..controllers.base import Controller, Observation
-from ..models import FuzzyController, NarxPlant
-from .jacobians import FuzzyJacobian, NarxJacobian
+from ..models import FuzzyController, PlantModel
+from .jacobians import FuzzyJacobian, plant_jacobian
 from .settings import Case3Settings
 
 SIGNALS = (
@@ -51,14 +51,14 @@ SIGNALS = (
 
 
 class AdaptivePredictive(Controller):
-    """The paper's Case 3 controller around a trained `NarxPlant` and `FuzzyController`."""
+    """The paper's Case 3 controller around a trained plant model (`NarxPlant` or `PolyNarx`) and `FuzzyController`."""
 
     signal_names = SIGNALS
 
     def __init__(
         self,
         Ts: float,
-        model: NarxPlant,
+        model: PlantModel,
         controller: FuzzyController,
         settings: Case3Settings,
         u_bounds: tuple[float, float],
@@ -98,7 +98,7 @@ class AdaptivePredictive(Controller):
 
     # -- state ---------------------------------------------------------------------------------------
     def reset(self) -> None:
-        self.P = NarxJacobian(self.model0)
+        self.P = plant_jacobian(self.model0)
         self.C = FuzzyJacobian(self.ctrl0)
         P, C = self.P, self.C
         self.Lu = max(C.q, max(P.u_lags))  # applied-input history u_{k-1..k-Lu}

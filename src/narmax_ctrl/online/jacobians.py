@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..models import FuzzyController, NarxPlant
+from ..models import FuzzyController, NarxPlant, PlantModel, PolyNarx
 from . import kernels
 
 
@@ -52,6 +52,36 @@ class NarxJacobian:
     def value_and_gain(self, x: np.ndarray, col: int) -> tuple[float, float]:
         """`(yhat, d yhat / d x[col])` from one pass."""
         return kernels.narx_value_gain(self.W1, self.b1, self.w2, self.b2[0], self.S_y, x, col, self._hd)
+
+
+class PolyJacobian:
+    """`PolyNarx`'s process part: `yhat = sum_t theta_t phi_t(x) / S_y` (the noise part needs past
+    residuals; the online loop predicts from the process part, as a free run does)."""
+
+    def __init__(self, model: PolyNarx) -> None:
+        self.n = len(model.u_lags) + len(model.y_lags)
+        self.S_u, self.S_y = model.S_u, model.S_y
+        self.u_lags, self.y_lags = model.u_lags, model.y_lags
+        self.index = np.ascontiguousarray(model.index, dtype=np.int64)
+        self.theta = _flat(model)
+
+    def __call__(self, x: np.ndarray) -> float:
+        return kernels.poly_forward(self.index, self.theta, self.S_y, x)
+
+    def grads(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """`(yhat, d yhat/dx, d yhat/d theta)`."""
+        gx, gth = np.empty(self.n), np.empty(self.theta.size)
+        y = kernels.poly_grads(self.index, self.theta, self.S_y, x, gx, gth)
+        return y, gx, gth
+
+    def value_and_gain(self, x: np.ndarray, col: int) -> tuple[float, float]:
+        """`(yhat, d yhat / d x[col])` from one pass."""
+        return kernels.poly_value_gain(self.index, self.theta, self.S_y, x, col)
+
+
+def plant_jacobian(model: PlantModel) -> NarxJacobian | PolyJacobian:
+    """The closed-form evaluator of a plant model of either kind."""
+    return PolyJacobian(model) if isinstance(model, PolyNarx) else NarxJacobian(model)
 
 
 class FuzzyJacobian:

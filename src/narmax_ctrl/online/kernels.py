@@ -57,6 +57,64 @@ def narx_value_gain(W1, b1, w2, b2, S_y, x, col, hd):
 
 
 @njit(cache=True)
+def poly_forward(index, theta, S_y, x):
+    """`yhat = sum_t theta_t prod_d x[index[t, d]] / S_y` (`index` -1: no factor)."""
+    acc = 0.0
+    for t in range(index.shape[0]):
+        p = theta[t]
+        for d in range(index.shape[1]):
+            if index[t, d] >= 0:
+                p *= x[index[t, d]]
+        acc += p
+    return acc / S_y
+
+
+@njit(cache=True)
+def poly_grads(index, theta, S_y, x, gx, gth):
+    """`yhat`; `gx = d yhat/dx`, `gth = d yhat/d theta`."""
+    inv = 1.0 / S_y
+    for i in range(gx.size):
+        gx[i] = 0.0
+    acc = 0.0
+    for t in range(index.shape[0]):
+        phi = 1.0
+        for d in range(index.shape[1]):
+            if index[t, d] >= 0:
+                phi *= x[index[t, d]]
+        gth[t] = phi * inv
+        acc += theta[t] * phi
+        for d in range(index.shape[1]):  # d phi / d x_i: the product of the other factors
+            i = index[t, d]
+            if i >= 0:
+                rest = 1.0
+                for e in range(index.shape[1]):
+                    if e != d and index[t, e] >= 0:
+                        rest *= x[index[t, e]]
+                gx[i] += theta[t] * rest * inv
+    return acc * inv
+
+
+@njit(cache=True)
+def poly_value_gain(index, theta, S_y, x, col):
+    """`(yhat, d yhat / d x[col])`."""
+    acc, g = 0.0, 0.0
+    for t in range(index.shape[0]):
+        phi = 1.0
+        for d in range(index.shape[1]):
+            if index[t, d] >= 0:
+                phi *= x[index[t, d]]
+        acc += theta[t] * phi
+        for d in range(index.shape[1]):
+            if index[t, d] == col:
+                rest = 1.0
+                for e in range(index.shape[1]):
+                    if e != d and index[t, e] >= 0:
+                        rest *= x[index[t, e]]
+                g += theta[t] * rest
+    return acc / S_y, g / S_y
+
+
+@njit(cache=True)
 def fuzzy_refresh(width_raw, floor, inv_sig, sigmoid):
     """`1 / (floor + softplus(raw))` and `sigmoid(raw)` (the widths' parametrisation)."""
     n, M = width_raw.shape
@@ -138,6 +196,9 @@ def warm_up() -> None:
     x, hd, gx, gth = np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(11)
     narx_grads(W1, b1, w2, 0.0, 1.0, x, hd, gx, gth)
     narx_value_gain(W1, b1, w2, 0.0, 1.0, x, 0, hd)
+    index = np.array([[0, 1], [2, -1]], dtype=np.int64)
+    poly_grads(index, np.zeros(2), 1.0, x, gx, np.zeros(2))
+    poly_value_gain(index, np.zeros(2), 1.0, x, 0)
     C, cen, inv, sg = np.zeros((2, 3)), np.zeros((2, 2)), np.ones((2, 2)), np.zeros((2, 2))
     fuzzy_refresh(cen, 0.1, inv, sg)
     z, diff, phi, dz, gd = np.zeros(2), np.zeros((2, 2)), np.zeros(2), np.zeros(2), np.zeros(3)

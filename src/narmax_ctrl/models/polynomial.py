@@ -1,0 +1,138 @@
+"""`PolyNarx`: a polynomial NARMAX model, the classical alternative to the network of eq. (28).
+
+    yhat_k = (sum_t theta_t phi_t(x_k) + sum_j c_j e_{k-j}) / S_y
+
+`x_k` is the scaled regressor of `NarxPlant` (u columns first, then y columns); each process term
+`phi_t` is a product of at most `degree` of its entries (the empty product is the constant). The
+noise (moving-average) part `c_j e_{k-j}` uses the past one-step residuals `e = S_y (y - yhat)`:
+it serves one-step prediction and unbiased estimation (extended least squares), and is zero in a
+free run (30), where no residual is known. The terms and their coefficients come from
+`offline.structure` (forward selection by error-reduction ratio, then least squares).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.signal
+import torch
+from torch import nn
+
+
+def term_index(terms: Sequence[Sequence[int]], n_in: int) -> np.ndarray:
+    """`(T, D)` int array of the terms' regressor columns, padded with `-1` (no factor)."""
+    D = max([len(t) for t in terms] + [1])
+    out = np.full((len(terms), D), -1, dtype=np.int64)
+    for row, t in enumerate(terms):
+        if any(not 0 <= int(i) < n_in for i in t):
+            raise ValueError(f"terms: column out of range 0..{n_in - 1} in {list(t)}")
+        out[row, : len(t)] = sorted(int(i) for i in t)
+    return out
+
+
+def features(X: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """`(..., T)` products `phi_t(x)` for `(..., n_in)` regressors (`index` from `term_index`)."""
+    Xp = np.concatenate([X, np.ones((*X.shape[:-1], 1))], -1)  # column -1 is the constant 1
+    return Xp[..., index].prod(-1)
+
+
+class PolyNarx(nn.Module):
+    """Polynomial NARMAX one-step predictor; the interface of `NarxPlant` (lags, scalers, `free_run`)."""
+
+    kind = "polynomial"
+
+    def __init__(
+        self,
+        u_lags: Sequence[int],
+        y_lags: Sequence[int],
+        terms: Sequence[Sequence[int]],
+        S_u: float = 1.0,
+        S_y: float = 1.0,
+        noise_lags: Sequence[int] = (),
+    ) -> None:
+        super().__init__()
+        if not u_lags or min(u_lags) < 0 or len(set(u_lags)) != len(u_lags):
+            raise ValueError(f"u_lags must be distinct integers >= 0 (got {list(u_lags)})")
+        if not y_lags or min(y_lags) < 1 or len(set(y_lags)) != len(y_lags):
+            raise ValueError(f"y_lags must be distinct integers >= 1 (got {list(y_lags)})")
+        if not terms:
+            raise ValueError("terms must name at least one term")
+        if noise_lags and (min(noise_lags) < 1 or len(set(noise_lags)) != len(noise_lags)):
+            raise ValueError(f"noise_lags must be distinct integers >= 1 (got {list(noise_lags)})")
+        if not (S_u > 0 and S_y > 0):
+            raise ValueError(f"S_u and S_y must be > 0 (got {S_u}, {S_y})")
+        self.u_lags, self.y_lags = tuple(int(i) for i in u_lags), tuple(int(j) for j in y_lags)
+        self.S_u, self.S_y = float(S_u), float(S_y)
+        self.terms = [sorted(int(i) for i in t) for t in terms]
+        self.noise_lags = tuple(int(j) for j in noise_lags)
+        self.index = term_index(self.terms, len(self.u_lags) + len(self.y_lags))
+        self.theta = nn.Parameter(torch.zeros(len(self.terms), dtype=torch.float64))
+        self.register_buffer("noise", torch.zeros(len(self.noise_lags), dtype=torch.float64))
+
+    @property
+    def max_lag(self) -> int:
+        return max(*self.u_lags, *self.y_lags)
+
+    @property
+    def degree(self) -> int:
+        return max(len(t) for t in self.terms)
+
+    def structure(self) -> dict:
+        """What a checkpoint must match to be loaded into this model (and what rebuilds it)."""
+        return {"kind": self.kind, "u_lags": list(self.u_lags), "y_lags": list(self.y_lags), "terms": self.terms,
+                "S_u": self.S_u, "S_y": self.S_y, "noise_lags": list(self.noise_lags)}  # fmt: skip
+
+    def describe(self) -> list[str]:
+        """The terms in words, `u(k-1)*y(k-2)`, in the order of `theta`."""
+        names = [f"u(k-{i})" if i else "u(k)" for i in self.u_lags] + [f"y(k-{j})" for j in self.y_lags]
+        return ["*".join(names[i] for i in t) or "1" for t in self.terms]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """`(..., n_in)` scaled regressors -> `(...)` process-part predictions `y_k` in plant units."""
+        xp = torch.cat([x, torch.ones_like(x[..., :1])], -1)
+        phi = xp[..., torch.as_tensor(self.index)].prod(-1)
+        return (phi @ self.theta.to(x.dtype)) / self.S_y
+
+    def one_step(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """One-step predictions of one contiguous run (rows `X`, measured `y` on them), the noise part
+        fed by its own residuals: `e = lfilter(1, 1 + sum c_j z^-j, S_y y - phi theta)`."""
+        f = features(X, self.index) @ self.theta.detach().double().numpy()
+        if not self.noise_lags:
+            return f / self.S_y
+        a = np.zeros(max(self.noise_lags) + 1)
+        a[0] = 1.0
+        a[list(self.noise_lags)] = self.noise.double().numpy()
+        e = scipy.signal.lfilter([1.0], a, self.S_y * np.asarray(y, dtype=float) - f)
+        return (self.S_y * np.asarray(y, dtype=float) - e) / self.S_y
+
+    def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
+        """Parallel simulation (30) from the measured `y_init` (newest last, at least `max_lag` of them);
+        `len(u)` entries, `y_init` first. The noise part is zero."""
+        m = len(y_init)
+        if m < self.max_lag:
+            raise ValueError(f"need at least max lag = {self.max_lag} initial outputs (got {m})")
+        theta = self.theta.detach().double().numpy()[None]
+        return np.r_[np.asarray(y_init, dtype=float),
+                     free_run_poly(theta, self.index, np.asarray(u, dtype=float), np.asarray(y_init, dtype=float),
+                                   self.u_lags, self.y_lags, self.S_u, self.S_y, bound=None)[0]]  # fmt: skip
+
+
+def free_run_poly(thetas: np.ndarray, index: np.ndarray, u: np.ndarray, y_init: np.ndarray, u_lags: Sequence[int],
+                  y_lags: Sequence[int], S_u: float, S_y: float, bound: float | None = 1e3) -> np.ndarray:  # fmt: skip
+    """Parallel simulation (30) of `H` polynomial models sharing the term set `index` (coefficients
+    `thetas`, `(H, T)`) from `y_init`; `(H, len(u) - len(y_init))`. With a `bound`, a diverging model
+    saturates at `bound (max |y_init| + 1)` instead of overflowing."""
+    m, n, H = len(y_init), len(u), thetas.shape[0]
+    nu = len(u_lags)
+    yh = np.empty((H, n))
+    yh[:, :m] = y_init
+    U = np.stack([S_u * u[m - i : n - i] for i in u_lags], -1)  # (n - m, n_u)
+    lim = np.inf if bound is None else bound * (np.max(np.abs(y_init)) + 1.0)
+    x = np.empty((H, nu + len(y_lags)))
+    for k in range(m, n):
+        x[:, :nu] = U[k - m]
+        for c, j in enumerate(y_lags):
+            x[:, nu + c] = S_y * yh[:, k - j]
+        yh[:, k] = np.clip((features(x, index) * thetas).sum(-1) / S_y, -lim, lim)
+    return yh[:, m:]

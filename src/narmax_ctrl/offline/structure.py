@@ -1,0 +1,148 @@
+"""Structure selection of the polynomial NARMAX model: which lags and products, chosen by the data.
+
+1. Candidates: every product of at most `degree` of the regressors `u_{k-i}` (`i = 0..max_u_lag`) and
+   `y_{k-j}` (`j = 1..max_y_lag`), the constant included.
+2. Forward orthogonal least squares (FROLS, Billings' error-reduction ratio): at each step the candidate
+   whose part orthogonal to the terms already chosen explains the most of `y` on the training rows.
+3. The model size: of the first `max_terms` terms in that order, the shortest prefix whose least-squares
+   model's **free run** on the validation part is within `parsimony` of the best prefix (all prefixes
+   are simulated at once).
+4. The coefficients of the chosen terms by least squares on the training part (re-estimating them on
+   the validation part too was measured: no better on the simulated records, worse on the measured
+   one); with noise terms (`noise_lags`) by extended least squares: process and moving-average
+   coefficients re-estimated together on the previous pass's one-step residuals, `els_iterations`
+   passes.
+
+The chosen model keeps only the lags its terms use.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from itertools import combinations_with_replacement
+
+import numpy as np
+import torch
+
+from .. import data
+from ..config import PolyCfg
+from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
+from .evaluation import segments
+
+log = logging.getLogger(__name__)
+
+
+def check(cfg: PolyCfg) -> None:
+    """`model.poly` in range (a ValueError naming the key)."""
+    for name, lo in (("degree", 1), ("max_u_lag", 0), ("max_y_lag", 1), ("max_terms", 1), ("els_iterations", 1)):
+        v = getattr(cfg, name)
+        if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
+            raise ValueError(f"poly.{name} must be an integer >= {lo} (got {v!r})")
+    if cfg.degree > 3:
+        raise ValueError(f"poly.degree must be 1, 2 or 3 (got {cfg.degree})")
+    if not 0 <= cfg.parsimony < 1:
+        raise ValueError(f"poly.parsimony must lie in [0, 1) (got {cfg.parsimony})")
+    lags = list(cfg.noise_lags)
+    if any(not isinstance(j, int) or isinstance(j, bool) or j < 1 for j in lags) or len(set(lags)) != len(lags):
+        raise ValueError(f"poly.noise_lags must be distinct integers >= 1 (got {lags})")
+
+
+def candidates(n_in: int, degree: int) -> list[tuple[int, ...]]:
+    """Every product of at most `degree` of `n_in` columns, the constant `()` first."""
+    return [t for d in range(degree + 1) for t in combinations_with_replacement(range(n_in), d)]
+
+
+def frols(P: np.ndarray, y: np.ndarray, n_terms: int) -> tuple[list[int], list[float]]:
+    """Forward orthogonal least squares: the first `n_terms` columns of `P` in the order of their
+    error-reduction ratio `g^2 (w.w) / (y.y)` (`w` the part orthogonal to those chosen); and the ratios."""
+    W = np.array(P, dtype=float)
+    yy = float(y @ y)
+    chosen: list[int] = []
+    errs: list[float] = []
+    scale = (W * W).sum(0)
+    for _ in range(min(n_terms, P.shape[1])):
+        norms = (W * W).sum(0)
+        ok = norms > 1e-10 * np.maximum(scale, 1e-300)
+        ok[chosen] = False
+        if not ok.any():
+            break
+        err = np.where(ok, (W.T @ y) ** 2 / np.where(ok, norms, 1.0) / yy, -np.inf)
+        j = int(np.argmax(err))
+        chosen.append(j)
+        errs.append(float(err[j]))
+        q = W[:, j] / np.sqrt(norms[j])
+        W -= np.outer(q, q @ W)
+    return chosen, errs
+
+
+def noise_columns(e: np.ndarray, k: np.ndarray, noise_lags: Sequence[int]) -> np.ndarray:
+    """`(rows, n_noise)` past residuals `e_{k-j}` of each row, zero where the lag crosses a record break."""
+    pos = {int(kk): r for r, kk in enumerate(k)}
+    E = np.zeros((len(k), len(noise_lags)))
+    for c, j in enumerate(noise_lags):
+        src = np.array([pos.get(int(kk) - j, -1) for kk in k])
+        E[src >= 0, c] = e[src[src >= 0]]
+    return E
+
+
+def els(Phi: np.ndarray, Y: np.ndarray, k: np.ndarray, noise_lags: Sequence[int],
+        iterations: int) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Extended least squares: the process coefficients `theta` and the noise coefficients `c`, fitted
+    together on the residuals of the previous pass (the first pass: plain least squares)."""
+    theta = np.linalg.lstsq(Phi, Y, rcond=None)[0]
+    c = np.zeros(len(noise_lags))
+    e = Y - Phi @ theta
+    for _ in range(iterations if noise_lags else 0):
+        E = noise_columns(e, k, noise_lags)
+        sol = np.linalg.lstsq(np.hstack([Phi, E]), Y, rcond=None)[0]
+        theta, c = sol[: Phi.shape[1]], sol[Phi.shape[1] :]
+        e = Y - Phi @ theta - E @ c
+    return theta, c
+
+
+def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice], u: np.ndarray, y: np.ndarray,
+           lags: data.Lags, cfg: PolyCfg, S_u: float, S_y: float) -> tuple[PolyNarx, dict, list[int]]:  # fmt: skip
+    """Steps 1-4 on the candidate regressors `X` of every lag in `lags` (rows `k` of the samples `u`,
+    `y`; targets `Y` in output units; the `train` part fits, the `val` part chooses the size). The
+    model, a report (terms in words, error-reduction ratios, validation free-run NRMSE per size) and
+    the columns of `X` it keeps."""
+    check(cfg)
+    tr, k_val = parts["train"], k[parts["val"]]
+    Y = S_y * np.asarray(Y, dtype=float)  # the model predicts S_y y_k
+    cands = candidates(X.shape[1], cfg.degree)
+    index = term_index(cands, X.shape[1])
+    P = features(X[tr], index)
+    order, errs = frols(P, Y[tr], cfg.max_terms)
+    thetas = np.zeros((len(order), len(cands)))
+    for n in range(1, len(order) + 1):
+        thetas[n - 1, order[:n]] = np.linalg.lstsq(P[:, order[:n]], Y[tr], rcond=None)[0]
+    m = lags.max_lag
+    sq, count = np.zeros(len(order)), 0
+    for a, b in segments(k_val, m):
+        with np.errstate(all="ignore"):
+            yh = free_run_poly(thetas, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y)
+        sq += np.nan_to_num(((yh - y[a + m : b]) ** 2).sum(-1), nan=np.inf)
+        count += b - a - m
+    val = np.sqrt(sq / max(count, 1)) / float(np.std(y[k_val]))
+    best = float(val.min())
+    n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
+    terms = [cands[j] for j in order[:n]]
+    # keep only the columns (lags) the terms use, renumbered
+    n_u = len(lags.u)
+    used = sorted({i for t in terms for i in t} | {0})  # u_k stays: the controller's gain b0 is d yhat / d u_k
+    if not any(i >= n_u for i in used):
+        used.append(n_u)  # at least one output lag
+    col = {old: new for new, old in enumerate(used)}
+    u_keep = [lags.u[i] for i in used if i < n_u]
+    y_keep = [lags.y[i - n_u] for i in used if i >= n_u]
+    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, cfg.noise_lags)
+    theta, c = els(P[:, order[:n]], Y[tr], k[tr], model.noise_lags, cfg.els_iterations)
+    with torch.no_grad():
+        model.theta.copy_(torch.as_tensor(theta))
+        model.noise.copy_(torch.as_tensor(c))
+    report = {"terms": model.describe(), "err": errs[:n], "val_free_run_nrmse_by_size": val.tolist(),
+              "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise": c.tolist()}  # fmt: skip
+    log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d): %s", n, val[n - 1],
+             best, int(np.argmin(val)) + 1, " + ".join(model.describe()))  # fmt: skip
+    return model, report, used

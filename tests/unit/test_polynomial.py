@@ -1,0 +1,157 @@
+"""The polynomial NARMAX model: structure selection (FROLS), extended least squares, the model's
+free run and one-step predictor, its closed-form Jacobians, checkpoints and the C step."""
+
+import numpy as np
+import pytest
+import torch
+
+from narmax_ctrl import checkpoint, data, export_c
+from narmax_ctrl.config import PolyCfg
+from narmax_ctrl.controllers import Observation
+from narmax_ctrl.models import FuzzyController, PolyNarx, one_step
+from narmax_ctrl.offline import structure
+from narmax_ctrl.offline.identification import split_parts
+from narmax_ctrl.online import AdaptivePredictive, Case3Settings
+from narmax_ctrl.online.jacobians import PolyJacobian
+from narmax_ctrl.plants import BuckConverter
+from narmax_ctrl.signals import Sine
+
+
+def simulate(n: int, rng: np.random.Generator, noise: float = 0.0, ma: float = 0.0) -> tuple[np.ndarray, ...]:
+    """A known polynomial system: y_k = 0.5 y_{k-1} - 0.2 y_{k-2} + 0.8 u_k + 0.4 u_{k-1} y_{k-1} + v_k,
+    v_k = e_k + ma e_{k-1} (white e of std `noise`)."""
+    u = rng.uniform(-1, 1, n)
+    e = noise * rng.standard_normal(n)
+    y = np.zeros(n)
+    for k in range(2, n):
+        y[k] = 0.5 * y[k - 1] - 0.2 * y[k - 2] + 0.8 * u[k] + 0.4 * u[k - 1] * y[k - 1] + e[k] + ma * e[k - 1]
+    return u, y
+
+
+def select(u, y, cfg):
+    lags = data.Lags(tuple(range(cfg.max_u_lag + 1)), tuple(range(1, cfg.max_y_lag + 1)))
+    X, Y, k = data.regressors(u, y, lags, 1.0, 1.0)
+    return structure.select(X, Y, k, split_parts(len(k), [0.6, 0.2, 0.2]), u, y, lags, cfg, 1.0, 1.0)
+
+
+def test_frols_finds_the_true_terms_and_coefficients():
+    u, y = simulate(3000, np.random.default_rng(0), noise=1e-3)
+    model, report, _ = select(u, y, PolyCfg(degree=2, max_u_lag=2, max_y_lag=3, max_terms=12))
+    assert sorted(report["terms"]) == sorted(["y(k-1)", "y(k-2)", "u(k)", "u(k-1)*y(k-1)"])
+    coef = dict(zip(report["terms"], model.theta.detach().numpy(), strict=True))
+    for term, want in {"y(k-1)": 0.5, "y(k-2)": -0.2, "u(k)": 0.8, "u(k-1)*y(k-1)": 0.4}.items():
+        assert coef[term] == pytest.approx(want, abs=2e-3)
+    assert model.u_lags == (0, 1) and model.y_lags == (1, 2)  # lags no term uses are dropped
+
+
+def test_extended_least_squares_removes_the_bias_of_coloured_noise():
+    """With MA(1) noise, least squares on the process terms is biased; ELS estimates the noise term
+    and the process coefficients both."""
+    u, y = simulate(20000, np.random.default_rng(1), noise=0.3, ma=0.8)
+    cfg = PolyCfg(degree=2, max_u_lag=1, max_y_lag=2, max_terms=4, parsimony=0.0)
+    ls, rep_ls, _ = select(u, y, cfg)
+    els, rep_els, _ = select(u, y, PolyCfg(**{**cfg.__dict__, "noise_lags": [1]}))
+    assert sorted(rep_ls["terms"]) == sorted(["y(k-1)", "y(k-2)", "u(k)", "u(k-1)*y(k-1)"])
+    err = {}
+    for name, model, rep in (("ls", ls, rep_ls), ("els", els, rep_els)):
+        coef = dict(zip(rep["terms"], model.theta.detach().numpy(), strict=True))
+        err[name] = abs(coef["y(k-1)"] - 0.5)
+    assert err["ls"] > 0.1 and err["els"] < 0.02  # measured: 0.18 and 0.007
+    assert float(els.noise[0]) == pytest.approx(0.8, abs=0.05)
+
+
+def small_model(noise_lags=()) -> PolyNarx:
+    m = PolyNarx((0, 1), (1, 2), [[], [2], [3], [0], [1, 2], [0, 0]], 1.0, 0.5, noise_lags)
+    with torch.no_grad():
+        m.theta.copy_(torch.tensor([0.01, 0.6, -0.25, 0.3, 0.2, -0.05], dtype=torch.float64))
+        if noise_lags:
+            m.noise.copy_(torch.tensor([0.5], dtype=torch.float64))
+    return m
+
+
+def test_free_run_feeds_back_its_own_predictions():
+    """`free_run` against the module's torch forward pass fed back step by step."""
+    m, rng = small_model(), np.random.default_rng(2)
+    u = rng.uniform(-1, 1, 200)
+    y0 = np.array([0.1, -0.2])
+    got = m.free_run(u, y0)
+    y = list(y0)
+    for k in range(2, 200):
+        x = torch.tensor([m.S_u * u[k], m.S_u * u[k - 1], m.S_y * y[k - 1], m.S_y * y[k - 2]])
+        y.append(float(m(x).detach()))
+    np.testing.assert_allclose(got, y, rtol=1e-12, atol=1e-12)
+
+
+def test_one_step_with_noise_terms_is_the_residual_recursion():
+    m, rng = small_model(noise_lags=(1,)), np.random.default_rng(3)
+    X, y = rng.uniform(-1, 1, (50, 4)), rng.uniform(-1, 1, 50)
+    f = m(torch.as_tensor(X)).detach().numpy()
+    want, e_prev = [], 0.0
+    for k in range(50):  # yhat_k = f_k + c e_{k-1} / S_y, e_k = S_y (y_k - yhat_k)
+        yh = f[k] + 0.5 * e_prev / m.S_y
+        want.append(yh)
+        e_prev = m.S_y * (y[k] - yh)
+    np.testing.assert_allclose(one_step(m, X, y), want, rtol=1e-12)
+
+
+def test_closed_form_jacobians_match_autograd():
+    m, rng = small_model(), np.random.default_rng(4)
+    J = PolyJacobian(m)
+    for _ in range(5):
+        x = rng.uniform(-1, 1, 4)
+        xt = torch.tensor(x, requires_grad=True)
+        out = m(xt)
+        gx_ref, gth_ref = torch.autograd.grad(out, [xt, m.theta])
+        y, gx, gth = J.grads(x)
+        assert y == pytest.approx(float(out), rel=1e-12)
+        np.testing.assert_allclose(gx, gx_ref.numpy(), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(gth, gth_ref.numpy(), rtol=1e-12, atol=1e-14)
+        v, g = J.value_and_gain(x, 0)
+        assert v == pytest.approx(y, rel=1e-12) and g == pytest.approx(gx[0], rel=1e-12)
+
+
+def test_checkpoint_rebuilds_the_model_from_its_structure(tmp_path):
+    m = small_model(noise_lags=(1,))
+    path = checkpoint.save(tmp_path / "plant_model.pt", "plant_model", m, m.structure(), {}, "h")
+    ck = checkpoint.load(path, "plant_model")
+    back = checkpoint.restore(checkpoint.rebuild(ck), ck)
+    assert back.structure() == m.structure()
+    x = torch.rand(7, 4, dtype=torch.float64)
+    torch.testing.assert_close(back(x), m(x))
+    assert float(back.noise[0]) == 0.5
+
+
+@pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler (gcc or cc) on PATH")
+def test_c_step_of_a_polynomial_model_matches_python(tmp_path):
+    """The exported C step with a polynomial plant model, lock-step with Python to 1e-9 (model and
+    controller adapting)."""
+    Ts = 1e-4
+    plant = BuckConverter(Ts, uncertainty=False, delay=False)
+    rng = np.random.default_rng(5)
+    u = np.repeat(rng.uniform(-0.4, 0.5, 100), 20)
+    y = np.array([plant.reset()] + [plant.step(v) for v in u[1:]])
+    S_y = 1 / 24
+    model, _, _ = select_scaled(u, y, S_y)
+    torch.manual_seed(0)
+    ctrl = FuzzyController(2, 3, 3, 5, 1.0, S_y, (-1.0, 1.0))
+    settings = {"adapt_model": True, "adapt_controller": True}
+
+    def make():
+        return AdaptivePredictive(Ts, model, ctrl, Case3Settings(**settings), (-1.0, 1.0), 0.01, 10.0)
+
+    py, c = make(), export_c.CStep(make(), "double", build_dir=tmp_path)
+    plant, ref = BuckConverter(Ts), Sine()
+    yk, worst = plant.reset(), 0.0
+    for k in range(500):
+        obs = Observation(k, k * Ts, float(ref(np.array([(k + 1) * Ts]))[0]), 0.0, yk, plant.state, 0.0)
+        u_py, u_c = py.step(obs), c.step(obs)
+        worst = max(worst, abs(u_py - u_c))
+        yk = plant.step(u_py)
+    assert worst < 1e-9
+
+
+def select_scaled(u, y, S_y):
+    cfg = PolyCfg(degree=2, max_u_lag=1, max_y_lag=2, max_terms=8)
+    lags = data.Lags((0, 1), (1, 2))
+    X, Y, k = data.regressors(u, y, lags, 1.0, S_y)
+    return structure.select(X, Y, k, split_parts(len(k), [0.6, 0.2, 0.2]), u, y, lags, cfg, 1.0, S_y)
