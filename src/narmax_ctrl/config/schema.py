@@ -325,8 +325,8 @@ class PolyCfg:
     #: a larger model must beat the validation free run of the best smaller one by this fraction
     parsimony: float = 0.02
     #: lags j of the moving-average noise terms c_j e_{k-j}, estimated by extended least squares
-    #: (empty: no noise model)
-    noise_lags: list[int] = field(default_factory=list)
+    #: (empty: no noise model). 1-4: the measured buck record's held-out free run 0.40 -> 0.27
+    noise_lags: list[int] = field(default_factory=lambda: [1, 2, 3, 4])
     els_iterations: int = 10
 
 
@@ -335,8 +335,10 @@ class ModelCfg:
     """The plant model: `NarxPlant`, eq. (28) (`kind: network`) or `PolyNarx` (`kind: polynomial`)."""
 
     #: network: the paper's MLP on the lags below, trained by RLO; polynomial: terms and lags chosen
-    #: from the data by forward selection (`poly`), coefficients by least squares
-    kind: str = "network"
+    #: from the data by forward selection (`poly`), coefficients by least squares; auto: polynomial
+    #: for a measured record (data.path: the model is the product), network for a stage that trains
+    #: the Case 3 controller (its inverse and the online loop do better with it, docs/results.md)
+    kind: str = "auto"
     poly: PolyCfg = field(default_factory=PolyCfg)
     u_lags: list[int] = field(default_factory=lambda: [0, 1, 3])
     y_lags: list[int] = field(default_factory=lambda: [1, 2])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 from ..config import ControllerCfg, DataCfg, ExcitationCfg, ModelCfg
@@ -16,3 +17,15 @@ class OfflineSettings:
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     seed: int = 0
     progress: bool = True
+
+
+MODEL_KINDS = ("auto", "network", "polynomial")
+
+
+def with_model_kind(s: OfflineSettings, measured: bool) -> OfflineSettings:
+    """`model.kind: auto` made definite: polynomial for measured records, network for a simulated stage."""
+    if s.model.kind not in MODEL_KINDS:
+        raise ValueError(f"model.kind must be one of {MODEL_KINDS} (got {s.model.kind!r})")
+    if s.model.kind != "auto":
+        return s
+    return dataclasses.replace(s, model=dataclasses.replace(s.model, kind="polynomial" if measured else "network"))

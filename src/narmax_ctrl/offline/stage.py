@@ -44,7 +44,7 @@ from .identification import (
     tensors,
 )
 from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
-from .settings import OfflineSettings
+from .settings import OfflineSettings, with_model_kind
 
 log = logging.getLogger(__name__)
 
@@ -80,8 +80,17 @@ class Provenance:
 def resolved(settings: OfflineSettings, plant: Plant, reference: Reference) -> OfflineSettings:
     """The settings with the model's scalers filled in from the plant's scales (`scales`)."""
     r = reference_period(reference, plant.Ts, settings.excitation.n_samples)
+    settings = kind_of(settings, measured=False)
     model = scales.model_scalers(settings.model, scales.scales(plant, r, settings.u_bounds))
     return dataclasses.replace(settings, model=model)
+
+
+def kind_of(settings: OfflineSettings, measured: bool) -> OfflineSettings:
+    """The settings with `model.kind` definite (`with_model_kind`); a bad kind is a `ConfigError`."""
+    try:
+        return with_model_kind(settings, measured)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from exc
 
 
 def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
@@ -92,6 +101,11 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
     if s.controller.training not in TRAININGS:
         raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
     build.narx_model(s.model)
+    if s.model.kind == "polynomial":
+        try:
+            structure.check(s.model.poly)
+        except ValueError as exc:
+            raise ConfigError(f"model.{exc}") from exc
     build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
     try:
         data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
@@ -305,7 +319,8 @@ def train_records(records: list[Record], settings: OfflineSettings, out_dir: Pat
     `controller` is None). Outputs as `train`'s, the controller's left out."""
     t_start = time.perf_counter()
     out_dir = Path(out_dir)
-    s = dataclasses.replace(settings, model=scales.model_scalers(settings.model, scales.record_scales(records)))
+    s = kind_of(settings, measured=True)
+    s = dataclasses.replace(s, model=scales.model_scalers(s.model, scales.record_scales(records)))
     model_rlo, _ = check(s)
     prov = provenance or Provenance(dataclasses.asdict(s), "")
     artifacts.check_writable(out_dir)
