@@ -125,8 +125,9 @@ def jacobians_vs_autograd(ctrl, x: np.ndarray, d: np.ndarray, n: int = 2000) -> 
     return out
 
 
-def online_case3(repeats: int) -> dict[str, dict[str, float]]:
-    """The Case 3 loop at Ts = 1e-4 (plant included), and its parts called alone."""
+def online_case3(repeats: int, overrides: tuple[str, ...] = (), tag: str = "case3") -> dict[str, dict[str, float]]:
+    """The Case 3 loop at Ts = 1e-4 (plant included), and its parts called alone (`overrides`: of the
+    run_online configuration, e.g. the polynomial plant model; `tag` prefixes the keys)."""
     from tempfile import TemporaryDirectory
 
     from hydra import compose, initialize_config_module
@@ -136,18 +137,20 @@ def online_case3(repeats: int) -> dict[str, dict[str, float]]:
     from narmax_ctrl import experiment
 
     with TemporaryDirectory() as tmp, initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("run_online", overrides=[f"cache_dir={Path.cwd() / 'outputs' / 'cache'}"]))
+        cfg = OmegaConf.to_object(compose("run_online", overrides=[f"cache_dir={Path.cwd() / 'outputs' / 'cache'}",
+                                                              *overrides]))
         ctrl = experiment.case3(cfg, 1e-4, Path(tmp))
     plant = BuckConverter(1e-4)
     grid = TimeGrid(1e-4, 1e-4, 1.0)
     walls = [run(plant, ctrl, Sine(), grid, -1.0, 1.0, 500.0).wall_s for _ in range(repeats)]
     med = statistics.median(walls)
-    out = {"loop_case3_Ts1e-4": {"us_per_step": med / 1e4 * 1e6, "spread_us": (max(walls) - min(walls)) / 1e4 * 1e6,
+    out = {f"loop_{tag}_Ts1e-4": {"us_per_step": med / 1e4 * 1e6, "spread_us": (max(walls) - min(walls)) / 1e4 * 1e6,
                                  "realtime_factor": 1.0 / med, "target_us": 100.0}}  # fmt: skip
-    out |= c_step(ctrl)
+    out |= {f"{tag}_{k}" if tag != "case3" else k: v for k, v in c_step(ctrl).items()}
     P, C = ctrl.P, ctrl.C
     x, d = ctrl.x_prev.copy(), ctrl.d_prev.copy()
-    out |= jacobians_vs_autograd(ctrl, x, d)
+    if tag == "case3":
+        out |= jacobians_vs_autograd(ctrl, x, d)
     parts = {
         "model_grads": lambda: P.grads(x),
         "model_forward": lambda: P(x),
@@ -162,7 +165,7 @@ def online_case3(repeats: int) -> dict[str, dict[str, float]]:
         t0 = time.perf_counter()
         for _ in range(n):
             fn()
-        out[f"case3_part_{name}"] = {"us_per_step": (time.perf_counter() - t0) / n * 1e6}
+        out[f"{tag}_part_{name}"] = {"us_per_step": (time.perf_counter() - t0) / n * 1e6}
     return out
 
 
@@ -281,6 +284,7 @@ def main() -> None:
     }
     res |= offline_rlo(args.repeats)
     res |= online_case3(args.repeats)
+    res |= online_case3(args.repeats, ("model.kind=polynomial",), "case3_poly")
     res |= batched_sweep()
     ref = res["plant_solve_ivp_full"]["us_per_step"]
     for key in ("plant_zoh_full", "plant_zoh_nominal"):

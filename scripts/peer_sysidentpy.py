@@ -17,6 +17,8 @@ repository's `src/` when narmax-ctrl is not installed; neither module imports to
 from __future__ import annotations
 
 import argparse
+import importlib.machinery
+import importlib.util
 import json
 import logging
 import math
@@ -28,18 +30,27 @@ from typing import Any
 
 import numpy as np
 
-try:
-    import narmax_ctrl.records  # noqa: F401  (installed, or on PYTHONPATH)
-except ImportError:  # a checkout: use its src/
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from sysidentpy.basis_function import Polynomial
-from sysidentpy.model_structure_selection import FROLS
-from sysidentpy.parameter_estimation import LeastSquares
-from sysidentpy.utils.display_results import results as frols_terms
+def _light_package() -> None:
+    """Make `narmax_ctrl.records` / `.validation` importable without running the package's `__init__`
+    (which imports the whole framework: torch, Hydra, ...): an empty package over the repository's
+    `src/narmax_ctrl`, unless the package is importable already."""
+    if importlib.util.find_spec("narmax_ctrl") is not None:
+        return
+    pkg = importlib.util.module_from_spec(importlib.machinery.ModuleSpec("narmax_ctrl", None, is_package=True))
+    pkg.__path__ = [str(Path(__file__).resolve().parents[1] / "src" / "narmax_ctrl")]
+    sys.modules["narmax_ctrl"] = pkg
 
-from narmax_ctrl.records import RecordError, dataset_path, load_records
-from narmax_ctrl.validation import DEFAULT_MAX_LAG, correlation_tests, nrmse
+
+_light_package()
+
+from sysidentpy.basis_function import Polynomial  # noqa: E402  (after _light_package)
+from sysidentpy.model_structure_selection import FROLS  # noqa: E402  (after _light_package)
+from sysidentpy.parameter_estimation import LeastSquares  # noqa: E402  (after _light_package)
+from sysidentpy.utils.display_results import results as frols_terms  # noqa: E402  (after _light_package)
+
+from narmax_ctrl.records import RecordError, dataset_path, load_records  # noqa: E402  (after _light_package)
+from narmax_ctrl.validation import DEFAULT_MAX_LAG, correlation_tests, nrmse  # noqa: E402  (after _light_package)
 
 log = logging.getLogger("peer_sysidentpy")
 
@@ -115,6 +126,7 @@ def frols_and_arx(
     ylag: int = DEFAULT_LAG,
     xlag: int = DEFAULT_LAG,
     degree: int = DEFAULT_DEGREE,
+    n_info_values: int = N_INFO_VALUES,
 ) -> dict[str, Any]:
     """Fit SysIdentPy's FROLS (polynomial NARX) and a least-squares ARX on the train part; score all parts.
 
@@ -145,7 +157,7 @@ def frols_and_arx(
     model = FROLS(
         order_selection=True,
         info_criteria=INFO_CRITERION,
-        n_info_values=N_INFO_VALUES,
+        n_info_values=n_info_values,
         ylag=ylag,
         xlag=xlag,
         estimator=LeastSquares(),
@@ -184,7 +196,7 @@ def frols_and_arx(
             "xlag": xlag,
             "degree": degree,
             "split": [float(f) for f in split],
-            "frols": {"info_criteria": INFO_CRITERION, "n_info_values": N_INFO_VALUES, "estimator": "LeastSquares"},
+            "frols": {"info_criteria": INFO_CRITERION, "n_info_values": n_info_values, "estimator": "LeastSquares"},
             "arx": "affine ARX (constant term), least squares",
         },
         "frols": frols,
@@ -228,6 +240,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--ylag", type=int, default=DEFAULT_LAG)
     parser.add_argument("--xlag", type=int, default=DEFAULT_LAG)
     parser.add_argument("--degree", type=int, default=DEFAULT_DEGREE)
+    parser.add_argument(
+        "--n-info-values",
+        type=int,
+        default=N_INFO_VALUES,
+        help="FROLS: how many ERR-ranked candidates AIC chooses among",
+    )
     parser.add_argument("--out", type=Path, default=None, help="write the results here as JSON")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -240,7 +258,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(records) != 1:
         parser.error(f"{path} holds {len(records)} records; give a file with one")
     record = records[0]
-    result = frols_and_arx(record.u, record.y, args.split, args.ylag, args.xlag, args.degree)
+    result = frols_and_arx(record.u, record.y, args.split, args.ylag, args.xlag, args.degree, args.n_info_values)
     result["record"] = {"name": record.name, "Ts": record.Ts}
     print(markdown_table(result))
     if args.out is not None:

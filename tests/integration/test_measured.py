@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from test_cli import cli
 
+from narmax_ctrl.config import PolyCfg
 from narmax_ctrl.records import dataset_path
 
 
@@ -28,19 +29,24 @@ def test_train_offline_identifies_the_shipped_record_and_validates_on_its_test_p
     assert v["free_run_nrmse"] == pytest.approx(m["free_run_nrmse"])
     assert set(v["correlation"]["tests"]) == {"phi_ee", "phi_ue", "phi_e_eu", "phi_u2e", "phi_u2e2"}
     assert (off / "plant_model.pt").is_file() and not (off / "controller.pt").exists()
-    for fig in ("model_fit", "fitness", "correlation"):
+    assert m["model_selection"]["n_terms"] == len(m["model_selection"]["terms"]) >= 2  # model.kind auto: polynomial
+    for fig in ("model_fit", "correlation"):
         assert (off / "figures" / f"{fig}.png").stat().st_size > 5000
     assert "no controller" in out
 
 
 def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(trained, tmp_path):
-    """The test part written out as its own file (with the model's 3 leading samples): validate-model must give
-    the free-run and one-step errors train-offline reported on it (the same predictions, an independent path)."""
+    """The test part written out as its own file (with the model's leading samples): validate-model must give
+    the free-run and one-step errors train-offline reported on it (the same predictions, an independent path;
+    the noise terms' residuals restart at the file's start as they do at the test part's)."""
     root, _ = trained
     table = np.genfromtxt(dataset_path("buck_id.csv"), delimiter=",", names=True)
-    n_rows = 1001 - 3  # regressor rows: samples 3..1000 (max lag 3)
-    first_test = 3 + round(0.6 * n_rows) + round(0.2 * n_rows)
-    part = table[first_test - 3 :]
+    sel = json.loads((root / "off" / "metrics.json").read_text())["model_selection"]
+    m = max(sel["u_lags"] + sel["y_lags"])  # the chosen model's largest lag
+    M = max(PolyCfg().max_u_lag, PolyCfg().max_y_lag)  # rows start after the largest candidate lag
+    n_rows = 1001 - M
+    first_test = M + round(0.6 * n_rows) + round(0.2 * n_rows)
+    part = table[first_test - m :]
     csv = tmp_path / "test_part.csv"
     np.savetxt(csv, np.column_stack([part["sampling_time"], part["input"], part["y"]]), delimiter=",",
                header="sampling_time,input,y", comments="")  # fmt: skip
@@ -52,7 +58,7 @@ def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(train
     want = json.loads((root / "off" / "validation.json").read_text())
     assert got["n_samples"] == want["n_samples"] == 1001 - first_test
     assert got["free_run_nrmse"] == pytest.approx(want["free_run_nrmse"], rel=1e-9)
-    assert got["one_step_nrmse"] == pytest.approx(want["one_step_nrmse"], rel=1e-4)  # float64 here, float32 there
+    assert got["one_step_nrmse"] == pytest.approx(want["one_step_nrmse"], rel=1e-4)  # train-offline keeps float32 regressors
     assert (run / "figures" / "correlation.png").is_file()
 
 

@@ -336,8 +336,9 @@ def train_records(records: list[Record], settings: OfflineSettings, out_dir: Pat
                     prov.config_hash, metrics["model"])  # fmt: skip
     mm = fit.metrics
     figs = {"model_fit": plots.model_fit_figure((test + 1) * records[0].Ts, d.y[test], mm["_one_step"],
-                                                mm["_free_run"]),
-            "fitness": plots.fitness_figure({"plant model": fit.rlo.history})}  # fmt: skip
+                                                mm["_free_run"])}  # fmt: skip
+    if fit.rlo.history:  # a network's swarm (the polynomial has none)
+        figs["fitness"] = plots.fitness_figure({"plant model": fit.rlo.history})
     write_outputs(out_dir, figs, {"model": fit.rlo}, prov, metrics, fit.validation)
     log.info("identified from %d record(s): fit %.1f %% (free run, test part); no controller: a measured record "
              "gives no reference to track (Case 3 trains its controller on a simulated plant, plant=...)",
