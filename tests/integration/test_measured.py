@@ -58,7 +58,9 @@ def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(train
     want = json.loads((root / "off" / "validation.json").read_text())
     assert got["n_samples"] == want["n_samples"] == 1001 - first_test
     assert got["free_run_nrmse"] == pytest.approx(want["free_run_nrmse"], rel=1e-9)
-    assert got["one_step_nrmse"] == pytest.approx(want["one_step_nrmse"], rel=1e-4)  # train-offline keeps float32 regressors
+    assert got["one_step_nrmse"] == pytest.approx(
+        want["one_step_nrmse"], rel=1e-4
+    )  # train-offline keeps float32 regressors
     assert (run / "figures" / "correlation.png").is_file()
 
 
