@@ -137,8 +137,9 @@ def online_case3(repeats: int, overrides: tuple[str, ...] = (), tag: str = "case
     from narmax_ctrl import experiment
 
     with TemporaryDirectory() as tmp, initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("run_online", overrides=[f"cache_dir={Path.cwd() / 'outputs' / 'cache'}",
-                                                              *overrides]))
+        cfg = OmegaConf.to_object(
+            compose("run_online", overrides=[f"cache_dir={Path.cwd() / 'outputs' / 'cache'}", *overrides])
+        )
         ctrl = experiment.case3(cfg, 1e-4, Path(tmp))
     plant = BuckConverter(1e-4)
     grid = TimeGrid(1e-4, 1e-4, 1.0)
