@@ -11,7 +11,8 @@
    the validation part too was measured: no better on the simulated records, worse on the measured
    one); with noise terms (`noise_lags`) by extended least squares: process and moving-average
    coefficients re-estimated together on the previous pass's one-step residuals, `els_iterations`
-   passes.
+   passes. The noise model is kept only when the de-biased process part simulates the validation
+   part at least as well as plain least squares.
 
 The chosen model keeps only the lags its terms use.
 """
@@ -118,13 +119,18 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     for n in range(1, len(order) + 1):
         thetas[n - 1, order[:n]] = np.linalg.lstsq(P[:, order[:n]], Y[tr], rcond=None)[0]
     m = lags.max_lag
-    sq, count = np.zeros(len(order)), 0
-    for a, b in segments(k_val, m):
-        with np.errstate(all="ignore"):
-            yh = free_run_poly(thetas, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y)
-        sq += np.nan_to_num(((yh - y[a + m : b]) ** 2).sum(-1), nan=np.inf)
-        count += b - a - m
-    val = np.sqrt(sq / max(count, 1)) / float(np.std(y[k_val]))
+
+    def validation_nrmse(th: np.ndarray) -> np.ndarray:
+        """The validation free-run NRMSE of each row of `th` (coefficients over all candidates)."""
+        sq, count = np.zeros(len(th)), 0
+        for a, b in segments(k_val, m):
+            with np.errstate(all="ignore"):
+                yh = free_run_poly(th, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y)
+            sq += np.nan_to_num(((yh - y[a + m : b]) ** 2).sum(-1), nan=np.inf)
+            count += b - a - m
+        return np.sqrt(sq / max(count, 1)) / float(np.std(y[k_val]))
+
+    val = validation_nrmse(thetas)
     best = float(val.min())
     n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
     terms = [cands[j] for j in order[:n]]
@@ -136,13 +142,23 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     col = {old: new for new, old in enumerate(used)}
     u_keep = [lags.u[i] for i in used if i < n_u]
     y_keep = [lags.y[i - n_u] for i in used if i >= n_u]
-    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, cfg.noise_lags)
-    theta, c = els(P[:, order[:n]], Y[tr], k[tr], model.noise_lags, cfg.els_iterations)
+    # the noise model stays only if its (de-biased) process part also simulates the validation part better
+    theta, c = els(P[:, order[:n]], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations)
+    val_els = float(val[n - 1])
+    if cfg.noise_lags:
+        th = np.zeros((1, len(cands)))
+        th[0, order[:n]] = theta
+        val_els = float(validation_nrmse(th)[0])
+        if not val_els <= val[n - 1]:
+            theta, c = thetas[n - 1, order[:n]], np.zeros(0)
+    noise_lags = cfg.noise_lags if c.size else []
+    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags)
     with torch.no_grad():
         model.theta.copy_(torch.as_tensor(theta))
         model.noise.copy_(torch.as_tensor(c))
     report = {"terms": model.describe(), "err": errs[:n], "val_free_run_nrmse_by_size": val.tolist(),
-              "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise": c.tolist()}  # fmt: skip
+              "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise_lags": list(noise_lags), "noise": c.tolist(),
+              "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els}  # fmt: skip
     log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d): %s", n, val[n - 1],
              best, int(np.argmin(val)) + 1, " + ".join(model.describe()))  # fmt: skip
     return model, report, used
