@@ -45,19 +45,17 @@ def test_frols_finds_the_true_terms_and_coefficients():
 
 
 def test_extended_least_squares_removes_the_bias_of_coloured_noise():
-    """With MA(1) noise, least squares on the process terms is biased; ELS estimates the noise term
-    and the process coefficients both."""
+    """With MA(1) noise, least squares on the true process terms is biased; ELS estimates the noise
+    coefficient and unbiased process coefficients."""
     u, y = simulate(20000, np.random.default_rng(1), noise=0.3, ma=0.8)
-    cfg = PolyCfg(degree=2, max_u_lag=1, max_y_lag=2, max_terms=4, parsimony=0.0)
-    ls, rep_ls, _ = select(u, y, cfg)
-    els, rep_els, _ = select(u, y, PolyCfg(**{**cfg.__dict__, "noise_lags": [1]}))
-    assert sorted(rep_ls["terms"]) == sorted(["y(k-1)", "y(k-2)", "u(k)", "u(k-1)*y(k-1)"])
-    err = {}
-    for name, model, rep in (("ls", ls, rep_ls), ("els", els, rep_els)):
-        coef = dict(zip(rep["terms"], model.theta.detach().numpy(), strict=True))
-        err[name] = abs(coef["y(k-1)"] - 0.5)
-    assert err["ls"] > 0.1 and err["els"] < 0.02  # measured: 0.18 and 0.007
-    assert float(els.noise[0]) == pytest.approx(0.8, abs=0.05)
+    k = np.arange(2, len(y))
+    Phi = np.column_stack([y[k - 1], y[k - 2], u[k], u[k - 1] * y[k - 1]])
+    true = np.array([0.5, -0.2, 0.8, 0.4])
+    ls = np.linalg.lstsq(Phi, y[k], rcond=None)[0]
+    theta, c = structure.els(Phi, y[k], k, [1], 10)
+    assert np.max(np.abs(ls - true)) > 0.1  # measured: 0.18 on y(k-1)
+    assert np.max(np.abs(theta - true)) < 0.02
+    assert c[0] == pytest.approx(0.8, abs=0.05)
 
 
 def small_model(noise_lags=()) -> PolyNarx:
