@@ -101,7 +101,7 @@ def test_closed_form_jacobians_match_autograd():
         out = m(xt)
         gx_ref, gth_ref = torch.autograd.grad(out, [xt, m.theta])
         y, gx, gth = J.grads(x)
-        assert y == pytest.approx(float(out), rel=1e-12)
+        assert y == pytest.approx(float(out.detach()), rel=1e-12)
         np.testing.assert_allclose(gx, gx_ref.numpy(), rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(gth, gth_ref.numpy(), rtol=1e-12, atol=1e-14)
         v, g = J.value_and_gain(x, 0)
