@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
 import sys
 import threading
@@ -18,6 +19,7 @@ from typing import Any
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import HydraException
 from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
@@ -26,7 +28,7 @@ from omegaconf.errors import OmegaConfBaseException
 from . import analysis, assess, experiment, offline
 from .artifacts import REFUSED, check_creatable
 from .checkpoint import CheckpointError
-from .config import ConfigError, register_configs
+from .config import ConfigError, composition_message, register_configs
 
 log = logging.getLogger("narmax_ctrl")
 
@@ -78,9 +80,8 @@ def _refuse_added_keys() -> None:
     added = [o for o in HydraConfig.get().overrides.task if o.startswith("+") and not o.startswith("++")]
     added = [o for o in added if "." in o.split("=", 1)[0] and not o.lstrip("+").startswith("hydra.")]
     if added:
-        log.error("invalid configuration: %s adds a key the schema does not have; write key=value for an existing key "
-                  "(list them with --cfg job)", added[0])  # fmt: skip
-        sys.exit(EXIT_USAGE)
+        raise ConfigError(f"invalid configuration: {added[0]} adds a key the schema does not have; write key=value "
+                          "for an existing key (list them with --cfg job)")  # fmt: skip
 
 
 def _to_object(cfg: DictConfig):
@@ -88,8 +89,7 @@ def _to_object(cfg: DictConfig):
     try:
         c = OmegaConf.to_object(cfg)
     except OmegaConfBaseException as exc:
-        log.error("invalid configuration: %s", str(exc).splitlines()[0])
-        sys.exit(EXIT_USAGE)
+        raise ConfigError(f"invalid configuration: {composition_message(exc)}") from exc
     choices = HydraConfig.get().runtime.choices
     for group in ("plant", "case"):  # a plug-in without a `name` is called by its option (plant=<name>)
         node = getattr(c, group, None)
@@ -100,14 +100,13 @@ def _to_object(cfg: DictConfig):
 
 def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> tuple[Path, Any]:
     """Type-check the config, run `fn(config, out_dir)`, turn user mistakes and Ctrl-C into a line and an exit."""
-    c = _to_object(cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
     (out / REFUSED).unlink(missing_ok=True)  # a note of an earlier refused run in this folder
     _one_thread_in_parallel_jobs()
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return out, fn(c, out)
+        return out, fn(_to_object(cfg), out)
     except (ConfigError, CheckpointError, OSError) as exc:  # OSError: a full disk, a folder that cannot be written
         log.error("%s", exc)
         # noted in the folder, so that an older run's results there are not taken for this one's (compare
@@ -209,20 +208,6 @@ def ts_analysis(cfg: DictConfig) -> None:
              _fmt(res.get("csp")), _fmt(res.get("ubsp")), _fmt(lim["case1"]), _fmt(lim["pi"]), out)  # fmt: skip
 
 
-def ts_analysis_main() -> None:
-    """Console entry point of `ts-analysis`."""
-    if not _output_dirs_writable(sys.argv[1:]):
-        sys.exit(EXIT_USAGE)
-    ts_analysis()
-
-
-def export_c_main() -> None:
-    """Console entry point of `export-c`."""
-    if not _output_dirs_writable(sys.argv[1:]):
-        sys.exit(EXIT_USAGE)
-    export_c()
-
-
 def _output_dirs_writable(argv: list[str]) -> bool:
     """Before Hydra starts: the run or sweep folder asked for (or ./outputs) could be created and written.
 
@@ -250,26 +235,56 @@ def _output_dirs_writable(argv: list[str]) -> bool:
     return True
 
 
-def run_online_main() -> None:
-    """Console entry point of `run-online`."""
-    if not _output_dirs_writable(sys.argv[1:]):
-        sys.exit(EXIT_USAGE)
-    run_online()
-
-
-def train_offline_main() -> None:
-    """Console entry point of `train-offline`."""
-    if not _output_dirs_writable(sys.argv[1:]):
-        sys.exit(EXIT_USAGE)
-    train_offline()
-
-
 def _fmt(v: float | None) -> str:
     return "n/a" if v is None else f"{v:.4g}"
 
 
+def _overrides_named(argv: list[str]) -> bool:
+    """Before Hydra starts: every override names a key (`=value` alone makes Hydra raise a traceback)."""
+    for a in argv:
+        if a.lstrip("+~").startswith("="):
+            print(f"error: the override {a!r} names no key; write key=value", file=sys.stderr)
+            return False
+    return True
+
+
+def _main(app: Callable[[], Any]) -> None:
+    """Run a Hydra app with its mistakes as one line and exit code 2: the arguments and run folders checked
+    before Hydra starts, a composition error (unknown key, wrong type, missing option) caught from Hydra."""
+    argv = sys.argv[1:]
+    if not (_overrides_named(argv) and _output_dirs_writable(argv)):
+        sys.exit(EXIT_USAGE)
+    if os.environ.get("HYDRA_FULL_ERROR") == "1":  # the user asked for Hydra's own report
+        app()
+        return
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra raises its errors here instead of printing several lines
+    try:
+        app()
+    except (HydraException, OmegaConfBaseException) as exc:
+        print(f"error: invalid configuration: {composition_message(exc)}", file=sys.stderr)
+        sys.exit(EXIT_USAGE)
+
+
+def run_online_main() -> None:
+    """Console entry point of `run-online`."""
+    _main(run_online)
+
+
+def train_offline_main() -> None:
+    """Console entry point of `train-offline`."""
+    _main(train_offline)
+
+
+def export_c_main() -> None:
+    """Console entry point of `export-c`."""
+    _main(export_c)
+
+
+def ts_analysis_main() -> None:
+    """Console entry point of `ts-analysis`."""
+    _main(ts_analysis)
+
+
 def validate_model_main() -> None:
     """Console entry point of `validate-model`."""
-    if not _output_dirs_writable(sys.argv[1:]):
-        sys.exit(EXIT_USAGE)
-    validate_model()
+    _main(validate_model)

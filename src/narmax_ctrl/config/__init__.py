@@ -4,7 +4,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
 from ..records import dataset_path
-from .checks import MAX_SEED, ConfigError, normalize, resolve, validate, validate_data
+from .checks import MAX_SEED, ConfigError, composition_message, normalize, resolve, validate, validate_data
 from .schema import (
     RESERVED,
     BuckCfg,
@@ -71,6 +71,7 @@ __all__ = [
     "TrainOfflineConfig",
     "TsAnalysisConfig",
     "ValidateModelConfig",
+    "composition_message",
     "normalize",
     "register_configs",
     "resolve",

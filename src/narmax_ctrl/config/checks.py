@@ -11,6 +11,8 @@ import math
 from dataclasses import fields, is_dataclass
 from typing import Any
 
+from omegaconf.errors import OmegaConfBaseException
+
 from .schema import (
     DataCfg,
     PluginCaseCfg,
@@ -24,6 +26,21 @@ from .schema import (
 
 class ConfigError(ValueError):
     """A configuration value is out of its allowed range."""
+
+
+def composition_message(exc: BaseException) -> str:
+    """A Hydra or OmegaConf composition error as one line: the key, what is wrong, what is available."""
+    src = exc if isinstance(exc, OmegaConfBaseException) else exc.__cause__
+    if isinstance(src, OmegaConfBaseException) and src.full_key and src.msg:
+        return f"{src.full_key}: {src.msg.splitlines()[0]}"
+    options = [o for o in getattr(exc, "options", None) or [] if not o.startswith("base_")]
+    parts = [ln.strip().rstrip(".") for ln in str(exc).splitlines() if ln.strip() and not ln.startswith("See https")]
+    line = ": ".join(parts[: 1 if options else 2]) or type(exc).__name__
+    if options:
+        line += f" (available: {', '.join(options)})"
+    elif line.startswith("Error parsing override"):
+        line += " (write key=value)"
+    return line
 
 
 def _require(ok: bool, key: str, rule: str, value: Any) -> None:
