@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plots
+from . import artifacts, plots
 from .artifacts import REFUSED
 
 log = logging.getLogger(__name__)
@@ -49,7 +49,7 @@ class Run:
     @property
     def sort_key(self) -> tuple[int, float]:
         s = self.metrics.get("sum_abs_e")
-        ok = isinstance(s, int | float) and math.isfinite(s)  # NaN or a missing sum ranks with the diverged runs
+        ok = isinstance(s, int | float) and not isinstance(s, bool) and math.isfinite(s)  # NaN, missing: diverged
         return (0, s) if ok else (1, math.inf)
 
 
@@ -60,14 +60,47 @@ def _overrides(folder: Path) -> list[str]:
     return [ln[2:].strip() for ln in f.read_text().splitlines() if ln.startswith("- ")]
 
 
+#: the trajectory arrays each figure reads
+FIGURE_ARRAYS = {"case3": ("ctrl_W_P_sum", "ctrl_W_C_sum", "ctrl_yhat", "ctrl_u_X", "ctrl_s", "u"),
+                 "case2": ("ctrl_phi", "ctrl_a", "ctrl_b")}  # fmt: skip
+
+
+def _check_run(m: object, traj: dict[str, np.ndarray]) -> None:
+    """Raise `ValueError` naming the field when `metrics.json` or `trajectory.npz` is not a run's."""
+    if not isinstance(m, dict) or not {"case", "Ts"} <= set(m) or not {"t", "r", "y"} <= set(traj):
+        raise ValueError("metrics.json or trajectory.npz lacks the fields of a run")
+    if not isinstance(m["case"], str):
+        raise ValueError(f"metrics.json: case is {m['case']!r}, not a name")
+    for key in COLUMNS[4:]:  # Ts, duration_s, the metrics
+        v = m.get(key)
+        if key == "diverged" or (v is None and key != "Ts"):
+            continue
+        if isinstance(v, bool) or not isinstance(v, int | float) or (key == "Ts" and not v > 0):
+            raise ValueError(f"metrics.json: {key} is {v!r}, not a number" + (" > 0" if key == "Ts" else ""))
+    n = traj["t"].shape
+    for key, a in traj.items():
+        if a.ndim != 1 or a.shape != n or not np.issubdtype(a.dtype, np.number) or np.iscomplexobj(a):
+            raise ValueError(f"trajectory.npz: array {key!r} is {a.dtype} of shape {a.shape}; the arrays of a run "
+                             f"are 1-D numbers of one length (t has {n})")  # fmt: skip
+    if not n[0]:
+        raise ValueError("trajectory.npz: no samples")
+
+
 def find_runs(folders: list[Path]) -> list[Run]:
     """Every run below `folders` (a folder holding `metrics.json`), best first, stopped runs last."""
     runs = []
+    seen: set[Path] = set()
     for root in folders:
         if not root.exists():
             raise FileNotFoundError(f"no such folder: {root.resolve()}")
+        if not root.is_dir():
+            raise FileNotFoundError(f"{root.resolve()} is a file; give the run or multirun folder")
         for mf in sorted(root.rglob("metrics.json")):
             folder = mf.parent
+            if folder.resolve() in seen:
+                log.warning("%s is given twice (or lies below another folder given); counted once", folder)
+                continue
+            seen.add(folder.resolve())
             if not (folder / "trajectory.npz").is_file():
                 continue  # an offline stage trained along the way, or an unfinished run
             if (folder / REFUSED).is_file():
@@ -76,17 +109,19 @@ def find_runs(folders: list[Path]) -> list[Run]:
                 continue
             try:
                 m = json.loads(mf.read_text())
-                with np.load(folder / "trajectory.npz") as z:
-                    traj = {k: z[k] for k in z.files}
-                if not isinstance(m, dict) or not {"case", "Ts"} <= set(m) or not {"t", "r", "y"} <= set(traj):
-                    raise ValueError("metrics.json or trajectory.npz lacks the fields of a run")
-            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+                if not zipfile.is_zipfile(folder / "trajectory.npz"):
+                    raise ValueError("trajectory.npz is not an .npz file")
+                with np.load(folder / "trajectory.npz", allow_pickle=False) as z:
+                    traj = {k: np.asarray(z[k]) for k in z.files}
+                _check_run(m, traj)
+                overrides = _overrides(folder)
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # UnicodeDecodeError is a ValueError
                 log.warning("skipping %s: unreadable run (%s)", folder, str(exc).splitlines()[0] if str(exc) else exc)
                 continue
-            ov = [o for o in _overrides(folder) if not o.startswith(("hydra.", "log.", "case=", "duration="))]
-            preset = next((o[5:] for o in _overrides(folder) if o.startswith("case=")), m["case"])  # case3_paper
+            ov = [o for o in overrides if not o.startswith(("hydra.", "log.", "case=", "duration="))]
+            preset = next((o[5:] for o in overrides if o.startswith("case=")), m["case"]) or m["case"]  # case3_paper
             label = f"{preset} Ts={m['Ts']:g}" + (f" ({', '.join(ov)})" if ov else "")
-            kv = dict(o.split("=", 1) for o in _overrides(folder) if "=" in o and not o.startswith("hydra."))
+            kv = dict(o.split("=", 1) for o in overrides if "=" in o and not o.startswith("hydra."))
             runs.append(Run(folder, label, m, traj, kv))
     if not runs:
         raise FileNotFoundError(f"no finished runs (metrics.json + trajectory.npz) below {[str(f) for f in folders]}")
@@ -125,12 +160,9 @@ def figures(runs: list[Run], out: Path) -> list[Path]:
     plots.close(fig)
     for i, r in enumerate(runs, 1):
         case = r.metrics["case"]
-        if case == "case3" and "ctrl_W_P_sum" in r.traj:
-            fig = plots.case3_figure(r.traj, r.label)
-        elif case == "case2" and "ctrl_a" in r.traj:
-            fig = plots.case2_figure(r.traj, r.label)
-        else:
+        if case not in FIGURE_ARRAYS or not set(FIGURE_ARRAYS[case]) <= set(r.traj):
             continue
+        fig = (plots.case3_figure if case == "case3" else plots.case2_figure)(r.traj, r.label)
         written.append(out / f"fig{3 if case == 'case3' else 4}_{case}_{i}.png")
         fig.savefig(written[-1], dpi=120)
         plots.close(fig)
@@ -163,25 +195,32 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("folders", nargs="+", type=Path, help="multirun or run folders")
-    ap.add_argument("--out", type=Path, default=None, help="where to write (default: the first folder)")
+    ap.add_argument("folders", nargs="+", help="multirun or run folders")
+    ap.add_argument("--out", default=None, help="where to write (default: the first folder)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
-        runs = find_runs(args.folders)
-    except FileNotFoundError as exc:
+        if not all(f.strip() for f in args.folders) or (args.out is not None and not args.out.strip()):
+            raise FileNotFoundError("an empty folder name; give the run or multirun folders (and --out DIR)")
+        runs = find_runs([Path(f) for f in args.folders])
+        out = Path(args.out if args.out is not None else args.folders[0])
+        artifacts.check_creatable(out)
+    except (FileNotFoundError, PermissionError) as exc:
         log.error("compare: %s", exc)
         return 2
-    out = args.out or args.folders[0]
-    out.mkdir(parents=True, exist_ok=True)
     rows = table(runs)
     md = markdown(rows)
-    (out / "comparison.md").write_text(md)
-    with open(out / "comparison.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
-    figs = figures(runs, out) + sweep_figures(runs, out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "comparison.md").write_text(md)
+        with open(out / "comparison.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
+        figs = figures(runs, out) + sweep_figures(runs, out)
+    except OSError as exc:  # a full disk
+        log.error("compare: cannot write in %s (%s)", out.resolve(), exc.strerror or exc)
+        return 2
     sys.stdout.write(md)
     log.info("wrote %s, %s and %d figures in %s", "comparison.md", "comparison.csv", len(figs), out.resolve())
     return 0

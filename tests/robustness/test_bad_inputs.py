@@ -1,8 +1,13 @@
 """A hostile pass over every console script: each bad input is refused with exit code 2 and one line naming
 the key (or file, row, column) and what is allowed; no traceback, no result files."""
 
+import json
+
+import numpy as np
 import pytest
 from test_cli import cli
+
+from narmax_ctrl import report
 
 RESULTS = ("metrics.json", "trajectory.npz", "validation.json", "ts_analysis.json", "export.json", "*.pt", "*.c")
 
@@ -12,8 +17,8 @@ def refused(p, message):
     out = p.stdout + p.stderr
     assert p.returncode == 2, out
     assert "Traceback" not in out, out
-    errors = [ln for ln in out.splitlines() if "error" in ln.lower()]
-    assert len(errors) == 1 and message in errors[0], out
+    assert len([ln for ln in out.splitlines() if message in ln]) == 1, out
+    assert len([ln for ln in out.splitlines() if "error" in ln.lower()]) <= 1, out
 
 
 def no_results(folder):
@@ -55,3 +60,81 @@ def test_composition_errors_of_the_other_commands(tmp_path, command, args, messa
     p = cli(command, *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     refused(p, message)
     assert not (tmp_path / "run").exists()
+
+
+# -- compare / summarize ---------------------------------------------------------------------------------------
+def fake_run(folder, metrics=None, arrays=None):
+    """A finished run as compare reads it: metrics.json and trajectory.npz."""
+    folder.mkdir(parents=True)
+    m = {"case": "pi", "Ts": 1e-4, "duration_s": 0.01, "sum_abs_e": 1.5, "diverged": False} | (metrics or {})
+    (folder / "metrics.json").write_text(json.dumps(m))
+    t = np.arange(1, 101) * 1e-4
+    a = {"t": t, "r": np.ones_like(t), "y": np.full_like(t, 0.9), "u": np.zeros_like(t)} | (arrays or {})
+    np.savez(folder / "trajectory.npz", **a)
+    return folder
+
+
+# each folder is skipped with a warning that names what is wrong; the good run is still compared
+COMPARE_SKIPPED = [
+    ({"Ts": "fast"}, None, "metrics.json: Ts is 'fast', not a number > 0"),  # (a traceback)
+    ({"Ts": None}, None, "metrics.json: Ts is None"),  # (a traceback)
+    ({"case": 3}, None, "metrics.json: case is 3, not a name"),
+    ({"sum_abs_e": "big"}, None, "sum_abs_e is 'big', not a number"),  # (shown as if it were a result)
+    ({"sum_abs_e": True}, None, "sum_abs_e is True, not a number"),  # (ranked first, as 1)
+    (None, {"t": np.array(["a"] * 100)}, "array 't' is <U1"),  # (a traceback)
+    (None, {"r": np.zeros(5)}, "array 'r' is float64 of shape (5,)"),  # (a traceback)
+    (None, dict.fromkeys("tryu", np.zeros((10, 10))), "array 't' is float64 of shape (10, 10)"),
+    (None, dict.fromkeys("tryu", np.float64(1)), "of shape ()"),
+    (None, {"u": np.ones(100) + 1j}, "array 'u' is complex128"),
+]
+
+
+@pytest.mark.parametrize("metrics,arrays,message", COMPARE_SKIPPED)
+def test_compare_skips_a_run_that_is_not_one(tmp_path, caplog, metrics, arrays, message):
+    good = fake_run(tmp_path / "good")
+    bad = fake_run(tmp_path / "bad", metrics, arrays)
+    assert report.main([str(bad), str(good), "--out", str(tmp_path / "cmp")]) == 0
+    assert f"skipping {bad}: unreadable run (" in caplog.text and message in caplog.text
+    assert (tmp_path / "cmp" / "comparison.md").read_text().count("| pi Ts=0.0001 |") == 1
+
+
+def test_compare_skips_unreadable_files_of_a_run(tmp_path, caplog):
+    good = fake_run(tmp_path / "good")
+    text = fake_run(tmp_path / "text")
+    (text / "trajectory.npz").write_text("not a zip")  # (the message suggested allow_pickle)
+    binary = fake_run(tmp_path / "binary")
+    (binary / ".hydra").mkdir()
+    (binary / ".hydra" / "overrides.yaml").write_bytes(b"\xff\xfe\x00garbage")  # (a traceback)
+    assert report.main([str(tmp_path), "--out", str(tmp_path / "cmp")]) == 0
+    assert "skipping" in caplog.text and "trajectory.npz is not an .npz file" in caplog.text
+    assert f"skipping {binary}: unreadable run ('utf-8' codec" in caplog.text
+    assert (tmp_path / "cmp" / "comparison.md").read_text().count("| pi Ts=0.0001 |") == 1
+    assert good.is_dir()
+
+
+def test_compare_counts_a_run_given_twice_once(tmp_path, caplog):
+    good = fake_run(tmp_path / "good")
+    assert report.main([str(good), str(good / "."), str(tmp_path), "--out", str(tmp_path / "cmp")]) == 0
+    assert "given twice" in caplog.text  # (it was ranked twice)
+    assert (tmp_path / "cmp" / "comparison.md").read_text().count("| pi Ts=0.0001 |") == 1
+
+
+COMPARE_REFUSED = [
+    (["{tmp}/afile"], "afile is a file; give the run or multirun folder"),  # (it said "no finished runs")
+    ([""], "an empty folder name"),  # (it compared the working directory)
+    (["{tmp}/good", "--out="], "an empty folder name"),  # (it wrote into the working directory)
+    (["{tmp}/good", "--out", "{tmp}/afile"], "afile cannot be written: {tmp}/afile is a file"),  # (a traceback)
+    (["{tmp}/good", "--out", "{tmp}/afile/sub"], "cannot be written"),  # (a traceback)
+    (["{tmp}/nosuch"], "no such folder"),
+    (["{tmp}/empty"], "no finished runs"),
+]
+
+
+@pytest.mark.parametrize("args,message", COMPARE_REFUSED)
+def test_compare_argument_mistakes(tmp_path, args, message):
+    fake_run(tmp_path / "good")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "afile").write_text("x")
+    p = cli("compare", *[a.replace("{tmp}", str(tmp_path)) for a in args], cwd=tmp_path)
+    refused(p, message.replace("{tmp}", str(tmp_path)))
+    assert not list(tmp_path.rglob("comparison.*"))
