@@ -78,7 +78,7 @@ def _pick(path: Path, available: Sequence[str], names: Mapping[str, str], role: 
 
 def _read_csv(path: Path, names: Mapping[str, str]) -> list[Raw]:
     try:
-        with path.open(newline="", encoding="utf-8") as f:
+        with path.open(newline="", encoding="utf-8-sig") as f:  # -sig: a byte-order mark is not in the header
             reader = csv.reader(f)
             header = next(reader, None)
             while header is not None and not any(cell.strip() for cell in header):
@@ -87,11 +87,18 @@ def _read_csv(path: Path, names: Mapping[str, str]) -> list[Raw]:
                 raise RecordError(f"{path}: empty file (no header row)")
             header_line = reader.line_num
             header = [cell.strip() for cell in header]
+            if len(header) == 1 and any(sep in header[0] for sep in ";\t|"):
+                raise RecordError(f"{path}: the header {header[0]!r} is one column: separate the columns with commas")
             u_col = _pick(path, header, names, "u", "column")
             y_col = _pick(path, header, names, "y", "column")
             t_col = _pick(path, header, names, "t", "column")
             r_col = _pick(path, header, names, "record", "column")
             wanted = [c for c in (u_col, y_col, t_col) if c is not None]
+            _distinct(path, {"u": u_col, "y": y_col, "t": t_col, "record": r_col}, "column")
+            twice = [c for c in [*wanted, r_col] if c is not None and header.count(c) > 1]
+            if twice:
+                raise RecordError(f"{path}: the header names column {twice[0]!r} {header.count(twice[0])} times; "
+                                  "which one is meant is ambiguous (rename the others)")  # fmt: skip
             index = {c: header.index(c) for c in [*wanted, *([r_col] if r_col else [])]}
             values: dict[str, list[float]] = {c: [] for c in wanted}
             ids: list[str] = []
@@ -153,10 +160,21 @@ def _blocks(path: Path, ids: list[str], rows: list[int], r_col: str) -> list[tup
     return blocks
 
 
+def _distinct(path: Path, roles: Mapping[str, str | None], what: str) -> None:
+    """Two roles may not read the same column (u = y would identify y from itself)."""
+    used = [(role, c) for role, c in roles.items() if c is not None]
+    for i, (role, c) in enumerate(used):
+        for other, d in used[i + 1 :]:
+            if c == d:
+                raise RecordError(f"{path}: {what} {c!r} is both {role} and {other}; name one {what} for each")
+
+
 def _number(path: Path, cell: str, where: str) -> float:
     text = cell.strip()
     if text == "":
         raise RecordError(f"{path}: {where}: empty cell")
+    if "_" in text:  # float() reads 1_000 as 1000; a measured file does not mean that
+        raise RecordError(f"{path}: {where}: not a number ({text!r})")
     try:
         return float(text)
     except ValueError:
@@ -164,13 +182,18 @@ def _number(path: Path, cell: str, where: str) -> float:
 
 
 def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
+    if not zipfile.is_zipfile(path):  # np.load would read a lone .npy, or try a pickle
+        raise RecordError(f"{path}: not an .npz file (a zip archive of .npy arrays, as numpy.savez writes)")
     try:
         with np.load(path, allow_pickle=False) as data:
-            arrays = {key: np.asarray(data[key]) for key in data.files}
+            arrays = {key: data[key] for key in data.files}
     except (zipfile.BadZipFile, ValueError, EOFError) as exc:
         raise RecordError(f"{path}: unreadable .npz ({exc})") from None
     except OSError as exc:
         raise RecordError(f"{path}: unreadable ({exc.strerror or exc})") from None
+    other = sorted(key for key, a in arrays.items() if not isinstance(a, np.ndarray))
+    if other:  # a member that is not an .npy file comes back as bytes
+        raise RecordError(f"{path}: member {other[0]!r} is not a NumPy array (.npy); not an .npz of arrays")
     if not arrays:
         raise RecordError(f"{path}: empty .npz (no arrays)")
     if "record" in names:
@@ -181,6 +204,7 @@ def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
     u_base = _pick(path, bases, names, "u", "array")
     y_base = _pick(path, bases, names, "y", "array")
     t_base = _pick(path, bases, names, "t", "array")
+    _distinct(path, {"u": u_base, "y": y_base, "t": t_base}, "array")
     if u_base in arrays:  # the single-record form
         keys = [(path.stem, u_base, y_base, t_base if t_base in arrays else None)]
         if y_base not in arrays:
@@ -213,7 +237,7 @@ def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
                 raise RecordError(
                     f"{path}: array {key!r} has shape {a.shape}; arrays must be 1-D (several records: {key}_0, ...)"
                 )
-            if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_):
+            if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_) or np.iscomplexobj(a):
                 raise RecordError(f"{path}: array {key!r}: not numeric (dtype {a.dtype})")
             cols[key] = a.astype(np.float64)
         n = cols[u_key].size

@@ -1,13 +1,16 @@
 """A hostile pass over every console script: each bad input is refused with exit code 2 and one line naming
 the key (or file, row, column) and what is allowed; no traceback, no result files."""
 
+import io
 import json
+import zipfile
 
 import numpy as np
 import pytest
 from test_cli import cli
 
 from narmax_ctrl import report
+from narmax_ctrl.records import load_records
 
 RESULTS = ("metrics.json", "trajectory.npz", "validation.json", "ts_analysis.json", "export.json", "*.pt", "*.c")
 
@@ -138,3 +141,70 @@ def test_compare_argument_mistakes(tmp_path, args, message):
     p = cli("compare", *[a.replace("{tmp}", str(tmp_path)) for a in args], cwd=tmp_path)
     refused(p, message.replace("{tmp}", str(tmp_path)))
     assert not list(tmp_path.rglob("comparison.*"))
+
+
+# -- measured records (validate-model, train-offline data.path) ----------------------------------------------------
+def _csv(header="t,u,y", sep=",", cell=None, n=120):
+    t = np.arange(n) * 1e-5
+    u = np.sin(np.arange(n) * 0.3)
+    rows = [sep.join([repr(float(a)), repr(float(b)), repr(float(b * 0.5 + 1))]) for a, b in zip(t, u, strict=True)]
+    if cell is not None:
+        rows[3] = cell
+    return header + "\n" + "\n".join(rows) + "\n"
+
+
+def _npz(path, **arrays):
+    n = 120
+    base = {"t": np.arange(n) * 1e-5, "u": np.sin(np.arange(n) * 0.3), "y": np.cos(np.arange(n) * 0.3)}
+    np.savez(path, **{k: v for k, v in (base | arrays).items() if v is not None})
+
+
+RECORDS = [  # (file, how it is written, extra overrides, message)
+    ("r.csv", lambda p: p.write_text(_csv(header="t,u,u,y")), [], "names column 'u' 2 times"),  # (first one taken)
+    ("r.csv", lambda p: p.write_text(_csv(sep=";", header="t;u;y")), [], "is one column: separate the columns with"),
+    ("r.csv", lambda p: p.write_text(_csv(cell="3e-05,1_000,2")), [], "row 4, column 'u': not a number ('1_000')"),
+    ("r.csv", lambda p: p.write_text(_csv()), ["data.columns.u=y"], "column 'y' is both u and y"),  # (accepted)
+    ("r.npz", lambda p: _npz(p), ["data.columns.t=u"], "array 'u' is both u and t"),
+    ("r.npz", lambda p: p.write_bytes(_npy(np.zeros(5))), [], "not an .npz file"),  # (a traceback: an .npy)
+    ("r.npz", lambda p: p.write_text("u,y\n1,2\n"), [], "not an .npz file"),  # (it suggested allow_pickle)
+    ("r.npz", lambda p: _zip(p, {"u.npy": b"raw", "y.npy": b"raw"}), [], "member 'u' is not a NumPy array"),
+    ("r.npz", lambda p: _npz(p, u=np.sin(np.arange(120)) + 1j), [], "array 'u': not numeric (dtype complex128)"),
+    ("r.npz", lambda p: _npz(p, u=np.array([{"a": 1}] * 120, dtype=object)), [], "Object arrays cannot be loaded"),
+]
+
+
+def _npy(a):
+    b = io.BytesIO()
+    np.save(b, a)
+    return b.getvalue()
+
+
+def _zip(path, members):
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    """A train-offline folder of a plant model identified from the shipped record (small budget)."""
+    root = tmp_path_factory.mktemp("model")
+    p = cli("train-offline", "experiment=buck_measured", "model.rlo.particles=2", "model.rlo.iterations=1",
+            "model.rlo.final_epochs=10", "progress=false", f"hydra.run.dir={root / 'off'}", cwd=root)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    return root / "off"
+
+
+@pytest.mark.parametrize("name,write,extra,message", RECORDS)
+def test_record_files_validate_model(tmp_path, model_dir, name, write, extra, message):
+    write(tmp_path / name)
+    run = tmp_path / "run"
+    p = cli("validate-model", f"offline_dir={model_dir}", f"data.path={tmp_path / name}", *extra,
+            f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
+    refused(p, message)
+    no_results(run)
+
+
+def test_a_byte_order_mark_is_not_part_of_the_header(tmp_path):
+    (tmp_path / "bom.csv").write_text(_csv(), encoding="utf-8-sig")  # (it said: no time column)
+    assert load_records(tmp_path / "bom.csv")[0].n_samples == 120
