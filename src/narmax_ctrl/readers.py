@@ -183,7 +183,7 @@ def _number(path: Path, cell: str, where: str) -> float:
 
 def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
     if not zipfile.is_zipfile(path):  # np.load would read a lone .npy, or try a pickle
-        raise RecordError(f"{path}: not an .npz file (a zip archive of .npy arrays, as numpy.savez writes)")
+        raise RecordError(f"{path}: unreadable .npz: not a zip archive of .npy arrays (as numpy.savez writes)")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}

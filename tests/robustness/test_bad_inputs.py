@@ -165,8 +165,8 @@ RECORDS = [  # (file, how it is written, extra overrides, message)
     ("r.csv", lambda p: p.write_text(_csv(cell="3e-05,1_000,2")), [], "row 4, column 'u': not a number ('1_000')"),
     ("r.csv", lambda p: p.write_text(_csv()), ["data.columns.u=y"], "column 'y' is both u and y"),  # (accepted)
     ("r.npz", lambda p: _npz(p), ["data.columns.t=u"], "array 'u' is both u and t"),
-    ("r.npz", lambda p: p.write_bytes(_npy(np.zeros(5))), [], "not an .npz file"),  # (a traceback: an .npy)
-    ("r.npz", lambda p: p.write_text("u,y\n1,2\n"), [], "not an .npz file"),  # (it suggested allow_pickle)
+    ("r.npz", lambda p: p.write_bytes(_npy(np.zeros(5))), [], "not a zip archive"),  # (a traceback: an .npy)
+    ("r.npz", lambda p: p.write_text("u,y\n1,2\n"), [], "not a zip archive"),  # (it suggested allow_pickle)
     ("r.npz", lambda p: _zip(p, {"u.npy": b"raw", "y.npy": b"raw"}), [], "member 'u' is not a NumPy array"),
     ("r.npz", lambda p: _npz(p, u=np.sin(np.arange(120)) + 1j), [], "array 'u': not numeric (dtype complex128)"),
     ("r.npz", lambda p: _npz(p, u=np.array([{"a": 1}] * 120, dtype=object)), [], "Object arrays cannot be loaded"),
