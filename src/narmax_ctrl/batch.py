@@ -33,7 +33,16 @@ from tqdm.auto import tqdm
 
 from . import artifacts, build, export_c, limits, report
 from .closed_loop import TimeGrid, Trajectory
-from .config import BuckCfg, Case3Cfg, ConfigError, RunOnlineConfig, register_configs, resolve, validate
+from .config import (
+    BuckCfg,
+    Case3Cfg,
+    ConfigError,
+    RunOnlineConfig,
+    composition_message,
+    register_configs,
+    resolve,
+    validate,
+)
 from .experiment import case3, offline_config
 from .metrics import tracking_metrics
 from .offline import config_hash
@@ -170,14 +179,35 @@ def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[s
     return out, wall
 
 
+#: the most combinations one run-batch composes (each is a full configuration)
+MAX_COMBINATIONS = 100_000
+
+
+def axes(overrides: list[str]) -> list[list[str]]:
+    """Hydra-style sweep overrides (`key=a,b`), each as its list of `key=value`; a malformed one, a key given
+    twice, a key added with `+` or a grid of more than `MAX_COMBINATIONS` is a `ConfigError`."""
+    out, seen = [], set()
+    for o in overrides:
+        key, eq, values = o.partition("=")
+        if not eq or not key.strip():
+            raise ConfigError(f"{o!r}: an override is key=value (key=a,b to sweep)")
+        if key.startswith("+"):
+            raise ConfigError(f"{o}: adds a key the schema does not have; write key=value for an existing key")
+        if key in seen:
+            raise ConfigError(f"{key} is given twice; give its values once (key=a,b)")
+        seen.add(key)
+        split = values.split(",") if not values.startswith("[") else [values]
+        out.append([f"{key}={v}" for v in split])
+    n = math.prod(len(a) for a in out)
+    if n > MAX_COMBINATIONS:
+        raise ConfigError(f"the grid has {n:.3g} combinations ({' x '.join(str(len(a)) for a in out)}); at most "
+                          f"{MAX_COMBINATIONS:,} are composed: fewer values, or split the sweep")  # fmt: skip
+    return out
+
+
 def expand(overrides: list[str]) -> list[list[str]]:
     """Hydra-style sweep overrides (`key=a,b`) into the list of every combination."""
-    axes = []
-    for o in overrides:
-        key, _, values = o.partition("=")
-        split = values.split(",") if not values.startswith("[") else [values]
-        axes.append([f"{key}={v}" for v in split])
-    return [list(combo) for combo in itertools.product(*axes)] if axes else [[]]
+    return [list(combo) for combo in itertools.product(*axes(overrides))]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -190,9 +220,9 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     log = logging.getLogger("narmax_ctrl.batch")
     out = args.out or Path("outputs") / "batch" / datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-    combos = expand(args.overrides)
-    log.info("run-batch: %d configuration(s)", len(combos))
     try:
+        combos = expand(args.overrides)
+        log.info("run-batch: %d configuration(s)", len(combos))
         with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
             bar = tqdm(combos, desc="composing", unit="config", disable=len(combos) < 100 or not sys.stderr.isatty())
             cfgs = [OmegaConf.to_object(compose("run_online", overrides=c)) for c in bar]
@@ -202,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
         log.error("run-batch: %s", str(exc).splitlines()[0])
         return 2
     except Exception as exc:  # a composition error: Hydra's message is the clear part
-        log.error("run-batch: %s", str(exc).splitlines()[0])
+        log.error("run-batch: invalid configuration: %s", composition_message(exc))
         return 2
     rows = []
     for i, (combo, m) in enumerate(zip(combos, results, strict=True)):

@@ -208,3 +208,25 @@ def test_record_files_validate_model(tmp_path, model_dir, name, write, extra, me
 def test_a_byte_order_mark_is_not_part_of_the_header(tmp_path):
     (tmp_path / "bom.csv").write_text(_csv(), encoding="utf-8-sig")  # (it said: no time column)
     assert load_records(tmp_path / "bom.csv")[0].n_samples == 120
+
+
+# -- run-batch -------------------------------------------------------------------------------------------------
+TEN = ",".join(str(v) for v in range(1, 11))
+BATCH = [
+    (["case.alpha_X"], "'case.alpha_X': an override is key=value"),  # (it said "Error merging override case.alpha_X=")
+    (["=1"], "'=1': an override is key=value"),
+    (["case.alpha_X=0.1,0.2", "case.alpha_X=0.3"], "case.alpha_X is given twice"),  # (the last one won, silently)
+    (["+case.foo=1,2"], "+case.foo=1,2: adds a key the schema does not have"),  # (accepted: it trained and ran)
+    (["case.alpha_X=abc,0.2"], "case.alpha_X: Value 'abc' of type 'str' could not be converted to Float"),
+    (["nosuchgroup=x"], "nosuchgroup: Key 'nosuchgroup' not in 'RunOnlineConfig'"),
+    (["plant=nosuch"], "Could not find 'plant/nosuch' (available: buck, tank)"),
+    ([f"{k}={TEN}" for k in ("case.alpha_X", "case.alpha_Y", "case.alpha_C", "seed", "case.Ts", "duration")],
+     "the grid has 1e+06 combinations (10 x 10 x 10 x 10 x 10 x 10)"),  # (expanded and composed one by one)
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("args,message", BATCH)
+def test_run_batch_mistakes(tmp_path, args, message):
+    p = cli("run-batch", *args, "--out", str(tmp_path / "b"), cwd=tmp_path)
+    refused(p, message)
+    assert not (tmp_path / "b").exists() and not (tmp_path / "outputs").exists()
