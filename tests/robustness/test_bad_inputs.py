@@ -230,3 +230,19 @@ def test_run_batch_mistakes(tmp_path, args, message):
     p = cli("run-batch", *args, "--out", str(tmp_path / "b"), cwd=tmp_path)
     refused(p, message)
     assert not (tmp_path / "b").exists() and not (tmp_path / "outputs").exists()
+
+
+# -- values the schema types but the run cannot use --------------------------------------------------------------
+VALUES = [
+    ("run-online", ["case=case3", "online.backend=c", "online.c_dtype=half"], "online.c_dtype must be 'double' or"),
+    ("train-offline", ["cache_dir="], "cache_dir must be a folder (empty would write into the working directory)"),
+    ("run-online", ["case=case3", "cache_dir= "], "cache_dir must be a folder"),
+]  # (c_dtype was refused only after training the offline stage; an empty cache_dir trained into the working folder)
+
+
+@pytest.mark.parametrize("command,args,message", VALUES)
+def test_values_refused_before_any_work(tmp_path, command, args, message):
+    run = tmp_path / "run"
+    p = cli(command, *args, f"hydra.run.dir={run}", cwd=tmp_path)
+    refused(p, message)
+    no_results(tmp_path)

@@ -149,6 +149,8 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         _require(step is None or (len(step) == 2 and step[0] >= 0 and step[1] > 0), f"scenario.{key}",
                  "[time >= 0, value > 0] or null", step)  # fmt: skip
     _validate_offline_inputs(cfg)
+    _require(bool(cfg.cache_dir.strip()), "cache_dir", "a folder (empty would write into the working directory)",
+             cfg.cache_dir)  # fmt: skip
     _require(
         cfg.scenario.u_min < cfg.scenario.u_max,
         "scenario.u_min",
@@ -163,3 +165,6 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         _require(cfg.y_bound > 0, "y_bound", "> 0", cfg.y_bound)
         _require(cfg.settle_s is None or cfg.settle_s >= 0, "settle_s", ">= 0 (or null)", cfg.settle_s)
         _require(cfg.log.tb_every >= 1, "log.tb_every", ">= 1", cfg.log.tb_every)
+        _require(cfg.online.backend in ("python", "c"), "online.backend", "'python' or 'c'", cfg.online.backend)
+        _require(cfg.online.c_dtype in ("double", "float"), "online.c_dtype", "'double' or 'float'",
+                 cfg.online.c_dtype)  # fmt: skip
