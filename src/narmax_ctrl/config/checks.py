@@ -11,6 +11,8 @@ import math
 from dataclasses import fields, is_dataclass
 from typing import Any
 
+from omegaconf.errors import OmegaConfBaseException
+
 from .schema import (
     DataCfg,
     PluginCaseCfg,
@@ -24,6 +26,21 @@ from .schema import (
 
 class ConfigError(ValueError):
     """A configuration value is out of its allowed range."""
+
+
+def composition_message(exc: BaseException) -> str:
+    """A Hydra or OmegaConf composition error as one line: the key, what is wrong, what is available."""
+    src = exc if isinstance(exc, OmegaConfBaseException) else exc.__cause__
+    if isinstance(src, OmegaConfBaseException) and src.full_key and src.msg:
+        return f"{src.full_key}: {src.msg.splitlines()[0]}"
+    options = [o for o in getattr(exc, "options", None) or [] if not o.startswith("base_")]
+    parts = [ln.strip().rstrip(".") for ln in str(exc).splitlines() if ln.strip() and not ln.startswith("See https")]
+    line = ": ".join(parts[: 1 if options else 2]) or type(exc).__name__
+    if options:
+        line += f" (available: {', '.join(options)})"
+    elif line.startswith("Error parsing override"):
+        line += " (write key=value)"
+    return line
 
 
 def _require(ok: bool, key: str, rule: str, value: Any) -> None:
@@ -132,6 +149,8 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         _require(step is None or (len(step) == 2 and step[0] >= 0 and step[1] > 0), f"scenario.{key}",
                  "[time >= 0, value > 0] or null", step)  # fmt: skip
     _validate_offline_inputs(cfg)
+    _require(bool(cfg.cache_dir.strip()), "cache_dir", "a folder (empty would write into the working directory)",
+             cfg.cache_dir)  # fmt: skip
     _require(
         cfg.scenario.u_min < cfg.scenario.u_max,
         "scenario.u_min",
@@ -146,3 +165,6 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         _require(cfg.y_bound > 0, "y_bound", "> 0", cfg.y_bound)
         _require(cfg.settle_s is None or cfg.settle_s >= 0, "settle_s", ">= 0 (or null)", cfg.settle_s)
         _require(cfg.log.tb_every >= 1, "log.tb_every", ">= 1", cfg.log.tb_every)
+        _require(cfg.online.backend in ("python", "c"), "online.backend", "'python' or 'c'", cfg.online.backend)
+        _require(cfg.online.c_dtype in ("double", "float"), "online.c_dtype", "'double' or 'float'",
+                 cfg.online.c_dtype)  # fmt: skip

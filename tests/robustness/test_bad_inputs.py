@@ -1,0 +1,248 @@
+"""A hostile pass over every console script: each bad input is refused with exit code 2 and one line naming
+the key (or file, row, column) and what is allowed; no traceback, no result files."""
+
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+from test_cli import cli
+
+from narmax_ctrl import report
+from narmax_ctrl.records import load_records
+
+RESULTS = ("metrics.json", "trajectory.npz", "validation.json", "ts_analysis.json", "export.json", "*.pt", "*.c")
+
+
+def refused(p, message):
+    """Exit 2, the message on exactly one error line, no traceback."""
+    out = p.stdout + p.stderr
+    assert p.returncode == 2, out
+    assert "Traceback" not in out, out
+    assert len([ln for ln in out.splitlines() if message in ln]) == 1, out
+    assert len([ln for ln in out.splitlines() if "error" in ln.lower()]) <= 1, out
+
+
+def no_results(folder):
+    assert not [q for pattern in RESULTS for q in folder.rglob(pattern)], sorted(folder.rglob("*"))
+
+
+# composition errors (Hydra's several lines and exit 1 before; `=1` was a traceback)
+COMPOSITION = [
+    (["plant.Ts=fast"], "plant.Ts: Value 'fast' of type 'str' could not be converted to Float"),
+    (["plant=nosuch"], "Could not find 'plant/nosuch' (available: buck, tank)"),
+    (["experiment=nosuch"], "Could not find 'experiment/nosuch' (available: buck_measured, tank)"),
+    (["nosuchgroup=x"], "nosuchgroup: Key 'nosuchgroup' not in"),
+    (["seed=1e3"], "seed: Value '1000.0' of type 'float' could not be converted to Integer"),
+    (["plant.Ts"], "Error parsing override 'plant.Ts': missing EQUAL"),
+    (["=1"], "the override '=1' names no key"),
+    (["hydra.run.dir=${nosuch:x}"], "Unsupported interpolation type nosuch"),
+]
+
+
+OTHER_COMMANDS = [
+    ("train-offline", ["plant=nosuch"], "Could not find 'plant/nosuch' (available: buck, tank)"),
+    ("export-c", ["export.dtype=1e3", "export.nosuch=1"], "export.nosuch: Key 'nosuch' not in"),
+    ("ts-analysis", ["ts_grid=fast"], "ts_grid: Invalid value assigned: str is not a ListConfig"),
+    ("validate-model", ["data.Ts=fast"], "data.Ts: Value 'fast' of type 'str' could not be converted to Float"),
+    ("validate-model", ["=x"], "the override '=x' names no key"),
+]
+
+
+@pytest.mark.parametrize("args,message", COMPOSITION)
+def test_composition_errors_are_one_line(tmp_path, args, message):
+    run = tmp_path / "run"
+    p = cli("run-online", *args, *([] if "hydra.run.dir" in args[0] else [f"hydra.run.dir={run}"]), cwd=tmp_path)
+    refused(p, message)
+    assert not run.exists() and not (tmp_path / "outputs").exists()
+
+
+@pytest.mark.parametrize("command,args,message", OTHER_COMMANDS)
+def test_composition_errors_of_the_other_commands(tmp_path, command, args, message):
+    p = cli(command, *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    refused(p, message)
+    assert not (tmp_path / "run").exists()
+
+
+# -- compare / summarize ---------------------------------------------------------------------------------------
+def fake_run(folder, metrics=None, arrays=None):
+    """A finished run as compare reads it: metrics.json and trajectory.npz."""
+    folder.mkdir(parents=True)
+    m = {"case": "pi", "Ts": 1e-4, "duration_s": 0.01, "sum_abs_e": 1.5, "diverged": False} | (metrics or {})
+    (folder / "metrics.json").write_text(json.dumps(m))
+    t = np.arange(1, 101) * 1e-4
+    a = {"t": t, "r": np.ones_like(t), "y": np.full_like(t, 0.9), "u": np.zeros_like(t)} | (arrays or {})
+    np.savez(folder / "trajectory.npz", **a)
+    return folder
+
+
+# each folder is skipped with a warning that names what is wrong; the good run is still compared
+COMPARE_SKIPPED = [
+    ({"Ts": "fast"}, None, "metrics.json: Ts is 'fast', not a number > 0"),  # (a traceback)
+    ({"Ts": None}, None, "metrics.json: Ts is None"),  # (a traceback)
+    ({"case": 3}, None, "metrics.json: case is 3, not a name"),
+    ({"sum_abs_e": "big"}, None, "sum_abs_e is 'big', not a number"),  # (shown as if it were a result)
+    ({"sum_abs_e": True}, None, "sum_abs_e is True, not a number"),  # (ranked first, as 1)
+    (None, {"t": np.array(["a"] * 100)}, "array 't' is <U1"),  # (a traceback)
+    (None, {"r": np.zeros(5)}, "array 'r' is float64 of shape (5,)"),  # (a traceback)
+    (None, dict.fromkeys("tryu", np.zeros((10, 10))), "array 't' is float64 of shape (10, 10)"),
+    (None, dict.fromkeys("tryu", np.float64(1)), "of shape ()"),
+    (None, {"u": np.ones(100) + 1j}, "array 'u' is complex128"),
+]
+
+
+@pytest.mark.parametrize("metrics,arrays,message", COMPARE_SKIPPED)
+def test_compare_skips_a_run_that_is_not_one(tmp_path, caplog, metrics, arrays, message):
+    good = fake_run(tmp_path / "good")
+    bad = fake_run(tmp_path / "bad", metrics, arrays)
+    assert report.main([str(bad), str(good), "--out", str(tmp_path / "cmp")]) == 0
+    assert f"skipping {bad}: unreadable run (" in caplog.text and message in caplog.text
+    assert (tmp_path / "cmp" / "comparison.md").read_text().count("| pi Ts=0.0001 |") == 1
+
+
+def test_compare_skips_unreadable_files_of_a_run(tmp_path, caplog):
+    good = fake_run(tmp_path / "good")
+    text = fake_run(tmp_path / "text")
+    (text / "trajectory.npz").write_text("not a zip")  # (the message suggested allow_pickle)
+    binary = fake_run(tmp_path / "binary")
+    (binary / ".hydra").mkdir()
+    (binary / ".hydra" / "overrides.yaml").write_bytes(b"\xff\xfe\x00garbage")  # (a traceback)
+    assert report.main([str(tmp_path), "--out", str(tmp_path / "cmp")]) == 0
+    assert "skipping" in caplog.text and "trajectory.npz is not an .npz file" in caplog.text
+    assert f"skipping {binary}: unreadable run ('utf-8' codec" in caplog.text
+    assert (tmp_path / "cmp" / "comparison.md").read_text().count("| pi Ts=0.0001 |") == 1
+    assert good.is_dir()
+
+
+def test_compare_counts_a_run_given_twice_once(tmp_path, caplog):
+    good = fake_run(tmp_path / "good")
+    assert report.main([str(good), str(good / "."), str(tmp_path), "--out", str(tmp_path / "cmp")]) == 0
+    assert "given twice" in caplog.text  # (it was ranked twice)
+    assert (tmp_path / "cmp" / "comparison.md").read_text().count("| pi Ts=0.0001 |") == 1
+
+
+COMPARE_REFUSED = [
+    (["{tmp}/afile"], "afile is a file; give the run or multirun folder"),  # (it said "no finished runs")
+    ([""], "an empty folder name"),  # (it compared the working directory)
+    (["{tmp}/good", "--out="], "an empty folder name"),  # (it wrote into the working directory)
+    (["{tmp}/good", "--out", "{tmp}/afile"], "afile cannot be written: {tmp}/afile is a file"),  # (a traceback)
+    (["{tmp}/good", "--out", "{tmp}/afile/sub"], "cannot be written"),  # (a traceback)
+    (["{tmp}/nosuch"], "no such folder"),
+    (["{tmp}/empty"], "no finished runs"),
+]
+
+
+@pytest.mark.parametrize("args,message", COMPARE_REFUSED)
+def test_compare_argument_mistakes(tmp_path, args, message):
+    fake_run(tmp_path / "good")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "afile").write_text("x")
+    p = cli("compare", *[a.replace("{tmp}", str(tmp_path)) for a in args], cwd=tmp_path)
+    refused(p, message.replace("{tmp}", str(tmp_path)))
+    assert not list(tmp_path.rglob("comparison.*"))
+
+
+# -- measured records (validate-model, train-offline data.path) ----------------------------------------------------
+def _csv(header="t,u,y", sep=",", cell=None, n=120):
+    t = np.arange(n) * 1e-5
+    u = np.sin(np.arange(n) * 0.3)
+    rows = [sep.join([repr(float(a)), repr(float(b)), repr(float(b * 0.5 + 1))]) for a, b in zip(t, u, strict=True)]
+    if cell is not None:
+        rows[3] = cell
+    return header + "\n" + "\n".join(rows) + "\n"
+
+
+def _npz(path, **arrays):
+    n = 120
+    base = {"t": np.arange(n) * 1e-5, "u": np.sin(np.arange(n) * 0.3), "y": np.cos(np.arange(n) * 0.3)}
+    np.savez(path, **{k: v for k, v in (base | arrays).items() if v is not None})
+
+
+RECORDS = [  # (file, how it is written, extra overrides, message)
+    ("r.csv", lambda p: p.write_text(_csv(header="t,u,u,y")), [], "names column 'u' 2 times"),  # (first one taken)
+    ("r.csv", lambda p: p.write_text(_csv(sep=";", header="t;u;y")), [], "is one column: separate the columns with"),
+    ("r.csv", lambda p: p.write_text(_csv(cell="3e-05,1_000,2")), [], "row 4, column 'u': not a number ('1_000')"),
+    ("r.csv", lambda p: p.write_text(_csv()), ["data.columns.u=y"], "column 'y' is both u and y"),  # (accepted)
+    ("r.npz", lambda p: _npz(p), ["data.columns.t=u"], "array 'u' is both u and t"),
+    ("r.npz", lambda p: p.write_bytes(_npy(np.zeros(5))), [], "not a zip archive"),  # (a traceback: an .npy)
+    ("r.npz", lambda p: p.write_text("u,y\n1,2\n"), [], "not a zip archive"),  # (it suggested allow_pickle)
+    ("r.npz", lambda p: _zip(p, {"u.npy": b"raw", "y.npy": b"raw"}), [], "member 'u' is not a NumPy array"),
+    ("r.npz", lambda p: _npz(p, u=np.sin(np.arange(120)) + 1j), [], "array 'u': not numeric (dtype complex128)"),
+    ("r.npz", lambda p: _npz(p, u=np.array([{"a": 1}] * 120, dtype=object)), [], "Object arrays cannot be loaded"),
+]
+
+
+def _npy(a):
+    b = io.BytesIO()
+    np.save(b, a)
+    return b.getvalue()
+
+
+def _zip(path, members):
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    """A train-offline folder of a plant model identified from the shipped record (small budget)."""
+    root = tmp_path_factory.mktemp("model")
+    p = cli("train-offline", "experiment=buck_measured", "model.rlo.particles=2", "model.rlo.iterations=1",
+            "model.rlo.final_epochs=10", "progress=false", f"hydra.run.dir={root / 'off'}", cwd=root)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    return root / "off"
+
+
+@pytest.mark.parametrize("name,write,extra,message", RECORDS)
+def test_record_files_validate_model(tmp_path, model_dir, name, write, extra, message):
+    write(tmp_path / name)
+    run = tmp_path / "run"
+    p = cli("validate-model", f"offline_dir={model_dir}", f"data.path={tmp_path / name}", *extra,
+            f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
+    refused(p, message)
+    no_results(run)
+
+
+def test_a_byte_order_mark_is_not_part_of_the_header(tmp_path):
+    (tmp_path / "bom.csv").write_text(_csv(), encoding="utf-8-sig")  # (it said: no time column)
+    assert load_records(tmp_path / "bom.csv")[0].n_samples == 120
+
+
+# -- run-batch -------------------------------------------------------------------------------------------------
+TEN = ",".join(str(v) for v in range(1, 11))
+BATCH = [
+    (["case.alpha_X"], "'case.alpha_X': an override is key=value"),  # (it said "Error merging override case.alpha_X=")
+    (["=1"], "'=1': an override is key=value"),
+    (["case.alpha_X=0.1,0.2", "case.alpha_X=0.3"], "case.alpha_X is given twice"),  # (the last one won, silently)
+    (["+case.foo=1,2"], "+case.foo=1,2: adds a key the schema does not have"),  # (accepted: it trained and ran)
+    (["case.alpha_X=abc,0.2"], "case.alpha_X: Value 'abc' of type 'str' could not be converted to Float"),
+    (["nosuchgroup=x"], "nosuchgroup: Key 'nosuchgroup' not in 'RunOnlineConfig'"),
+    (["plant=nosuch"], "Could not find 'plant/nosuch' (available: buck, tank)"),
+    ([f"{k}={TEN}" for k in ("case.alpha_X", "case.alpha_Y", "case.alpha_C", "seed", "case.Ts", "duration")],
+     "the grid has 1e+06 combinations (10 x 10 x 10 x 10 x 10 x 10)"),  # (expanded and composed one by one)
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("args,message", BATCH)
+def test_run_batch_mistakes(tmp_path, args, message):
+    p = cli("run-batch", *args, "--out", str(tmp_path / "b"), cwd=tmp_path)
+    refused(p, message)
+    assert not (tmp_path / "b").exists() and not (tmp_path / "outputs").exists()
+
+
+# -- values the schema types but the run cannot use --------------------------------------------------------------
+VALUES = [
+    ("run-online", ["case=case3", "online.backend=c", "online.c_dtype=half"], "online.c_dtype must be 'double' or"),
+    ("train-offline", ["cache_dir="], "cache_dir must be a folder (empty would write into the working directory)"),
+    ("run-online", ["case=case3", "cache_dir= "], "cache_dir must be a folder"),
+]  # (c_dtype was refused only after training the offline stage; an empty cache_dir trained into the working folder)
+
+
+@pytest.mark.parametrize("command,args,message", VALUES)
+def test_values_refused_before_any_work(tmp_path, command, args, message):
+    run = tmp_path / "run"
+    p = cli(command, *args, f"hydra.run.dir={run}", cwd=tmp_path)
+    refused(p, message)
+    no_results(tmp_path)
