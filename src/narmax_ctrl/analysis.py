@@ -36,6 +36,7 @@ from .config import ConfigError, TsAnalysisConfig, normalize, validate
 from .controllers import DiscretePI
 from .offline import identification_data, model_metrics, narx_problem
 from .offline.cache import objects
+from .offline.stage import fit_polynomial
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)
@@ -135,6 +136,8 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     if not (cfg.excitation_s > 0 and cfg.ubsp_factor > 1):
         raise ConfigError(f"excitation_s must be > 0 and ubsp_factor > 1 (got {cfg.excitation_s}, {cfg.ubsp_factor})")
     artifacts.check_writable(out_dir)
+    if cfg.model.kind == "auto":  # the model is the product here: the polynomial (docs/results.md)
+        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, kind="polynomial"))
     rows = []
     for Ts in sorted(cfg.ts_grid):
         n = max(200, round(cfg.excitation_s / Ts))
@@ -147,7 +150,10 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         try:
             plant, reference, settings = objects(c)
             d = identification_data(plant, reference, settings, np.random.default_rng(c.seed))
-            res = rlo.train(narx_problem(settings, d), build.rlo_settings(c.model.rlo, c.seed, "model.rlo"))
+            if settings.model.kind == "polynomial":
+                res, d, _ = fit_polynomial(settings, d)
+            else:
+                res = rlo.train(narx_problem(settings, d), build.rlo_settings(c.model.rlo, c.seed, "model.rlo"))
             m = model_metrics(res.model, d.u, d.y, d.k[d.parts["test"]], d.Xs["test"])
             row |= {k: v for k, v in m.items() if not k.startswith("_")}
             row["mean_abs_emod_test"] = m["sum_abs_emod_test"] / d.k[d.parts["test"]].size

@@ -92,6 +92,16 @@ def test_sizes_out_of_reach_are_refused_before_allocation(tmp_path):
     p = cli("run-batch", "duration=1e5", "case.alpha_X=0.1,0.2", "--out", str(tmp_path / "b"), cwd=tmp_path)
     out = p.stdout + p.stderr
     assert p.returncode == 2 and "GiB of batch arrays" in out and "Traceback" not in out
+    for kind in ("network", "polynomial"):  # the record itself, before it is simulated
+        p = cli("train-offline", "excitation.n_samples=100000000000", f"model.kind={kind}",
+                f"hydra.run.dir={tmp_path / kind}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)  # fmt: skip
+        out = p.stdout + p.stderr
+        assert p.returncode == 2 and "excitation.n_samples" in out and "GiB of identification data" in out
+        assert "Traceback" not in out
+    p = cli("train-offline", "model.kind=polynomial", "model.poly.max_y_lag=400", "model.poly.degree=3",
+            f"hydra.run.dir={tmp_path / 'poly'}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)  # fmt: skip
+    out = p.stdout + p.stderr
+    assert p.returncode == 2 and "GiB of candidate matrices" in out and "Traceback" not in out
 
 
 @pytest.mark.slow

@@ -153,3 +153,8 @@ def select_scaled(u, y, S_y):
     lags = data.Lags((0, 1), (1, 2))
     X, Y, k = data.regressors(u, y, lags, 1.0, S_y)
     return structure.select(X, Y, k, split_parts(len(k), [0.6, 0.2, 0.2]), u, y, lags, cfg, 1.0, S_y)
+
+
+def test_candidate_count_without_building_them():
+    for n_in, degree in ((1, 1), (4, 2), (12, 2), (7, 3)):
+        assert structure.n_candidates(n_in, degree) == len(structure.candidates(n_in, degree))

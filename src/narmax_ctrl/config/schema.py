@@ -336,8 +336,9 @@ class ModelCfg:
 
     #: network: the paper's MLP on the lags below, trained by RLO; polynomial: terms and lags chosen
     #: from the data by forward selection (`poly`), coefficients by least squares; auto: polynomial
-    #: for a measured record (data.path: the model is the product), network for a stage that trains
-    #: the Case 3 controller (its inverse and the online loop do better with it, docs/results.md)
+    #: for a measured record (data.path) and in ts-analysis (the model is the product there), network
+    #: for a stage that trains the Case 3 controller (its inverse and the online loop do better with it,
+    #: docs/results.md)
     kind: str = "auto"
     poly: PolyCfg = field(default_factory=PolyCfg)
     u_lags: list[int] = field(default_factory=lambda: [0, 1, 3])

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .. import data, excitation
+from .. import data, excitation, limits
 from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..plants import Plant
 from ..records import Record
@@ -106,6 +106,11 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
 
     `s.model` must have its scalers resolved (`scales.model_scalers`)."""
     Ts, ex = plant.Ts, s.excitation
+    lags = model_lags(s.model)
+    # the record, its regressors (float64 and a float32 copy) and the split's tensors, before any is allocated
+    n_in = len(lags.u) + len(lags.y)
+    limits.check_memory(ex.n_samples * (4 * 8.0 + n_in * (8.0 + 2 * 4.0)), f"excitation.n_samples = {ex.n_samples}",
+                        "identification data", "Lower excitation.n_samples")  # fmt: skip
     r = reference_period(reference, Ts, ex.n_samples)
     u_needed = needed_inputs(plant, r)
     sc = scales.scales(plant, r, s.u_bounds)
@@ -124,7 +129,6 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     except data.DataCoverageError as exc:
         raise ConfigError(f"excitation: {exc}") from exc
     log.info("excitation %s in [%.3f, %.3f]: y in [%.2f, %.2f]", ex.kind, lo, hi, y.min(), y.max())
-    lags = model_lags(s.model)
     X, Y, k = data.regressors(u, y, lags, s.model.S_u, s.model.S_y)
     parts = split_parts(len(k), s.data.split)
     Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})

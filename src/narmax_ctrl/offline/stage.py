@@ -211,7 +211,7 @@ def fit_polynomial(s: OfflineSettings, d: IdentificationData) -> tuple[rlo.RLORe
     """`PolyNarx` by forward selection and (extended) least squares (`structure`); the data narrowed to
     the regressors of the lags it kept, and the selection's report. No swarm: no fitness history."""
     t0 = time.perf_counter()
-    n_cand = len(structure.candidates(d.X.shape[1], s.model.poly.degree))
+    n_cand = structure.n_candidates(d.X.shape[1], s.model.poly.degree)
     limits.check_memory(3 * 8.0 * (d.parts["train"].stop - d.parts["train"].start) * n_cand,
                         f"model.poly with {n_cand} candidate terms", "candidate matrices",
                         "Lower model.poly.degree, max_u_lag or max_y_lag")  # fmt: skip

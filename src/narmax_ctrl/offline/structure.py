@@ -20,6 +20,7 @@ The chosen model keeps only the lags its terms use.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from itertools import combinations_with_replacement
 
@@ -52,6 +53,11 @@ def check(cfg: PolyCfg) -> None:
 def candidates(n_in: int, degree: int) -> list[tuple[int, ...]]:
     """Every product of at most `degree` of `n_in` columns, the constant `()` first."""
     return [t for d in range(degree + 1) for t in combinations_with_replacement(range(n_in), d)]
+
+
+def n_candidates(n_in: int, degree: int) -> int:
+    """`len(candidates(n_in, degree))` without building them: products with repetition, `C(n + d - 1, d)`."""
+    return sum(math.comb(n_in + d - 1, d) for d in range(degree + 1))
 
 
 def frols(P: np.ndarray, y: np.ndarray, n_terms: int) -> tuple[list[int], list[float]]:
