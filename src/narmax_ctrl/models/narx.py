@@ -22,6 +22,16 @@ from torch import nn
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "sigmoid": nn.Sigmoid}
 
 
+def check_regressors(u_lags: Sequence[int], y_lags: Sequence[int], S_u: float, S_y: float) -> None:
+    """The regressor (28) a plant model of either kind is built on: lags and scalers in range."""
+    if not u_lags or min(u_lags) < 0 or len(set(u_lags)) != len(u_lags):
+        raise ValueError(f"u_lags must be distinct integers >= 0 (got {list(u_lags)})")
+    if not y_lags or min(y_lags) < 1 or len(set(y_lags)) != len(y_lags):
+        raise ValueError(f"y_lags must be distinct integers >= 1 (got {list(y_lags)})")
+    if not (S_u > 0 and S_y > 0):
+        raise ValueError(f"S_u and S_y must be > 0 (got {S_u}, {S_y})")
+
+
 class NarxPlant(nn.Module):
     """One-step NARX predictor `yhat_k = P(x_k)` (eq. 28)."""
 
@@ -35,14 +45,9 @@ class NarxPlant(nn.Module):
         activation: str = "tanh",
     ) -> None:
         super().__init__()
-        if not u_lags or min(u_lags) < 0 or len(set(u_lags)) != len(u_lags):
-            raise ValueError(f"u_lags must be distinct integers >= 0 (got {list(u_lags)})")
-        if not y_lags or min(y_lags) < 1 or len(set(y_lags)) != len(y_lags):
-            raise ValueError(f"y_lags must be distinct integers >= 1 (got {list(y_lags)})")
+        check_regressors(u_lags, y_lags, S_u, S_y)
         if hidden < 1:
             raise ValueError(f"hidden must be >= 1 (got {hidden})")
-        if not (S_u > 0 and S_y > 0):
-            raise ValueError(f"S_u and S_y must be > 0 (got {S_u}, {S_y})")
         if activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {tuple(ACTIVATIONS)} (got {activation!r})")
         self.u_lags, self.y_lags = tuple(int(i) for i in u_lags), tuple(int(j) for j in y_lags)

@@ -19,6 +19,8 @@ import scipy.signal
 import torch
 from torch import nn
 
+from .narx import check_regressors
+
 
 def term_index(terms: Sequence[Sequence[int]], n_in: int) -> np.ndarray:
     """`(T, D)` int array of the terms' regressor columns, padded with `-1` (no factor)."""
@@ -52,16 +54,11 @@ class PolyNarx(nn.Module):
         noise_lags: Sequence[int] = (),
     ) -> None:
         super().__init__()
-        if not u_lags or min(u_lags) < 0 or len(set(u_lags)) != len(u_lags):
-            raise ValueError(f"u_lags must be distinct integers >= 0 (got {list(u_lags)})")
-        if not y_lags or min(y_lags) < 1 or len(set(y_lags)) != len(y_lags):
-            raise ValueError(f"y_lags must be distinct integers >= 1 (got {list(y_lags)})")
+        check_regressors(u_lags, y_lags, S_u, S_y)
         if not terms:
             raise ValueError("terms must name at least one term")
         if noise_lags and (min(noise_lags) < 1 or len(set(noise_lags)) != len(noise_lags)):
             raise ValueError(f"noise_lags must be distinct integers >= 1 (got {list(noise_lags)})")
-        if not (S_u > 0 and S_y > 0):
-            raise ValueError(f"S_u and S_y must be > 0 (got {S_u}, {S_y})")
         self.u_lags, self.y_lags = tuple(int(i) for i in u_lags), tuple(int(j) for j in y_lags)
         self.S_u, self.S_y = float(S_u), float(S_y)
         self.terms = [sorted(int(i) for i in t) for t in terms]
