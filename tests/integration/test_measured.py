@@ -71,12 +71,16 @@ def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(train
      ("run-online", ["experiment=buck_measured"], "data.path identifies a plant model from a measured record"),
      ("ts-analysis", ["experiment=buck_measured"], "a measured record has one period"),
      ("validate-model", ["offline_dir={tmp}"], "data.path must name the record file"),
-     ("validate-model", ["offline_dir={tmp}", "data.path={bad}"], "no checkpoint at")],
+     ("validate-model", ["offline_dir={tmp}", "data.path={bad}"], "no checkpoint at"),
+     ("train-offline", ["data.path={short}"], "data: the test part has 11 rows, too few for the correlation tests"),
+     ("train-offline", ["data.path={short}", "model.kind=network"], "too few for the correlation tests")],
 )  # fmt: skip
 def test_measured_data_mistakes_are_one_line(tmp_path, command, args, message):
     bad = tmp_path / "bad.csv"
     bad.write_text("t,u,y\n" + "".join(f"{k * 1e-3},{'nan' if k == 2 else k % 7},{k % 5}\n" for k in range(80)))
-    fill = {"bad": bad, "tmp": tmp_path}
+    short = tmp_path / "short.csv"  # 60 samples: enough to read, a test part too short for the tests
+    short.write_text("t,u,y\n" + "".join(f"{k * 1e-3},{(k * 7) % 11},{(k * 3) % 5}\n" for k in range(60)))
+    fill = {"bad": bad, "tmp": tmp_path, "short": short}
     p = cli(command, *[a.format(**fill) for a in args], f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     out = p.stdout + p.stderr
     assert p.returncode == 2, out

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .. import data, excitation, limits
+from .. import data, excitation, limits, validation
 from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..plants import Plant
 from ..records import Record
@@ -56,6 +56,16 @@ def tensors(arrays: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
 def split_parts(n: int, fractions: list[float]) -> dict[str, slice]:
     """Train / validation / test slices of `n` rows, in time order."""
     return dict(zip(PARTS, data.split(n, fractions), strict=True))
+
+
+def check_test_part(parts: dict[str, slice]) -> None:
+    """The test part must be long enough for the correlation tests train-offline runs on it."""
+    n = parts["test"].stop - parts["test"].start
+    if n <= 2 * validation.DEFAULT_MAX_LAG:
+        raise ConfigError(
+            f"data: the test part has {n} rows, too few for the correlation tests (lags up to "
+            f"{validation.DEFAULT_MAX_LAG}): use a longer record or a larger test share of data.split"
+        )
 
 
 def reference_period(reference: Reference, Ts: float, n_samples: int) -> np.ndarray:
@@ -131,6 +141,7 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     log.info("excitation %s in [%.3f, %.3f]: y in [%.2f, %.2f]", ex.kind, lo, hi, y.min(), y.max())
     X, Y, k = data.regressors(u, y, lags, s.model.S_u, s.model.S_y)
     parts = split_parts(len(k), s.data.split)
+    check_test_part(parts)
     Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
     return IdentificationData(u, y, r, u_needed, (lo, hi), report, lags, X, Y, k, parts, Xs, Ys)
 
@@ -153,6 +164,7 @@ def record_data(records: Sequence[Record], s: OfflineSettings) -> Identification
         parts = split_parts(len(k), s.data.split)
     except ValueError as exc:
         raise ConfigError(f"data.split: {exc}") from exc
+    check_test_part(parts)
     Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
     return IdentificationData(u, y, np.empty(0), None, (float(u.min()), float(u.max())), None, lags, X, Y, k,
                               parts, Xs, Ys)  # fmt: skip
