@@ -86,18 +86,39 @@ def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, f
 
 #: recorded columns per reporting sample, an upper bound (t, r, y, u, u_raw, e, the states, the signals)
 TRAJECTORY_COLUMNS = 40
+#: bytes the loop keeps per controller step, an upper bound (its times and references, as arrays and lists)
+CONTROL_STEP_BYTES = 96
 #: plant steps above which a run is announced with its expected duration
 LONG_RUN_STEPS = 5_000_000
 
 
-def check_size(grid: closed_loop.TimeGrid) -> None:
-    """Refuse, before any work, a run whose trajectory cannot fit in memory; announce a long one."""
+def check_size(grid: closed_loop.TimeGrid, ts_key: str) -> None:
+    """Refuse, before any work, a run whose trajectory or per-step arrays (period `ts_key`) cannot fit in memory."""
     need = grid.n_report * TRAJECTORY_COLUMNS * 8.0
     what = f"duration = {grid.duration:g} s on a report_dt = {grid.report_dt:g} s grid is {grid.n_report:.3g} samples"
     limits.check_memory(need, what, "trajectory", "Shorten duration or coarsen report_dt")
+    steps = grid.duration / grid.Ts  # a float: a period of 1e-300 s would overflow an index
+    what = f"duration = {grid.duration:g} s at {ts_key} = {grid.Ts:g} s is {steps:.3g} controller steps"
+    limits.check_memory(steps * CONTROL_STEP_BYTES, what, "per-step arrays", f"Shorten duration or lengthen {ts_key}")
+
+
+def announce(grid: closed_loop.TimeGrid) -> None:
+    """A warning with the size of a long run."""
     steps = grid.duration / grid.sim_dt
     if steps > LONG_RUN_STEPS:
+        need = grid.n_report * TRAJECTORY_COLUMNS * 8.0
         log.warning("a long run: %.3g plant steps, %.3g GiB of trajectory", steps, need / 2**30)
+
+
+def sim_plant(cfg: RunOnlineConfig, grid: closed_loop.TimeGrid) -> Plant:
+    """The plant stepped every `grid.sim_dt`; a refused step names the key it comes from."""
+    try:
+        return build.plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
+    except ConfigError as exc:
+        key = "plant.Ts" if grid.sim_dt == cfg.plant.Ts else "case.Ts" if grid.sim_dt == grid.Ts else "report_dt"
+        if key == "plant.Ts" or not str(exc).startswith("plant.Ts"):
+            raise
+        raise ConfigError(f"{key} (the plant's step){str(exc).removeprefix('plant.Ts')}") from exc
 
 
 def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
@@ -109,12 +130,12 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         grid = closed_loop.TimeGrid(Ts, cfg.report_dt, cfg.duration)
     except ValueError as exc:
         raise ConfigError(f"report_dt: {exc}") from exc
-    check_size(grid)
+    check_size(grid, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
     reference = build.reference(cfg.scenario.reference)
     if isinstance(reference, Tabulated) and reference.t[-1] < cfg.duration:
         log.warning("scenario.reference: the table ends at %g s, before the end of the run (%g s); it is held at its "
                     "last value, %g", reference.t[-1], cfg.duration, reference.r[-1])  # fmt: skip
-    plant = build.plant(cfg.plant, grid.sim_dt, cfg.seed, cfg.scenario)
+    plant = sim_plant(cfg, grid)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
     check_sampling(Ts, reference, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
     whole = cfg.duration / cfg.report_dt
@@ -147,6 +168,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         cfg.report_dt,
         cfg.duration,
     )
+    announce(grid)
     traj = closed_loop.run(
         plant, controller, reference, grid, cfg.scenario.u_min, cfg.scenario.u_max, cfg.y_bound, cfg.log.progress
     )

@@ -237,6 +237,16 @@ VALUES = [
     ("run-online", ["case=case3", "online.backend=c", "online.c_dtype=half"], "online.c_dtype must be 'double' or"),
     ("train-offline", ["cache_dir="], "cache_dir must be a folder (empty would write into the working directory)"),
     ("run-online", ["case=case3", "cache_dir= "], "cache_dir must be a folder"),
+    # (an OverflowError when the delay history was allocated; 1e-12 s tried to allocate tens of GB)
+    ("run-online", ["case=pi", "plant.Ts=1e-300"], "duration = 1 s at plant.Ts = 1e-300 s is 1e+300 controller steps"),
+    ("run-online", ["case=pi", "plant.delay=false", "plant.Ts=1e-12"], "Shorten duration or lengthen plant.Ts"),
+    ("run-online", ["case=pi", "case.Ts=1e-300"], "Shorten duration or lengthen case.Ts"),
+    ("run-online", ["case=pi", "case.Ts=2e-8", "duration=1e-4"], "case.Ts (the plant's step) = 2e-08 s: the output"),
+    ("run-online", ["case=pi", "plant.history_dt=1e-8"], "plant.history_dt = 1e-08 s: the output history reaches"),
+    ("train-offline", ["plant.Ts=1e-300"], "plant.Ts = 1e-300 s: the output history reaches 0.18 s back"),
+    ("train-offline", ["plant.Ts=1e-12"], "at most 5,000,000 are allowed (Ts >= about 3.6e-08 s)"),
+    ("train-offline", ["plant=tank", "scenario=tank", "plant.Ts=1e-300"], "plant.Ts = 1e-300 s: the output history"),
+    ("run-online", ["experiment=tank", "case=pi", "plant.Ts=1e-12"], "duration = 900 s at plant.Ts = 1e-12 s"),
 ]  # (c_dtype was refused only after training the offline stage; an empty cache_dir trained into the working folder)
 
 

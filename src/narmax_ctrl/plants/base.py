@@ -41,6 +41,26 @@ def history_points(Ts: float, history_dt: float) -> int:
     return n
 
 
+#: a plant's output history may hold at most this many points (about 0.5 GB of Python floats for the buck)
+MAX_HISTORY_POINTS = 5_000_000
+
+
+def history_size(span: float, Ts: float, history_dt: float, n_sub: int) -> int:
+    """Points of a history that reaches `span` seconds back on the grid `Ts / n_sub`; refused above the cap.
+
+    The message names `Ts` when the grid is the period itself (`n_sub = 1`), else `history_dt`.
+    """
+    h = Ts / n_sub
+    n = span / h  # a float: 1e-300 s would overflow an index
+    if n > MAX_HISTORY_POINTS:
+        key, value = ("Ts", Ts) if n_sub == 1 else ("history_dt", history_dt)
+        raise ValueError(
+            f"{key} = {value:g} s: the output history reaches {span:.3g} s back, {n:.3g} points of {h:.3g} s; at "
+            f"most {MAX_HISTORY_POINTS:,} are allowed ({key} >= about {span / MAX_HISTORY_POINTS:.3g} s)"
+        )
+    return math.ceil(n)
+
+
 class Plant(ABC):
     """A sampled continuous-time process driven through a zero-order hold."""
 

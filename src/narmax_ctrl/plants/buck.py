@@ -35,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .base import Plant, history_points
-from .delay import DelayedOutput
+from .base import Plant, history_points, history_size
+from .delay import DelayedOutput, unrolled_terms
 
 INTEGRATORS = ("zoh", "solve_ivp")
 
@@ -156,6 +156,8 @@ class BuckConverter(Plant):
         # fine history grid: an integer number of points per period
         self.n_sub = history_points(self.Ts, history_dt)
         self.h = self.Ts / self.n_sub
+        # the unrolled chain reaches back at most n_terms * tau_max (refused before it is allocated)
+        history_size(unrolled_terms(self.zeta, delay_rtol) * 2.0 * self.p.tau0, self.Ts, history_dt, self.n_sub)
         self._hist = DelayedOutput(self.h, self.zeta, self.tau, tau_max=2.0 * self.p.tau0, rtol=delay_rtol)
         self._step = self._step_zoh if integrator == "zoh" else self._step_ivp
         self.reset()

@@ -20,6 +20,15 @@ import math
 from collections.abc import Callable
 
 
+def unrolled_terms(zeta: float, rtol: float) -> int:
+    """Terms of the unrolled sum after `w(t)` itself: the first `n` with `zeta^n < rtol`."""
+    if not 0.0 <= zeta < 1.0:
+        raise ValueError(f"zeta must lie in [0, 1) (got {zeta})")
+    if not 0.0 < rtol < 1.0:
+        raise ValueError(f"delay_rtol must lie in (0, 1) (got {rtol})")
+    return 0 if zeta == 0.0 else math.ceil(math.log(rtol) / math.log(zeta))
+
+
 class DelayedOutput:
     """Ring-buffered history of `w` on the grid `t_i = i h`, and the unrolled `v(t)`."""
 
@@ -33,15 +42,10 @@ class DelayedOutput:
     ) -> None:
         if not h > 0:
             raise ValueError(f"history step must be > 0 (got {h})")
-        if not 0.0 <= zeta < 1.0:
-            raise ValueError(f"zeta must lie in [0, 1) (got {zeta})")
-        if not 0.0 < rtol < 1.0:
-            raise ValueError(f"delay_rtol must lie in (0, 1) (got {rtol})")
         self.h = float(h)
         self.zeta = float(zeta)
         self._tau = tau
-        # terms after w(t) itself: zeta^n_terms < rtol
-        self.n_terms = 0 if zeta == 0.0 else math.ceil(math.log(rtol) / math.log(zeta))
+        self.n_terms = unrolled_terms(zeta, rtol)
         # the unrolled chain reaches back at most n_terms * tau_max
         self.size = math.ceil(self.n_terms * tau_max / self.h) + 4
         self._w = [0.0] * self.size

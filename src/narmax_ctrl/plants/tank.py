@@ -20,7 +20,7 @@ from collections import deque
 
 import numpy as np
 
-from .base import Plant, history_points
+from .base import Plant, history_points, history_size
 
 
 class HeatedTank(Plant):
@@ -50,6 +50,7 @@ class HeatedTank(Plant):
         self.noise_std, self.seed = float(noise_std), seed
         self.n_sub = history_points(self.Ts, history_dt)
         self.h = self.Ts / self.n_sub
+        self._size = history_size(self.delay, self.Ts, history_dt, self.n_sub) + 3
         self.reset()
 
     def heater(self, u: np.ndarray | float) -> np.ndarray | float:
@@ -76,7 +77,7 @@ class HeatedTank(Plant):
 
     def reset(self) -> float:
         self._k, self._T = 0, self.T_a
-        size = math.ceil(self.delay / self.h) + 3
+        size = self._size
         self._hist: deque[float] = deque([self.T_a] * size, maxlen=size)  # T every h, newest last
         self._rng = np.random.default_rng(self.seed)
         return self._measure(self.T_a)
