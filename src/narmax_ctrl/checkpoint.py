@@ -10,6 +10,7 @@ training metrics. Written atomically (temporary file + rename).
 from __future__ import annotations
 
 import pickle
+import re
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -50,17 +51,24 @@ def save(
     return _atomic(Path(path), lambda p: torch.save(payload, p))
 
 
+def _refusal(exc: Exception) -> str:
+    """What torch's weights-only unpickler refused, without its advice to load the file unsafely."""
+    found = re.search(r"WeightsUnpickler error: (.*?)(?: was not an allowed global|\. |\n|$)", str(exc))
+    return found.group(1) if found else type(exc).__name__
+
+
 def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_hash: str | None = None) -> dict:
     """Read and check a checkpoint; raises `CheckpointError` with what is wrong and where."""
     path = Path(path).expanduser().resolve()
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
+    if not zipfile.is_zipfile(path):  # `save` writes torch's zip format; anything else is not one of ours
+        raise CheckpointError(f"{path} is truncated or not a checkpoint (not a zip archive)")
     try:
         ck = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
         raise CheckpointError(
-            f"{path} holds objects other than tensors and plain data and was refused (weights_only loading): "
-            f"{str(exc).splitlines()[0]}"
+            f"{path} holds objects other than tensors and plain data and was refused: {_refusal(exc)}"
         ) from exc
     except (RuntimeError, EOFError, zipfile.BadZipFile, OSError) as exc:
         raise CheckpointError(f"{path} is truncated or not a checkpoint: {str(exc).splitlines()[0]}") from exc

@@ -71,8 +71,17 @@ def test_code_in_a_pickle_is_refused(tmp_path, trained):
     with open(bad / "plant_model.pt", "wb") as f:
         pickle.dump({"format_version": 1, "x": Evil()}, f)
     p = run_with(tmp_path, bad)
-    refused(p, "was refused")
+    refused(p, "plant_model.pt is truncated or not a checkpoint (not a zip archive)")
     assert "this must never run" not in p.stdout
+
+
+def test_garbage_is_not_a_checkpoint(tmp_path, trained):
+    bad = tmp_path / "garbage"
+    shutil.copytree(trained, bad)
+    (bad / "plant_model.pt").write_bytes(bytes(range(256)) * 16)
+    p = run_with(tmp_path, bad)  # (it said "holds objects other than tensors" and repeated torch's advice)
+    refused(p, "plant_model.pt is truncated or not a checkpoint (not a zip archive)")
+    assert "weights_only" not in p.stdout + p.stderr
 
 
 # -- checked whole before use (weights, metrics, partial stages) ------------------------------------------

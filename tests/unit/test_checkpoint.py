@@ -58,5 +58,19 @@ def test_a_pickle_that_runs_code_is_refused(tmp_path):
     path = tmp_path / "evil.pt"
     with open(path, "wb") as f:
         pickle.dump({"format_version": 1, "payload": Evil()}, f)
-    with pytest.warns(UserWarning, match="pickle protocol"), pytest.raises(CheckpointError, match="was refused"):
+    with pytest.raises(CheckpointError, match=r"not a checkpoint \(not a zip archive\)"):  # never unpickled
+        checkpoint.load(path, "plant_model")
+    torch.save({"format_version": 1, "payload": Evil()}, path)  # the same in torch's zip format
+    with pytest.raises(CheckpointError, match="was refused: Unsupported global: GLOBAL print") as info:
+        checkpoint.load(path, "plant_model")
+    assert "weights_only" not in str(info.value)  # (torch's advice to load it unsafely was repeated)
+
+
+@pytest.mark.parametrize("data", [b"", b"hello\n", bytes(range(256)) * 16])
+def test_a_file_that_is_not_a_zip_archive(tmp_path, data):
+    path = tmp_path / "plant_model.pt"
+    path.write_bytes(data)  # (random bytes: "holds objects other than tensors" and torch's weights_only advice)
+    with pytest.raises(
+        CheckpointError, match=r"plant_model\.pt is truncated or not a checkpoint \(not a zip archive\)"
+    ):
         checkpoint.load(path, "plant_model")
