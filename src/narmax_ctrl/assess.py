@@ -30,15 +30,28 @@ def load_model(folder: Path) -> PlantModel:
     return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double()
 
 
+def offline_folder(value: str) -> Path:
+    """`offline_dir` as a folder; refused when empty (the working directory) or a file."""
+    if not value.strip():
+        raise ConfigError("offline_dir must name a train-offline run folder, the one with plant_model.pt "
+                          "(empty would look in the working directory)")  # fmt: skip
+    folder = Path(value).expanduser()
+    if folder.is_file():
+        raise ConfigError(f"offline_dir must be a train-offline run folder, the one with plant_model.pt "
+                          f"({folder} is a file)")  # fmt: skip
+    return folder
+
+
 def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
     """Validate the model of `cfg.offline_dir` on the records of `cfg.data`; the report (also written)."""
     validate_data(cfg.data)
+    folder = offline_folder(cfg.offline_dir)
     if not cfg.data.path:
         raise ConfigError("data.path must name the record file to validate on (CSV or NPZ)")
     if cfg.max_lag < 1:
         raise ConfigError(f"max_lag must be >= 1 (got {cfg.max_lag})")
     artifacts.check_writable(out_dir)
-    model = load_model(Path(cfg.offline_dir))
+    model = load_model(folder)
     records = measured_records(cfg.data)
     lags = data.Lags(model.u_lags, model.y_lags)
     u, y, one, free = [], [], [], []

@@ -256,3 +256,21 @@ def test_values_refused_before_any_work(tmp_path, command, args, message):
     p = cli(command, *args, f"hydra.run.dir={run}", cwd=tmp_path)
     refused(p, message)
     no_results(tmp_path)
+
+
+# -- validate-model offline_dir (empty looked in the working directory; a file gave "no checkpoint at file/...") --
+OFFLINE_DIR = [
+    ("", "offline_dir must name a train-offline run folder, the one with plant_model.pt (empty would look in"),
+    (" ", "offline_dir must name a train-offline run folder"),
+    ("{tmp}/afile", "offline_dir must be a train-offline run folder, the one with plant_model.pt ({tmp}/afile is a"),
+]
+
+
+@pytest.mark.parametrize("value,message", OFFLINE_DIR)
+def test_validate_model_offline_dir(tmp_path, value, message):
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "plant_model.pt").write_text("x")  # what an empty offline_dir would have read
+    p = cli("validate-model", f"offline_dir={value.replace('{tmp}', str(tmp_path))}", f"data.path={tmp_path / 'afile'}",
+            f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+    refused(p, message.replace("{tmp}", str(tmp_path)))
+    no_results(tmp_path / "run")
