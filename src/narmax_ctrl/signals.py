@@ -65,7 +65,7 @@ class Tabulated(Reference):
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Tabulated:
-        """Two columns `t, r` (a header line is allowed), comma or whitespace separated."""
+        """Exactly two columns `t, r` (a header line is allowed), comma or whitespace separated."""
         path = Path(path).expanduser().resolve()
         if not path.is_file():
             raise FileNotFoundError(f"reference file not found: {path}")
@@ -77,8 +77,8 @@ class Tabulated(Reference):
             )
         delimiter = "," if "," in text[skip] else None
         data = np.loadtxt(path, delimiter=delimiter, skiprows=skip, ndmin=2)
-        if data.shape[1] < 2:
-            raise ValueError(f"reference file {path} needs two columns (t, r)")
+        if data.shape[1] != 2:  # a third column would be ignored silently
+            raise ValueError(f"reference file {path} has {data.shape[1]} column(s); it takes exactly two, t and r")
         return cls(data[:, 0], data[:, 1])
 
     def __call__(self, t: np.ndarray) -> np.ndarray:

@@ -274,3 +274,20 @@ def test_validate_model_offline_dir(tmp_path, value, message):
             f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
     refused(p, message.replace("{tmp}", str(tmp_path)))
     no_results(tmp_path / "run")
+
+
+# -- scenario.reference.file (a third column was ignored silently) ------------------------------------------------
+REFERENCE_FILES = [
+    ("t,r,extra\n0,1,5\n1,2,6\n", "r.csv has 3 column(s); it takes exactly two, t and r"),
+    ("0 1 5\n1 2 6\n", "r.csv has 3 column(s); it takes exactly two, t and r"),
+    ("t\n0\n1\n", "r.csv has 1 column(s); it takes exactly two, t and r"),
+]
+
+
+@pytest.mark.parametrize("text,message", REFERENCE_FILES)
+def test_reference_file_columns(tmp_path, text, message):
+    (tmp_path / "r.csv").write_text(text)
+    p = cli("run-online", "case=pi", "scenario.reference.kind=file", f"scenario.reference.file={tmp_path / 'r.csv'}",
+            f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+    refused(p, "scenario.reference: reference file " + str(tmp_path) + "/" + message)
+    no_results(tmp_path / "run")

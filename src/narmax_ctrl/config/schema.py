@@ -107,7 +107,7 @@ class ReferenceCfg:
     step_time: float = 0.0
     table_t: list[float] = field(default_factory=list)
     table_r: list[float] = field(default_factory=list)
-    file: str | None = None  # CSV with columns t, r
+    file: str | None = None  # CSV with exactly two columns t, r (a header line allowed; more columns are refused)
 
 
 @dataclass
