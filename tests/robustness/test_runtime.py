@@ -58,6 +58,24 @@ def test_sigterm_in_run_online_is_ctrl_c_with_exit_143(tmp_path):
     assert "SIGTERM" in out and np.load(run / "trajectory.npz")["t"].size == 300_000
 
 
+def test_sigterm_in_validate_model(tmp_path):
+    """SIGTERM while the model is simulated on a long record: a log line, exit 143, no half-written report."""
+    off = tmp_path / "off"
+    p = cli("train-offline", "experiment=buck_measured", "model.rlo.particles=2", "model.rlo.iterations=1",
+            "model.rlo.final_epochs=10", "progress=false", f"hydra.run.dir={off}", cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    n = 400_000  # about 10 s of one-step and free-run simulation after the record is loaded
+    k = np.arange(n)
+    record = np.c_[k * 1e-5, 2 + 0.3 * np.sign(np.sin(k * 0.01)), 14 + np.sin(k * 0.01)]
+    np.savetxt(tmp_path / "long.csv", record, delimiter=",", header="sampling_time,input,y", comments="", fmt="%.8g")
+    run = tmp_path / "run"
+    args = ["validate-model", f"offline_dir={off}", f"data.path={tmp_path / 'long.csv'}", f"hydra.run.dir={run}"]
+    p, out = interrupt(args, tmp_path, "loaded 1 record(s)", sig=signal.SIGTERM)
+    assert p.returncode == 143, out
+    assert f"terminated (SIGTERM): validate-model interrupted ({run})" in out and "Traceback" not in out, out
+    assert not (run / "validation.json").exists() and not list(run.glob("figures/*.png"))
+
+
 def test_sigterm_in_train_offline(tmp_path):
     run, cache = tmp_path / "run", tmp_path / "cache"
     p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"cache_dir={cache}"], tmp_path, "RLO with",
