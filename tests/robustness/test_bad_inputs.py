@@ -247,6 +247,8 @@ VALUES = [
     ("train-offline", ["plant.Ts=1e-12"], "at most 5,000,000 are allowed (Ts >= about 3.6e-08 s)"),
     ("train-offline", ["plant=tank", "scenario=tank", "plant.Ts=1e-300"], "plant.Ts = 1e-300 s: the output history"),
     ("run-online", ["experiment=tank", "case=pi", "plant.Ts=1e-12"], "duration = 900 s at plant.Ts = 1e-12 s"),
+    ("run-online", ["case=pi", "duration=0.5", "settle_s=1"], "settle_s must be < duration = 0.5 s (the metrics"),
+    ("run-online", ["case=pi", "duration=0.5", "settle_s=0.5"], "settle_s must be < duration = 0.5 s"),  # (n/a)
 ]  # (c_dtype was refused only after training the offline stage; an empty cache_dir trained into the working folder)
 
 

@@ -164,6 +164,8 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         _require(cfg.report_dt > 0, "report_dt", "> 0", cfg.report_dt)
         _require(cfg.y_bound > 0, "y_bound", "> 0", cfg.y_bound)
         _require(cfg.settle_s is None or cfg.settle_s >= 0, "settle_s", ">= 0 (or null)", cfg.settle_s)
+        _require(cfg.settle_s is None or cfg.settle_s < cfg.duration, "settle_s",
+                 f"< duration = {cfg.duration:g} s (the metrics are taken after settle_s)", cfg.settle_s)  # fmt: skip
         _require(cfg.log.tb_every >= 1, "log.tb_every", ">= 1", cfg.log.tb_every)
         _require(cfg.online.backend in ("python", "c"), "online.backend", "'python' or 'c'", cfg.online.backend)
         _require(cfg.online.c_dtype in ("double", "float"), "online.c_dtype", "'double' or 'float'",

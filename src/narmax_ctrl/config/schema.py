@@ -418,7 +418,7 @@ class RunOnlineConfig:
     seed: int = 0
     #: |y| beyond this counts as divergence [V]
     y_bound: float = 500.0
-    #: metrics skip the first reference period; None: the reference's own period (0 if aperiodic)
+    #: metrics skip the first settle_s seconds (below duration); None: the reference's own period (0 if aperiodic)
     settle_s: float | None = None
     log: LogCfg = field(default_factory=LogCfg)
 
