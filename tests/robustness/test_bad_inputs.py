@@ -237,6 +237,18 @@ VALUES = [
     ("run-online", ["case=case3", "online.backend=c", "online.c_dtype=half"], "online.c_dtype must be 'double' or"),
     ("train-offline", ["cache_dir="], "cache_dir must be a folder (empty would write into the working directory)"),
     ("run-online", ["case=case3", "cache_dir= "], "cache_dir must be a folder"),
+    # (an OverflowError when the delay history was allocated; 1e-12 s tried to allocate tens of GB)
+    ("run-online", ["case=pi", "plant.Ts=1e-300"], "duration = 1 s at plant.Ts = 1e-300 s is 1e+300 controller steps"),
+    ("run-online", ["case=pi", "plant.delay=false", "plant.Ts=1e-12"], "Shorten duration or lengthen plant.Ts"),
+    ("run-online", ["case=pi", "case.Ts=1e-300"], "Shorten duration or lengthen case.Ts"),
+    ("run-online", ["case=pi", "case.Ts=2e-8", "duration=1e-4"], "case.Ts (the plant's step) = 2e-08 s: the output"),
+    ("run-online", ["case=pi", "plant.history_dt=1e-8"], "plant.history_dt = 1e-08 s: the output history reaches"),
+    ("train-offline", ["plant.Ts=1e-300"], "plant.Ts = 1e-300 s: the output history reaches 0.18 s back"),
+    ("train-offline", ["plant.Ts=1e-12"], "at most 5,000,000 are allowed (Ts >= about 3.6e-08 s)"),
+    ("train-offline", ["plant=tank", "scenario=tank", "plant.Ts=1e-300"], "plant.Ts = 1e-300 s: the output history"),
+    ("run-online", ["experiment=tank", "case=pi", "plant.Ts=1e-12"], "duration = 900 s at plant.Ts = 1e-12 s"),
+    ("run-online", ["case=pi", "duration=0.5", "settle_s=1"], "settle_s must be < duration = 0.5 s (the metrics"),
+    ("run-online", ["case=pi", "duration=0.5", "settle_s=0.5"], "settle_s must be < duration = 0.5 s"),  # (n/a)
 ]  # (c_dtype was refused only after training the offline stage; an empty cache_dir trained into the working folder)
 
 
@@ -246,3 +258,38 @@ def test_values_refused_before_any_work(tmp_path, command, args, message):
     p = cli(command, *args, f"hydra.run.dir={run}", cwd=tmp_path)
     refused(p, message)
     no_results(tmp_path)
+
+
+# -- validate-model offline_dir (empty looked in the working directory; a file gave "no checkpoint at file/...") --
+OFFLINE_DIR = [
+    ("", "offline_dir must name a train-offline run folder, the one with plant_model.pt (empty would look in"),
+    (" ", "offline_dir must name a train-offline run folder"),
+    ("{tmp}/afile", "offline_dir must be a train-offline run folder, the one with plant_model.pt ({tmp}/afile is a"),
+]
+
+
+@pytest.mark.parametrize("value,message", OFFLINE_DIR)
+def test_validate_model_offline_dir(tmp_path, value, message):
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "plant_model.pt").write_text("x")  # what an empty offline_dir would have read
+    p = cli("validate-model", f"offline_dir={value.replace('{tmp}', str(tmp_path))}", f"data.path={tmp_path / 'afile'}",
+            f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+    refused(p, message.replace("{tmp}", str(tmp_path)))
+    no_results(tmp_path / "run")
+
+
+# -- scenario.reference.file (a third column was ignored silently) ------------------------------------------------
+REFERENCE_FILES = [
+    ("t,r,extra\n0,1,5\n1,2,6\n", "r.csv has 3 column(s); it takes exactly two, t and r"),
+    ("0 1 5\n1 2 6\n", "r.csv has 3 column(s); it takes exactly two, t and r"),
+    ("t\n0\n1\n", "r.csv has 1 column(s); it takes exactly two, t and r"),
+]
+
+
+@pytest.mark.parametrize("text,message", REFERENCE_FILES)
+def test_reference_file_columns(tmp_path, text, message):
+    (tmp_path / "r.csv").write_text(text)
+    p = cli("run-online", "case=pi", "scenario.reference.kind=file", f"scenario.reference.file={tmp_path / 'r.csv'}",
+            f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+    refused(p, "scenario.reference: reference file " + str(tmp_path) + "/" + message)
+    no_results(tmp_path / "run")

@@ -107,7 +107,7 @@ class ReferenceCfg:
     step_time: float = 0.0
     table_t: list[float] = field(default_factory=list)
     table_r: list[float] = field(default_factory=list)
-    file: str | None = None  # CSV with columns t, r
+    file: str | None = None  # CSV with exactly two columns t, r (a header line allowed; more columns are refused)
 
 
 @dataclass
@@ -419,7 +419,7 @@ class RunOnlineConfig:
     seed: int = 0
     #: |y| beyond this counts as divergence [V]
     y_bound: float = 500.0
-    #: metrics skip the first reference period; None: the reference's own period (0 if aperiodic)
+    #: metrics skip the first settle_s seconds (below duration); None: the reference's own period (0 if aperiodic)
     settle_s: float | None = None
     log: LogCfg = field(default_factory=LogCfg)
 
