@@ -83,15 +83,20 @@ def test_double_matches_the_python_loop_in_closed_loop(tmp_path, case3):
 def test_every_option_matches_step_by_step(tmp_path, case3, settings):
     """Lock-step on one plant: both steps see the same (r_k, y_{k-1}); u_k within 1e-9 over 1,000 steps."""
     kw = settings if isinstance(settings, dict) else settings.__dict__
-    py, c = case3(**kw), export_c.CStep(case3(**kw), "double", build_dir=tmp_path)
+    assert lockstep(case3(**kw), export_c.CStep(case3(**kw), "double", build_dir=tmp_path), 1000) < 1e-9
+
+
+def lockstep(py, c, steps: int) -> float:
+    """The largest |u_py - u_c| when the Python and C steps see the same (r_k, y_{k-1}) of one buck
+    converter driven by the Python step."""
     plant, ref = BuckConverter(Ts), Sine()
     y, worst = plant.reset(), 0.0
-    for k in range(1000):
+    for k in range(steps):
         obs = Observation(k, k * Ts, float(ref(np.array([(k + 1) * Ts]))[0]), 0.0, y, plant.state, 0.0)
         u_py, u_c = py.step(obs), c.step(obs)
         worst = max(worst, abs(u_py - u_c))
         y = plant.step(u_py)
-    assert worst < 1e-9
+    return worst
 
 
 def test_double_matches_on_the_same_inputs(tmp_path, case3):

@@ -4,17 +4,16 @@ free run and one-step predictor, its closed-form Jacobians, checkpoints and the 
 import numpy as np
 import pytest
 import torch
+from test_export_c import lockstep
 
 from narmax_ctrl import checkpoint, data, export_c
 from narmax_ctrl.config import PolyCfg
-from narmax_ctrl.controllers import Observation
 from narmax_ctrl.models import FuzzyController, PolyNarx, one_step
 from narmax_ctrl.offline import structure
 from narmax_ctrl.offline.identification import split_parts
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
 from narmax_ctrl.online.jacobians import PolyJacobian
 from narmax_ctrl.plants import BuckConverter
-from narmax_ctrl.signals import Sine
 
 
 def simulate(n: int, rng: np.random.Generator, noise: float = 0.0, ma: float = 0.0) -> tuple[np.ndarray, ...]:
@@ -137,15 +136,7 @@ def test_c_step_of_a_polynomial_model_matches_python(tmp_path):
     def make():
         return AdaptivePredictive(Ts, model, ctrl, Case3Settings(**settings), (-1.0, 1.0), 0.01, 10.0)
 
-    py, c = make(), export_c.CStep(make(), "double", build_dir=tmp_path)
-    plant, ref = BuckConverter(Ts), Sine()
-    yk, worst = plant.reset(), 0.0
-    for k in range(500):
-        obs = Observation(k, k * Ts, float(ref(np.array([(k + 1) * Ts]))[0]), 0.0, yk, plant.state, 0.0)
-        u_py, u_c = py.step(obs), c.step(obs)
-        worst = max(worst, abs(u_py - u_c))
-        yk = plant.step(u_py)
-    assert worst < 1e-9
+    assert lockstep(make(), export_c.CStep(make(), "double", build_dir=tmp_path), 500) < 1e-9
 
 
 def select_scaled(u, y, S_y):
