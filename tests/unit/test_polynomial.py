@@ -149,3 +149,10 @@ def select_scaled(u, y, S_y):
 def test_candidate_count_without_building_them():
     for n_in, degree in ((1, 1), (4, 2), (12, 2), (7, 3)):
         assert structure.n_candidates(n_in, degree) == len(structure.candidates(n_in, degree))
+
+
+def test_noise_columns_stop_at_record_breaks():
+    k = np.array([3, 4, 5, 9, 10, 11])  # two records: samples 3-5 and 9-11
+    e = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    np.testing.assert_array_equal(structure.noise_columns(e, k, [1, 2]),
+                                  [[0, 0], [1, 0], [2, 1], [0, 0], [4, 0], [5, 4]])  # fmt: skip

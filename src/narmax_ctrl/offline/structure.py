@@ -84,12 +84,13 @@ def frols(P: np.ndarray, y: np.ndarray, n_terms: int) -> tuple[list[int], list[f
 
 
 def noise_columns(e: np.ndarray, k: np.ndarray, noise_lags: Sequence[int]) -> np.ndarray:
-    """`(rows, n_noise)` past residuals `e_{k-j}` of each row, zero where the lag crosses a record break."""
-    pos = {int(kk): r for r, kk in enumerate(k)}
+    """`(rows, n_noise)` past residuals `e_{k-j}` of each row (`k` ascending), zero where the lag
+    crosses a record break (no row holds sample `k - j`)."""
     E = np.zeros((len(k), len(noise_lags)))
     for c, j in enumerate(noise_lags):
-        src = np.array([pos.get(int(kk) - j, -1) for kk in k])
-        E[src >= 0, c] = e[src[src >= 0]]
+        src = np.minimum(np.searchsorted(k, k - j), len(k) - 1)
+        ok = k[src] == k - j
+        E[ok, c] = e[src[ok]]
     return E
 
 
