@@ -16,8 +16,12 @@ from ..models.narx import simulate_parallel
 def segments(k: np.ndarray, m: int) -> list[tuple[int, int]]:
     """The contiguous runs of the sample indices `k` as `(first sample, end)` windows with `m` leading
     samples: a free run restarts from measured outputs where `k` jumps (a break between two records)."""
-    cuts = np.flatnonzero(np.diff(k) != 1) + 1
-    return [(int(run[0]) - m, int(run[-1]) + 1) for run in np.split(k, cuts) if run.size]
+    return [(int(k[r[0]]) - m, int(k[r[-1]]) + 1) for r in runs(k) if r.size]
+
+
+def runs(k: np.ndarray) -> list[np.ndarray]:
+    """The positions in `k` of each contiguous run of sample indices (a new run where `k` jumps)."""
+    return np.split(np.arange(len(k)), np.flatnonzero(np.diff(k) != 1) + 1)
 
 
 def free_run_rows(model: Any, u: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
@@ -29,8 +33,7 @@ def free_run_rows(model: Any, u: np.ndarray, y: np.ndarray, k: np.ndarray) -> np
 def one_step_rows(model: PlantModel, X: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
     """One-step predictions (28) over the rows `k` (`X` their regressors), one run per contiguous
     segment (a noise model's residuals restart at a break); aligned with `y[k]`."""
-    cuts = np.flatnonzero(np.diff(k) != 1) + 1
-    return np.concatenate([models.one_step(model, X[r], y[k[r]]) for r in np.split(np.arange(len(k)), cuts)])
+    return np.concatenate([models.one_step(model, X[r], y[k[r]]) for r in runs(k)])
 
 
 def model_metrics(model: PlantModel, u: np.ndarray, y: np.ndarray, k_test: np.ndarray, X_test: torch.Tensor,
