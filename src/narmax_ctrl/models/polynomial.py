@@ -64,6 +64,7 @@ class PolyNarx(nn.Module):
         self.terms = [sorted(int(i) for i in t) for t in terms]
         self.noise_lags = tuple(int(j) for j in noise_lags)
         self.index = term_index(self.terms, len(self.u_lags) + len(self.y_lags))
+        self.register_buffer("_index_t", torch.as_tensor(self.index), persistent=False)  # forward's gather
         self.theta = nn.Parameter(torch.zeros(len(self.terms), dtype=torch.float64))
         self.register_buffer("noise", torch.zeros(len(self.noise_lags), dtype=torch.float64))
 
@@ -88,7 +89,7 @@ class PolyNarx(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """`(..., n_in)` scaled regressors -> `(...)` process-part predictions `y_k` in plant units."""
         xp = torch.cat([x, torch.ones_like(x[..., :1])], -1)
-        phi = xp[..., torch.as_tensor(self.index)].prod(-1)
+        phi = xp[..., self._index_t].prod(-1)
         return (phi @ self.theta.to(x.dtype)) / self.S_y
 
     def one_step(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
