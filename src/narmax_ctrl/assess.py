@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from . import artifacts, checkpoint, data, models, plots, validation
-from .config import ConfigError, ValidateModelConfig, validate_data
+from .config import ConfigError, ValidateModelConfig, offline_folder, validate_data
 from .models import PlantModel
 from .offline.cache import measured_records
 from .offline.stage import PLANT_MODEL
@@ -28,18 +28,6 @@ def load_model(folder: Path) -> PlantModel:
     path = Path(folder).expanduser() / f"{PLANT_MODEL}.pt"
     ck = checkpoint.load(path, PLANT_MODEL)
     return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double()
-
-
-def offline_folder(value: str) -> Path:
-    """`offline_dir` as a folder; refused when empty (the working directory) or a file."""
-    if not value.strip():
-        raise ConfigError("offline_dir must name a train-offline run folder, the one with plant_model.pt "
-                          "(empty would look in the working directory)")  # fmt: skip
-    folder = Path(value).expanduser()
-    if folder.is_file():
-        raise ConfigError(f"offline_dir must be a train-offline run folder, the one with plant_model.pt "
-                          f"({folder} is a file)")  # fmt: skip
-    return folder
 
 
 def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
@@ -58,7 +46,7 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
     for rec in records:
         if len(rec.u) <= lags.max_lag + cfg.max_lag:
             raise ConfigError(f"data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
-                              f"lags ({lags.max_lag}) and the correlation tests ({cfg.max_lag})")  # fmt: skip
+                              f"lags ({lags.max_lag}) and the correlation tests (max_lag = {cfg.max_lag})")  # fmt: skip
         X, _, k = data.regressors(rec.u, rec.y, lags, model.S_u, model.S_y)
         one.append(models.one_step(model, X, rec.y[k]))
         free.append(model.free_run(rec.u, rec.y[: lags.max_lag])[lags.max_lag :])

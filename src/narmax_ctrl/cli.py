@@ -28,7 +28,7 @@ from omegaconf.errors import OmegaConfBaseException
 from . import analysis, assess, experiment, offline
 from .artifacts import REFUSED, check_creatable
 from .checkpoint import CheckpointError
-from .config import ConfigError, composition_message, register_configs
+from .config import ConfigError, composition_message, given_unused, register_configs, unused_keys
 
 log = logging.getLogger("narmax_ctrl")
 
@@ -98,6 +98,13 @@ def _to_object(cfg: DictConfig):
     return c
 
 
+def _warn_unused(c: Any) -> None:
+    """A warning for each key given on the command line that this command, so configured, does not read."""
+    command = HydraConfig.get().job.name.replace("_", "-")
+    for key, why in given_unused(list(HydraConfig.get().overrides.task), unused_keys(c)):
+        log.warning("%s is not used by %s here (%s); it is ignored", key, command, why)
+
+
 def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> tuple[Path, Any]:
     """Type-check the config, run `fn(config, out_dir)`, turn user mistakes and Ctrl-C into a line and an exit."""
     out = Path(HydraConfig.get().runtime.output_dir)
@@ -106,7 +113,9 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return out, fn(_to_object(cfg), out)
+        c = _to_object(cfg)
+        _warn_unused(c)
+        return out, fn(c, out)
     except (ConfigError, CheckpointError, OSError) as exc:  # OSError: a full disk, a folder that cannot be written
         log.error("%s", exc)
         # noted in the folder, so that an older run's results there are not taken for this one's (compare

@@ -4,7 +4,18 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
 from ..records import dataset_path
-from .checks import MAX_SEED, ConfigError, composition_message, normalize, resolve, validate, validate_data
+from .checks import (
+    MAX_SEED,
+    ConfigError,
+    composition_message,
+    given_unused,
+    normalize,
+    offline_folder,
+    resolve,
+    unused_keys,
+    validate,
+    validate_data,
+)
 from .schema import (
     RESERVED,
     BuckCfg,
@@ -74,9 +85,12 @@ __all__ = [
     "TsAnalysisConfig",
     "ValidateModelConfig",
     "composition_message",
+    "given_unused",
     "normalize",
+    "offline_folder",
     "register_configs",
     "resolve",
+    "unused_keys",
     "validate",
     "validate_data",
 ]

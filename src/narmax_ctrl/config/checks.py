@@ -9,18 +9,27 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import fields, is_dataclass
+from pathlib import Path
 from typing import Any
 
+from hydra.errors import OverrideParseException
 from omegaconf.errors import OmegaConfBaseException
 
+from ..artifacts import check_creatable
+from ..excitation import KINDS as EXCITATION_KINDS
 from .schema import (
+    Case3Cfg,
     DataCfg,
+    ExcitationCfg,
+    ExportConfig,
     PluginCaseCfg,
     PluginPlantCfg,
     PluginReferenceCfg,
     ReferenceCfg,
     RunOnlineConfig,
     TrainOfflineConfig,
+    TsAnalysisConfig,
+    ValidateModelConfig,
 )
 
 
@@ -30,6 +39,14 @@ class ConfigError(ValueError):
 
 def composition_message(exc: BaseException) -> str:
     """A Hydra or OmegaConf composition error as one line: the key, what is wrong, what is available."""
+    lines = [ln for ln in str(exc).splitlines() if ln.strip() and not ln.startswith("See https")]
+    if isinstance(exc, OverrideParseException) and lines and not lines[0].startswith("Error parsing override"):
+        reason = lines[0]  # the grammar's own words, which name no override
+        if reason.startswith("LexerNoViableAltException") and len(lines) > 1 and "^" in lines[1]:
+            at = lines[1].index("^")
+            reason = f"the character {lines[0][at]!r} is not allowed unquoted" if at < len(lines[0]) else reason
+        return (f"Error parsing override {exc.override!r}: {reason}; quote a value that holds spaces, brackets "
+                "or non-ASCII characters: key='...'")  # fmt: skip
     src = exc if isinstance(exc, OmegaConfBaseException) else exc.__cause__
     if isinstance(src, OmegaConfBaseException) and src.full_key and src.msg:
         return f"{src.full_key}: {src.msg.splitlines()[0]}"
@@ -106,6 +123,23 @@ def resolve(cfg: RunOnlineConfig) -> RunOnlineConfig:
     )
 
 
+#: the keys of the shipped reference each kind reads
+REFERENCE_KEYS: dict[str, tuple[str, ...]] = {
+    "sine": ("amplitude", "omega", "offset", "phase"),
+    "step": ("step_initial", "step_final", "step_time"),
+    "table": ("table_t", "table_r"),
+    "file": ("file",),
+}
+#: the excitation keys each kind reads, besides kind, n_samples, lo, hi and margin
+EXCITATION_KEYS: dict[str, tuple[str, ...]] = {
+    "blocks": ("block", "fast_hold_min", "fast_hold_max", "fast_amp", "slow_hold_min", "slow_hold_max", "lp_tau",
+               "block_s", "slow_hold_min_s", "slow_hold_max_s", "lp_tau_s"),
+    "aprbs": ("hold_min", "hold_max"),
+    "white": (),
+    "multisine": ("f_min", "f_max", "n_freqs"),
+    "chirp": ("f_min", "f_max"),
+}  # fmt: skip
+
 #: seeds are handed to NumPy, torch and numba, which take unsigned 32-bit values
 MAX_SEED = 2**32 - 1
 
@@ -115,6 +149,73 @@ def validate_data(d: DataCfg) -> None:
     _check_finite(d, "data.")
     _require(d.Ts is None or d.Ts > 0, "data.Ts", "> 0 (or null: from the time column)", d.Ts)
     _require(d.min_samples >= 3, "data.min_samples", ">= 3", d.min_samples)
+
+
+def offline_folder(value: str | None, holds: str = "plant_model.pt") -> Path:
+    """`offline_dir` as a folder that exists; refused when empty (the working directory), a file or absent.
+
+    `holds`: the checkpoints the command reads from it, for the message."""
+    what = f"a train-offline run folder, the one with {holds}"
+    if value is None or not value.strip():
+        raise ConfigError(f"offline_dir must name {what} (empty would look in the working directory)")
+    folder = Path(value).expanduser()
+    if folder.is_file():
+        raise ConfigError(f"offline_dir must be {what} ({folder} is a file)")
+    if not folder.is_dir():
+        raise ConfigError(f"offline_dir: no such folder {folder} (it must be {what})")
+    return folder
+
+
+def _validate_excitation(ex: ExcitationCfg, Ts: float | None) -> None:
+    """The excitation keys its kind reads (`Ts`: the period it is sampled at; None: several, checked per period)."""
+    _require(ex.kind in EXCITATION_KINDS, "excitation.kind", f"one of {EXCITATION_KINDS}", ex.kind)
+    _require(ex.margin >= 0, "excitation.margin", ">= 0 (x input scale)", ex.margin)
+    if ex.lo is not None and ex.hi is not None:
+        _require(ex.lo < ex.hi, "excitation.lo", f"< excitation.hi = {ex.hi:g}", ex.lo)
+    if ex.kind == "blocks":
+        _require(ex.block > 0, "excitation.block", "> 0 (x time scale)", ex.block)
+        _require(1 <= ex.fast_hold_min <= ex.fast_hold_max, "excitation.fast_hold_min",
+                 f"in [1, excitation.fast_hold_max = {ex.fast_hold_max}] (samples)", ex.fast_hold_min)  # fmt: skip
+        _require(ex.fast_amp is None or ex.fast_amp > 0, "excitation.fast_amp", "> 0 or null", ex.fast_amp)
+        _require(ex.slow_hold_min > 0, "excitation.slow_hold_min", "> 0 (x time scale)", ex.slow_hold_min)
+        _require(ex.slow_hold_min <= ex.slow_hold_max, "excitation.slow_hold_max",
+                 f">= excitation.slow_hold_min = {ex.slow_hold_min:g}", ex.slow_hold_max)  # fmt: skip
+        _require(ex.lp_tau >= 0, "excitation.lp_tau", ">= 0 (x time scale)", ex.lp_tau)
+        for key in ("block_s", "slow_hold_min_s", "slow_hold_max_s"):
+            _require(getattr(ex, key) is None or getattr(ex, key) > 0, f"excitation.{key}", "> 0 [s] or null",
+                     getattr(ex, key))  # fmt: skip
+        _require(ex.lp_tau_s is None or ex.lp_tau_s >= 0, "excitation.lp_tau_s", ">= 0 [s] or null", ex.lp_tau_s)
+        lo_s, hi_s = ex.slow_hold_min_s, ex.slow_hold_max_s
+        _require(lo_s is None or hi_s is None or lo_s <= hi_s, "excitation.slow_hold_max_s",
+                 f">= excitation.slow_hold_min_s = {lo_s} s", hi_s)  # fmt: skip
+    elif ex.kind == "aprbs":
+        _require(1 <= ex.hold_min <= ex.hold_max, "excitation.hold_min",
+                 f"in [1, excitation.hold_max = {ex.hold_max}] (samples)", ex.hold_min)  # fmt: skip
+    elif ex.kind in ("multisine", "chirp"):
+        low = ex.f_min > 0 if ex.kind == "multisine" else ex.f_min >= 0
+        _require(low, "excitation.f_min", "> 0 [Hz]" if ex.kind == "multisine" else ">= 0 [Hz]", ex.f_min)
+        _require(ex.f_min <= ex.f_max, "excitation.f_max", f">= excitation.f_min = {ex.f_min:g} Hz", ex.f_max)
+        if Ts is not None:
+            _require(ex.f_max < 0.5 / Ts, "excitation.f_max", f"below the Nyquist frequency {0.5 / Ts:g} Hz of "
+                     f"the period {Ts:g} s", ex.f_max)  # fmt: skip
+        if ex.kind == "multisine":  # more frequencies than a record resolves are no excitation (and no memory)
+            _require(1 <= ex.n_freqs <= ex.n_samples // 2, "excitation.n_freqs",
+                     f"in [1, excitation.n_samples / 2 = {ex.n_samples // 2}]", ex.n_freqs)  # fmt: skip
+
+
+def _validate_reference(ref: Any) -> None:
+    """The shipped reference's keys of its kind (a plug-in's are its constructor's business)."""
+    if not isinstance(ref, ReferenceCfg):
+        return
+    kinds = tuple(REFERENCE_KEYS)
+    _require(ref.kind in kinds, "scenario.reference.kind", f"one of {kinds}", ref.kind)
+    if ref.kind == "sine":  # a constant is kind=step; a negative frequency is a phase shift
+        _require(ref.omega > 0, "scenario.reference.omega", "> 0 [rad/s]", ref.omega)
+    if ref.kind == "step":  # a step before the run starts is a constant: say so with step_time=0
+        _require(ref.step_time >= 0, "scenario.reference.step_time", ">= 0 [s]", ref.step_time)
+    if ref.kind == "file":
+        _require(bool(ref.file and ref.file.strip()), "scenario.reference.file",
+                 "a CSV file with the columns t, r (for kind=file)", ref.file)  # fmt: skip
 
 
 def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
@@ -127,14 +228,22 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     _require(len(d.split) == 3 and all(f > 0 for f in d.split) and abs(sum(d.split) - 1) < 1e-9, "data.split",
              "three positive fractions (train, validation, test) that sum to 1", d.split)  # fmt: skip
     _require(n >= 100, "excitation.n_samples", ">= 100", n)
-    if d.path:  # the records' lengths are checked when they are read
+    if d.path:  # the records' lengths are checked when they are read; no excitation
         return
+    ts_grid = isinstance(cfg, TsAnalysisConfig)  # one period per grid point: the Nyquist check is per period
+    _validate_excitation(cfg.excitation, None if ts_grid else offline_period(cfg))
     part = int(n * min(d.split))
     lags = {"model.u_lags": max(cfg.model.u_lags, default=0), "model.y_lags": max(cfg.model.y_lags, default=0),
             "controller.p": cfg.controller.p, "controller.q": cfg.controller.q}  # fmt: skip
     key, longest = max(lags.items(), key=lambda kv: kv[1])
     _require(longest < part // 2, key, f"a lag below half the smallest data part ({part} samples of "
              f"excitation.n_samples = {n} x data.split)", longest)  # fmt: skip
+
+
+def offline_period(cfg: RunOnlineConfig | TrainOfflineConfig) -> float:
+    """The period the offline stage is identified at: the controller's for a run, else the plant's."""
+    case_ts = getattr(getattr(cfg, "case", None), "Ts", None)
+    return case_ts if case_ts is not None else cfg.plant.Ts
 
 
 def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
@@ -148,9 +257,17 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         step = getattr(cfg.scenario, key)
         _require(step is None or (len(step) == 2 and step[0] >= 0 and step[1] > 0), f"scenario.{key}",
                  "[time >= 0, value > 0] or null", step)  # fmt: skip
+    _validate_reference(cfg.scenario.reference)
+    if isinstance(cfg, RunOnlineConfig):
+        _require(cfg.case.Ts is None or cfg.case.Ts > 0, "case.Ts", "> 0 (or null for plant.Ts)", cfg.case.Ts)
     _validate_offline_inputs(cfg)
     _require(bool(cfg.cache_dir.strip()), "cache_dir", "a folder (empty would write into the working directory)",
              cfg.cache_dir)  # fmt: skip
+    if "cache_dir" not in unused_keys(cfg):
+        try:
+            check_creatable(Path(cfg.cache_dir))
+        except PermissionError as exc:
+            raise ConfigError(f"cache_dir: {exc}") from exc
     _require(
         cfg.scenario.u_min < cfg.scenario.u_max,
         "scenario.u_min",
@@ -158,7 +275,11 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         cfg.scenario.u_min,
     )
     if isinstance(cfg, RunOnlineConfig):
-        _require(cfg.case.Ts is None or cfg.case.Ts > 0, "case.Ts", "> 0 (or null for plant.Ts)", cfg.case.Ts)
+        if cfg.offline_dir is not None and isinstance(cfg.case, Case3Cfg):
+            offline_folder(cfg.offline_dir, "plant_model.pt and controller.pt")
+        if isinstance(cfg, ExportConfig):
+            _require(cfg.export.out_dir is None or bool(cfg.export.out_dir.strip()), "export.out_dir",
+                     "a folder, or null for the run folder", cfg.export.out_dir)  # fmt: skip
         cfg = resolve(cfg)
         _require(cfg.duration > 0, "duration", "> 0", cfg.duration)
         _require(cfg.report_dt > 0, "report_dt", "> 0", cfg.report_dt)
@@ -170,3 +291,79 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         _require(cfg.online.backend in ("python", "c"), "online.backend", "'python' or 'c'", cfg.online.backend)
         _require(cfg.online.c_dtype in ("double", "float"), "online.c_dtype", "'double' or 'float'",
                  cfg.online.c_dtype)  # fmt: skip
+
+
+# -- keys a command does not read ----------------------------------------------------------------------------
+def _model_kind(cfg: TrainOfflineConfig | RunOnlineConfig) -> str:
+    """`model.kind` as the stage resolves `auto` (polynomial for a record or in ts-analysis, else network)."""
+    if cfg.model.kind != "auto":
+        return cfg.model.kind
+    return "polynomial" if cfg.data.path or isinstance(cfg, TsAnalysisConfig) else "network"
+
+
+def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]:
+    """The offline settings the stage of `cfg` does not read."""
+    out: dict[str, str] = {}
+    if cfg.data.path:
+        why = "data.path identifies the plant model from the record: no excitation, no controller"
+        out |= {"excitation": why, "controller": why}
+    else:
+        why = "data.path is null: the plant is simulated"
+        out |= {f"data.{k}": why for k in ("columns", "Ts", "min_samples")}
+        kind = cfg.excitation.kind
+        out |= {f"excitation.{k}": f"excitation.kind={kind} does not read it"
+                for ks in EXCITATION_KEYS.values() for k in ks if k not in EXCITATION_KEYS.get(kind, ks)}  # fmt: skip
+    kind = _model_kind(cfg)
+    if kind == "network":
+        out["model.poly"] = "the plant model is the network (model.kind)"
+    elif kind == "polynomial":
+        why = "the plant model is the polynomial (model.kind): its terms are searched with model.poly"
+        out |= {f"model.{k}": why for k in ("u_lags", "y_lags", "hidden", "activation", "val_free_run", "rlo")}
+    return out
+
+
+def unused_keys(cfg: Any) -> dict[str, str]:
+    """The keys (or groups) of a composed configuration the command will not read, each with why.
+
+    A key given on the command line that falls under one of them is warned about, not refused: a sweep
+    may vary a key that only some of its jobs read."""
+    cfg = normalize(cfg) if not isinstance(cfg, ValidateModelConfig) else cfg
+    if isinstance(cfg, ValidateModelConfig):
+        why = "validate-model reads the record, not the offline stage's data settings"
+        return {f"data.{k}": why for k in ("split", "batch_size", "y_tol_frac", "u_tol")}
+    out: dict[str, str] = {}
+    ref = cfg.scenario.reference
+    if isinstance(ref, ReferenceCfg):
+        out |= {f"scenario.reference.{k}": f"scenario.reference.kind={ref.kind} does not read it"
+                for ks in REFERENCE_KEYS.values() for k in ks if k not in REFERENCE_KEYS.get(ref.kind, ks)}  # fmt: skip
+    if isinstance(cfg, TsAnalysisConfig):
+        why = "ts-analysis identifies the plant model only, at every period of ts_grid"
+        out |= {"controller": why, "cache_dir": why, "plant.Ts": "ts_grid sets the period",
+                "excitation.n_samples": "excitation_s sets the record length at every period"}  # fmt: skip
+        return _offline_unused(cfg) | out
+    if isinstance(cfg, TrainOfflineConfig):
+        if cfg.data.path:
+            out["cache_dir"] = "a model identified from a record is not cached (the file's content is not hashed)"
+        return _offline_unused(cfg) | out
+    if not isinstance(cfg.case, Case3Cfg):
+        why = f"case={cfg.case.name} has no offline stage (case3 has)"
+        out |= dict.fromkeys(("excitation", "data", "model", "controller", "offline_dir", "cache_dir"), why)
+    else:
+        out |= _offline_unused(cfg)
+    if cfg.online.backend != "c":
+        out["online.c_dtype"] = "online.backend=python"
+    if isinstance(cfg, ExportConfig):
+        why = "export-c writes the controller; it runs no loop"
+        out |= dict.fromkeys(("online", "duration", "report_dt", "y_bound", "settle_s", "log"), why)
+    return out
+
+
+def given_unused(overrides: list[str], unused: dict[str, str]) -> list[tuple[str, str]]:
+    """The overrides (`key=value`, from the command line) that set an unused key, with why."""
+    out = []
+    for o in overrides:
+        key = o.split("=", 1)[0].lstrip("+~")
+        hit = next((p for p in unused if key == p or key.startswith(p + ".")), None)
+        if hit is not None:
+            out.append((key, unused[hit]))
+    return out
