@@ -27,6 +27,9 @@ from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, resolved,
 
 log = logging.getLogger(__name__)
 
+#: JSON's names of the values `json.loads` returns, for messages
+JSON_KINDS = {list: "array", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
+
 
 def config_hash(cfg: TrainOfflineConfig) -> str:
     """Hash of everything the offline stage depends on (not logging, not where files go)."""
@@ -98,16 +101,24 @@ def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
         ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, model.structure(), h)
     ck_c = checkpoint.load(files[CONTROLLER], CONTROLLER, ctrl.structure(), h)
     mfile = folder / "metrics.json"
+    if mfile.exists() and not mfile.is_file():
+        raise checkpoint.CheckpointError(f"{mfile} is not a file")
     try:
         metrics = json.loads(mfile.read_text()) if mfile.is_file() else {}
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise checkpoint.CheckpointError(f"{mfile} is unreadable or corrupt: {exc}") from exc
-    if not isinstance(metrics, dict) or metrics.get("interrupted"):
+    if not isinstance(metrics, dict):
+        kind = JSON_KINDS.get(type(metrics), type(metrics).__name__)
+        raise checkpoint.CheckpointError(f"{mfile} is corrupt: a JSON {kind}, not an object")
+    if metrics.get("interrupted"):
         raise checkpoint.CheckpointError(f"{folder} holds an interrupted train-offline (a partial stage): train again")
     if "model" not in metrics or "controller_structure" not in metrics:  # bare checkpoints: their own metrics
         metrics = {"model": ck_m["metrics"], "controller_structure": ck_c["metrics"]}
     for key, part in (("one_step_rmse", "model"), ("b0", "controller_structure")):
-        value = (metrics.get(part) or {}).get(key)
+        section = metrics.get(part)
+        if not isinstance(section, dict):
+            raise checkpoint.CheckpointError(f"{mfile} is corrupt: {part} is {section!r}, not an object")
+        value = section.get(key)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
             raise checkpoint.CheckpointError(f"{folder}: the metrics lack a positive {part}.{key} (got {value!r})")
     model = checkpoint.restore(model, ck_m, str(files[PLANT_MODEL]))
