@@ -38,6 +38,8 @@ LEVELS: dict[str, tuple[float, float]] = {"paper": (-0.45, 0.5), "physical": (0.
 
 #: default record length [samples]: 2 s at Ts = 1e-4
 DEFAULT_N = 20000
+#: values of the (samples x frequencies) matrix a multisine evaluates at a time
+MULTISINE_CHUNK = 1 << 20
 
 
 def _check_n(n: int) -> int:
@@ -85,7 +87,8 @@ def aprbs(rng: np.random.Generator, n: int, lo: float, hi: float, hold_min: int,
     holds = rng.integers(hold_min, hold_max + 1, size=n_holds)
     n_holds = int(np.searchsorted(np.cumsum(holds), n)) + 1
     levels = rng.uniform(lo, hi, size=n_holds)
-    return np.repeat(levels, holds[:n_holds])[:n].astype(float)
+    # a hold longer than the record is cut to it before repeating (hold_max may exceed n by far)
+    return np.repeat(levels, np.minimum(holds[:n_holds], n))[:n].astype(float)
 
 
 def white_noise(rng: np.random.Generator, n: int, lo: float, hi: float) -> np.ndarray:
@@ -124,7 +127,10 @@ def multisine(
         raise ValueError(f"spacing must be 'log' or 'linear' (got {spacing!r})")
     phases = rng.uniform(0.0, 2.0 * np.pi, size=freqs.size)
     t = np.arange(n) * Ts
-    s = np.sin(2.0 * np.pi * freqs[None, :] * t[:, None] + phases[None, :]).sum(axis=1)
+    s = np.empty(n)
+    rows = max(1, MULTISINE_CHUNK // freqs.size)  # (rows x frequencies) at a time, not the whole matrix
+    for a in range(0, n, rows):
+        s[a : a + rows] = np.sin(2.0 * np.pi * freqs[None, :] * t[a : a + rows, None] + phases[None, :]).sum(axis=1)
     return _rescale(s, lo, hi)
 
 
