@@ -87,7 +87,7 @@ def _read_csv(path: Path, names: Mapping[str, str]) -> list[Raw]:
                 raise RecordError(f"{path}: empty file (no header row)")
             header_line = reader.line_num
             header = [cell.strip() for cell in header]
-            if len(header) == 1 and any(sep in header[0] for sep in ";\t|"):
+            if len(header) == 1 and any(sep in header[0] for sep in ";\t| "):
                 raise RecordError(f"{path}: the header {header[0]!r} is one column: separate the columns with commas")
             u_col = _pick(path, header, names, "u", "column")
             y_col = _pick(path, header, names, "y", "column")

@@ -65,21 +65,43 @@ class Tabulated(Reference):
 
     @classmethod
     def from_csv(cls, path: str | Path) -> Tabulated:
-        """Exactly two columns `t, r` (a header line is allowed), comma or whitespace separated."""
+        """Exactly two columns `t, r` (a header line is allowed), comma or whitespace separated.
+
+        Blank lines and `#` comments are skipped; every problem is one `ValueError` line naming the file and
+        the row."""
         path = Path(path).expanduser().resolve()
         if not path.is_file():
-            raise FileNotFoundError(f"reference file not found: {path}")
-        text = [line for line in path.read_text().splitlines() if line.strip()]
-        skip = 0 if text and _is_numeric_row(text[0]) else 1
-        if len(text) - skip < 2:
-            raise ValueError(
-                f"reference file {path} has {max(len(text) - skip, 0)} data rows; it needs at least 2 (t, r)"
-            )
-        delimiter = "," if "," in text[skip] else None
-        data = np.loadtxt(path, delimiter=delimiter, skiprows=skip, ndmin=2)
-        if data.shape[1] != 2:  # a third column would be ignored silently
-            raise ValueError(f"reference file {path} has {data.shape[1]} column(s); it takes exactly two, t and r")
-        return cls(data[:, 0], data[:, 1])
+            raise FileNotFoundError(f"reference file not found: {path}" + (" (a folder)" if path.is_dir() else ""))
+        try:
+            lines = path.read_text(encoding="utf-8-sig").splitlines()  # -sig: a byte-order mark is no header
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"reference file {path} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        rows = [(i, ln.split("#", 1)[0].strip()) for i, ln in enumerate(lines, 1)]
+        rows = [(i, ln) for i, ln in rows if ln]
+        semi = next(((i, ln) for i, ln in rows if ";" in ln and "," not in ln), None)
+        if semi is not None:
+            raise ValueError(f"reference file {path}, line {semi[0]}: the columns are separated by ';' "
+                             f"({semi[1]!r}); separate them with commas or spaces")  # fmt: skip
+        if rows and not _is_numeric_row(rows[0][1]):
+            rows = rows[1:]  # the header
+        if len(rows) < 2:
+            raise ValueError(f"reference file {path} has {len(rows)} data rows; it needs at least 2 (t, r)")
+        comma = "," in rows[0][1]
+        values = []
+        for i, ln in rows:
+            cells = [c.strip() for c in ln.split(",")] if comma else ln.split()
+            if len(cells) != 2:  # a third column would be ignored silently
+                raise ValueError(f"reference file {path} has {len(cells)} column(s); it takes exactly two, t and r "
+                                 f"(line {i}: {ln!r})")  # fmt: skip
+            try:
+                values.append([float(c) for c in cells])
+            except ValueError:
+                raise ValueError(f"reference file {path}, line {i}: not two numbers ({ln!r})") from None
+        data = np.asarray(values)
+        try:
+            return cls(data[:, 0], data[:, 1])
+        except ValueError as exc:
+            raise ValueError(f"reference file {path}: {exc}") from None
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         return np.interp(np.asarray(t, float), self.t, self.r)
