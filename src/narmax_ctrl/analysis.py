@@ -36,10 +36,14 @@ from .config import ConfigError, TsAnalysisConfig, normalize, validate
 from .controllers import DiscretePI
 from .offline import identification_data, model_metrics, narx_problem
 from .offline.cache import objects
+from .offline.identification import check_data_size, model_lags
 from .offline.stage import fit_polynomial
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)
+
+#: the fewest samples identified at any period of the grid, however short excitation_s is
+MIN_SAMPLES = 200
 
 
 def corner(ts: np.ndarray, err: np.ndarray) -> tuple[int, list[tuple[float, float]]]:
@@ -123,6 +127,22 @@ def stability_limit(
     return math.exp(a)
 
 
+def period_config(cfg: TsAnalysisConfig, Ts: float) -> TsAnalysisConfig:
+    """The configuration of one grid period: the plant sampled at `Ts` for `excitation_s` seconds, refused
+    (naming the period) when its plant or its data could not be built."""
+    samples = max(MIN_SAMPLES, cfg.excitation_s / Ts)  # a float: checked before it is made an index
+    what = f"ts_grid: excitation_s = {cfg.excitation_s:g} s at Ts = {Ts:g} s is {samples:.3g} samples"
+    check_data_size(samples, model_lags(cfg.model), what, "Shorten excitation_s or drop the shortest periods")
+    n = round(samples)
+    c = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, Ts=Ts),
+                            excitation=dataclasses.replace(cfg.excitation, n_samples=n))  # fmt: skip
+    try:
+        build.plant(c.plant, Ts, c.seed)
+    except ConfigError as exc:
+        raise ConfigError(f"ts_grid: the period {Ts:g} s: {exc}") from exc
+    return c
+
+
 def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     """Identify the model at every `Ts` of `cfg.ts_grid`; write `ts_analysis.json` and `fig1_ts.png`."""
     validate(cfg)
@@ -133,19 +153,18 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     grid = cfg.ts_grid
     if not grid or not all(isinstance(v, float | int) and math.isfinite(v) and v > 0 for v in grid):
         raise ConfigError(f"ts_grid must be a non-empty list of periods > 0 [s] (got {list(grid)})")
+    twice = sorted({v for v in grid if list(grid).count(v) > 1})
+    if twice:
+        raise ConfigError(f"ts_grid names {twice[0]:g} s more than once; give each period once (got {list(grid)})")
     if not (cfg.excitation_s > 0 and cfg.ubsp_factor > 1):
         raise ConfigError(f"excitation_s must be > 0 and ubsp_factor > 1 (got {cfg.excitation_s}, {cfg.ubsp_factor})")
-    artifacts.check_writable(out_dir)
     if cfg.model.kind == "auto":  # the model is the product here: the polynomial (docs/results.md)
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, kind="polynomial"))
+    configs = {Ts: period_config(cfg, Ts) for Ts in sorted(grid)}  # every period checked before any is studied
+    artifacts.check_writable(out_dir)
     rows = []
-    for Ts in sorted(cfg.ts_grid):
-        n = max(200, round(cfg.excitation_s / Ts))
-        c = dataclasses.replace(
-            cfg,
-            plant=dataclasses.replace(cfg.plant, Ts=Ts),
-            excitation=dataclasses.replace(cfg.excitation, n_samples=n),
-        )
+    for Ts, c in configs.items():
+        n = c.excitation.n_samples
         row: dict[str, Any] = {"Ts": Ts, "n_samples": n}
         try:
             plant, reference, settings = objects(c)
@@ -158,8 +177,8 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
             row |= {k: v for k, v in m.items() if not k.startswith("_")}
             row["mean_abs_emod_test"] = m["sum_abs_emod_test"] / d.k[d.parts["test"]].size
         except Exception as exc:  # a period at which identification fails is a result too
-            log.warning("Ts = %g: %s", Ts, str(exc).splitlines()[0])
-            row["error"] = str(exc).splitlines()[0]
+            row["error"] = " ".join(str(exc).split()) or type(exc).__name__  # one line, whatever it said
+            log.warning("Ts = %g: %s", Ts, row["error"])
         log.info("Ts = %g: sum|e_mod| = %s", Ts, row.get("sum_abs_emod_test"))
         rows.append(row)
     ok = [r for r in rows if "mean_abs_emod_test" in r and np.isfinite(r["mean_abs_emod_test"])]

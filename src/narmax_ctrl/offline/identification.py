@@ -30,6 +30,13 @@ def model_lags(c: ModelCfg) -> data.Lags:
     return data.Lags(tuple(c.u_lags), tuple(c.y_lags))
 
 
+def check_data_size(n_samples: float, lags: data.Lags, what: str, advice: str) -> None:
+    """Refuse a record whose data would not fit: the record, its regressors (float64 and a float32 copy) and
+    the split's tensors, estimated before any is allocated."""
+    n_in = len(lags.u) + len(lags.y)
+    limits.check_memory(n_samples * (4 * 8.0 + n_in * (8.0 + 2 * 4.0)), what, "identification data", advice)
+
+
 def excitation_signal(c: ExcitationCfg, rng: np.random.Generator, Ts: float, levels: tuple[float, float]) -> np.ndarray:
     """The excitation of `c` (durations in seconds, `scales.excitation_seconds`) between `levels`."""
     lo, hi = levels
@@ -117,10 +124,7 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     `s.model` must have its scalers resolved (`scales.model_scalers`)."""
     Ts, ex = plant.Ts, s.excitation
     lags = model_lags(s.model)
-    # the record, its regressors (float64 and a float32 copy) and the split's tensors, before any is allocated
-    n_in = len(lags.u) + len(lags.y)
-    limits.check_memory(ex.n_samples * (4 * 8.0 + n_in * (8.0 + 2 * 4.0)), f"excitation.n_samples = {ex.n_samples}",
-                        "identification data", "Lower excitation.n_samples")  # fmt: skip
+    check_data_size(ex.n_samples, lags, f"excitation.n_samples = {ex.n_samples}", "Lower excitation.n_samples")
     r = reference_period(reference, Ts, ex.n_samples)
     u_needed = needed_inputs(plant, r)
     sc = scales.scales(plant, r, s.u_bounds)
