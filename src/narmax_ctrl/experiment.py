@@ -69,7 +69,8 @@ def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, f
     """Refuse, before any work, a reference whose steady-state inputs lie outside the input bounds."""
     try:
         t = np.arange(1, round(min(duration, reference.period or duration) / dt) + 1) * dt
-        need = np.asarray(plant.steady_input(reference(t)), dtype=float)
+        with np.errstate(all="ignore"):  # a reference far out of range overflows: refused below, not warned
+            need = np.asarray(plant.steady_input(reference(t)), dtype=float)
     except NotImplementedError:
         return  # a plant without a steady-state inverse: nothing to check against
     lo, hi = u_bounds
@@ -158,6 +159,10 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     else:
         controller = build.controller(cfg.case, Ts, u_bounds, plant, reference)
     settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
+    if settle >= cfg.duration:  # settle_s itself is refused below duration; this is its default
+        log.warning("settle_s is null, which skips the reference period (%.4g s), but duration = %g s is not "
+                    "longer: rms_e and max_abs_e_after_first_period will be n/a; set settle_s below duration "
+                    "(settle_s=0 keeps every sample) or lengthen duration", settle, cfg.duration)  # fmt: skip
 
     log.info(
         "%s on %s (%s scenario): Ts = %g s, report_dt = %g s, %g s simulated",
@@ -233,7 +238,10 @@ def export(cfg: ExportConfig, out_dir: Path, run_dir: Path | None = None) -> dic
         raise ConfigError("export-c exports Case 3 (case=case3)")
     if cfg.export.dtype not in ("double", "float"):
         raise ConfigError(f"export.dtype must be 'double' or 'float' (got {cfg.export.dtype!r})")
-    artifacts.check_writable(out_dir)
+    try:
+        artifacts.check_writable(out_dir)
+    except OSError as exc:
+        raise ConfigError(f"export.out_dir: {exc}" if cfg.export.out_dir else str(exc)) from exc
     ctrl = case3(cfg, controller_period(cfg), run_dir or out_dir)
     structure = ctrl.structure_check
     if not structure.get("accepted", True) and not cfg.export.allow_unaccepted:
