@@ -170,6 +170,7 @@ RECORDS = [  # (file, how it is written, extra overrides, message)
     ("r.npz", lambda p: _zip(p, {"u.npy": b"raw", "y.npy": b"raw"}), [], "member 'u' is not a NumPy array"),
     ("r.npz", lambda p: _npz(p, u=np.sin(np.arange(120)) + 1j), [], "array 'u': not numeric (dtype complex128)"),
     ("r.npz", lambda p: _npz(p, u=np.array([{"a": 1}] * 120, dtype=object)), [], "Object arrays cannot be loaded"),
+    ("r.csv", lambda p: p.write_text(_csv(sep=" ", header="t u y")), [], "is one column: separate the columns with"),
 ]
 
 
@@ -283,13 +284,124 @@ REFERENCE_FILES = [
     ("t,r,extra\n0,1,5\n1,2,6\n", "r.csv has 3 column(s); it takes exactly two, t and r"),
     ("0 1 5\n1 2 6\n", "r.csv has 3 column(s); it takes exactly two, t and r"),
     ("t\n0\n1\n", "r.csv has 1 column(s); it takes exactly two, t and r"),
+    ("0;1\n1;2\n", "r.csv, line 1: the columns are separated by ';'"),  # (taken for a header: "1 data rows")
+    ("t;r\n0,0;1,5\n1,0;2,5\n", "r.csv, line 1: the columns are separated by ';'"),  # (numpy's message)
+    ("t,r\n0,1\n1,abc\n", "r.csv, line 3: not two numbers ('1,abc')"),  # (numpy's message, no file)
+    ("t,r\n0,1\n1,nan\n", "r.csv: a tabulated reference must hold finite numbers only"),
+    ("\n# a comment\nt,r\n0,1\n1,2\n2,3,4\n", "r.csv has 3 column(s); it takes exactly two, t and r (line 6"),
+    (b"t,r\n0,1\n1,2\n# caf\xe9\n", "r.csv is not UTF-8 text (invalid continuation byte at byte 17)"),  # (codec)
 ]
 
 
 @pytest.mark.parametrize("text,message", REFERENCE_FILES)
 def test_reference_file_columns(tmp_path, text, message):
-    (tmp_path / "r.csv").write_text(text)
+    (tmp_path / "r.csv").write_bytes(text if isinstance(text, bytes) else text.encode())
     p = cli("run-online", "case=pi", "scenario.reference.kind=file", f"scenario.reference.file={tmp_path / 'r.csv'}",
             f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
     refused(p, "scenario.reference: reference file " + str(tmp_path) + "/" + message)
     no_results(tmp_path / "run")
+
+
+# -- the third pass: values of every kind refused before any work (each was a traceback or accepted) -----------
+THIRD_PASS = [
+    ("run-online", ["case=case3", "offline_dir={tmp}/afile"],
+     "offline_dir must be a train-offline run folder, the one with plant_model.pt and controller.pt"),  # (no key)
+    ("run-online", ["case=case3", "offline_dir={tmp}/nosuch"], "offline_dir: no such folder"),  # (no key)
+    ("run-online", ["case=case3", "offline_dir="], "offline_dir must name a train-offline run folder"),  # (cache)
+    ("train-offline", ["excitation.kind=aprbs", "excitation.hold_min=0", "excitation.hold_max=1000000000000"],
+     "excitation.hold_min must be in [1, excitation.hold_max"),
+    ("train-offline", ["excitation.block=-1"], "excitation.block must be > 0 (x time scale) (got -1.0)"),
+    ("train-offline", ["excitation.margin=-1"], "excitation.margin must be >= 0"),  # (named lo, hi)
+    ("train-offline", ["excitation.kind=multisine", "excitation.n_freqs=1000000000000"],
+     "excitation.n_freqs must be in [1, excitation.n_samples / 2"),  # (tried to allocate it)
+    ("train-offline", ["excitation.kind=chirp", "excitation.f_max=1e9"], "excitation.f_max must be below the Nyquist"),
+    ("train-offline", ["excitation.slow_hold_min_s=0.5", "excitation.slow_hold_max_s=0.1"],
+     "excitation.slow_hold_max_s must be >= excitation.slow_hold_min_s"),
+    ("train-offline", ["excitation.kind=nosuch"], "excitation.kind must be one of"),
+    ("train-offline", ["cache_dir={tmp}/afile"], "cache_dir: folder"),  # (a traceback while checking)
+    ("run-online", ["case=pi", "scenario.reference.omega=0"], "scenario.reference.omega must be > 0"),  # (a constant)
+    ("run-online", ["case=pi", "scenario.reference.kind=step", "scenario.reference.step_time=-1"],
+     "scenario.reference.step_time must be >= 0"),  # (accepted)
+    ("run-online", ["case=pi", "scenario.reference.kind=file"], "scenario.reference.file must be a CSV file"),
+    ("run-online", ["case=pi", "scenario.reference.file=/tmp/ü.csv"],
+     "the character 'ü' is not allowed unquoted; quote a value"),  # (LexerNoViableAltException)
+    ("run-online", ["case=pi", "scenario.reference.file=a)b"], "Error parsing override 'scenario.reference.file=a)b'"),
+    ("ts-analysis", ["ts_grid=[1e-4,1e-4]"], "ts_grid names 0.0001 s more than once"),  # (studied twice)
+    ("ts-analysis", ["excitation_s=1e300"], "ts_grid: excitation_s = 1e+300 s at Ts = 2e-05 s is 5e+304 samples"),
+    ("ts-analysis", ["ts_grid=[1e3]"], "ts_grid: the period 1000 s: plant.history_dt"),  # (after the other periods)
+    ("export-c", ["export.out_dir="], "export.out_dir must be a folder, or null for the run folder"),  # (run folder)
+    ("export-c", ["export.out_dir={tmp}/afile"], "export.out_dir: folder {tmp}/afile cannot be written"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("command,args,message", THIRD_PASS)
+def test_third_pass_refused_before_any_work(tmp_path, command, args, message):
+    (tmp_path / "afile").write_text("x")
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    p = cli(command, *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    refused(p, message.replace("{tmp}", str(tmp_path)))
+    no_results(tmp_path)
+    assert not (tmp_path / "outputs").exists()  # the default cache_dir: nothing trained
+
+
+def test_a_hold_longer_than_the_record_is_cut(tmp_path):
+    from narmax_ctrl import excitation
+
+    u = excitation.aprbs(np.random.default_rng(0), 100, 0.0, 1.0, 1, 10**12)  # (tried to allocate terabytes)
+    assert u.shape == (100,) and np.all(u == u[0])
+
+
+def test_a_multisine_is_evaluated_in_parts(monkeypatch):
+    from narmax_ctrl import excitation
+
+    whole = excitation.multisine(np.random.default_rng(0), 500, 1e-4, 1.0, 1000.0, 30, -1.0, 1.0)
+    monkeypatch.setattr(excitation, "MULTISINE_CHUNK", 70)  # a few rows at a time: the same numbers
+    assert np.array_equal(excitation.multisine(np.random.default_rng(0), 500, 1e-4, 1.0, 1000.0, 30, -1.0, 1.0), whole)
+
+
+# -- keys the command does not read: a warning names each (a sweep may vary a key only some jobs read) ----------
+UNUSED = [  # (config, overrides, the keys warned about)
+    ("run_online", ["case=pi", "offline_dir=/x", "model.hidden=3", "excitation.n_samples=500"],
+     ["offline_dir", "model.hidden", "excitation.n_samples"]),
+    ("run_online", ["case=pi", "scenario.reference.file=r.csv", "online.c_dtype=float"],
+     ["scenario.reference.file", "online.c_dtype"]),
+    ("run_online", ["case=case3", "excitation.hold_min=3", "model.poly.degree=1", "cache_dir=c"],
+     ["excitation.hold_min", "model.poly.degree"]),
+    ("train_offline", ["data.path=r.csv", "excitation.kind=white", "controller.M=3", "cache_dir=c"],
+     ["excitation.kind", "controller.M", "cache_dir"]),
+    ("train_offline", ["data.columns.u=x", "model.kind=polynomial", "model.hidden=3", "model.poly.degree=1"],
+     ["data.columns.u", "model.hidden"]),
+    ("ts_analysis", ["excitation.n_samples=500", "controller.p=1", "plant.Ts=1e-5", "model.u_lags=[0]"],
+     ["excitation.n_samples", "controller.p", "plant.Ts", "model.u_lags"]),
+    ("export_c", ["duration=2", "log.figures=false", "online.backend=c", "case.alpha_X=0.2"],
+     ["duration", "log.figures", "online.backend"]),
+    ("validate_model", ["offline_dir=x", "data.split=[0.5,0.25,0.25]", "max_lag=5"], ["data.split"]),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("name,overrides,keys", UNUSED)
+def test_unused_keys_are_named(name, overrides, keys):
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    import narmax_ctrl.cli  # noqa: F401  registers the schemas
+    from narmax_ctrl.config import given_unused, unused_keys
+
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose(name, overrides=overrides))
+    assert [k for k, _ in given_unused(overrides, unused_keys(cfg))] == keys
+
+
+def test_unused_keys_and_a_default_settle_time_are_warned(tmp_path):
+    run = tmp_path / "run"
+    p = cli("run-online", "case=pi", "duration=0.05", "log.tensorboard=false", "log.figures=false",
+            "offline_dir=nosuch", "scenario.reference.step_final=3", f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
+    out = p.stdout + p.stderr
+    assert p.returncode == 0 and "Traceback" not in out, out
+    lines = [ln for ln in out.splitlines() if "WARNING" in ln]
+    assert len(lines) == 3, out
+    assert "offline_dir is not used by run-online here (case=pi has no offline stage" in lines[0]
+    assert "scenario.reference.step_final is not used by run-online here (scenario.reference.kind=sine" in lines[1]
+    # (the metrics said n/a without a word: the default settle time is the reference's period, 0.209 s)
+    assert "settle_s is null, which skips the reference period (0.2094 s), but duration = 0.05 s" in lines[2]
+    assert json.loads((run / "metrics.json").read_text())["rms_e"] is None

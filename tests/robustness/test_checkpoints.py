@@ -41,7 +41,7 @@ def test_matching_checkpoints_run(tmp_path, trained):
 
 
 def test_missing(tmp_path, trained):
-    refused(run_with(tmp_path, tmp_path / "nowhere"), "no checkpoint at")
+    refused(run_with(tmp_path, tmp_path / "nowhere"), "offline_dir: no such folder")
 
 
 def test_truncated(tmp_path, trained):
@@ -101,6 +101,24 @@ def test_corrupt_metrics_are_refused(tmp_path, trained):
     shutil.copytree(trained, bad)
     (bad / "metrics.json").write_text("{not json")
     refused(run_with(tmp_path, bad), "unreadable or corrupt")
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [('{"model": 5, "controller_structure": {"b0": 1}}', "metrics.json is corrupt: model is 5, not an object"),
+     ("[1, 2]", "metrics.json is corrupt: a JSON array, not an object"),  # (it said: an interrupted stage)
+     ("null", "metrics.json is corrupt: a JSON null, not an object"),
+     (None, "metrics.json is not a file")],  # a folder (it was taken for bare checkpoints)
+)  # fmt: skip
+def test_metrics_of_another_shape_are_refused(tmp_path, trained, text, message):
+    bad = tmp_path / "shape"
+    shutil.copytree(trained, bad)
+    (bad / "metrics.json").unlink()
+    if text is None:
+        (bad / "metrics.json").mkdir()
+    else:
+        (bad / "metrics.json").write_text(text)  # (the first was a traceback)
+    refused(run_with(tmp_path, bad), message)
 
 
 def test_an_interrupted_stage_is_refused(tmp_path, trained):
