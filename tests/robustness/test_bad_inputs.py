@@ -317,7 +317,7 @@ THIRD_PASS = [
     ("train-offline", ["excitation.kind=chirp", "excitation.f_max=1e9"], "excitation.f_max must be below the Nyquist"),
     ("train-offline", ["excitation.slow_hold_min_s=0.5", "excitation.slow_hold_max_s=0.1"],
      "excitation.slow_hold_max_s must be >= excitation.slow_hold_min_s"),
-    ("train-offline", ["excitation.kind=nosuch"], "excitation.kind must be one of"),
+    ("train-offline", ["excitation.kind=nosuch"], "excitation.kind: unknown excitation kind 'nosuch'; allowed"),
     ("train-offline", ["cache_dir={tmp}/afile"], "cache_dir: folder"),  # (a traceback while checking)
     ("run-online", ["case=pi", "scenario.reference.omega=0"], "scenario.reference.omega must be > 0"),  # (a constant)
     ("run-online", ["case=pi", "scenario.reference.kind=step", "scenario.reference.step_time=-1"],

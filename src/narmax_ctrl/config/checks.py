@@ -168,7 +168,9 @@ def offline_folder(value: str | None, holds: str = "plant_model.pt") -> Path:
 
 def _validate_excitation(ex: ExcitationCfg, Ts: float | None) -> None:
     """The excitation keys its kind reads (`Ts`: the period it is sampled at; None: several, checked per period)."""
-    _require(ex.kind in EXCITATION_KINDS, "excitation.kind", f"one of {EXCITATION_KINDS}", ex.kind)
+    if ex.kind not in EXCITATION_KINDS:
+        allowed = ", ".join(EXCITATION_KINDS)
+        raise ConfigError(f"excitation.kind: unknown excitation kind {ex.kind!r}; allowed: {allowed}")
     _require(ex.margin >= 0, "excitation.margin", ">= 0 (x input scale)", ex.margin)
     if ex.lo is not None and ex.hi is not None:
         _require(ex.lo < ex.hi, "excitation.lo", f"< excitation.hi = {ex.hi:g}", ex.lo)
