@@ -113,6 +113,9 @@ def shareable(cfgs: list[RunOnlineConfig]) -> str | None:
             return "the offline stage differs (its hash covers the plant, the scenario's reference and the seed)"
         if not isinstance(c.case, Case3Cfg) or not isinstance(c.plant, BuckCfg):
             return "batched runs are for case=case3 on plant=buck"
+        for name in ("jump_hold", "soft_start"):
+            if getattr(c.case, name) > 0:
+                return f"case.{name} is not in the C step"
         structural = {f.name for f in dataclasses.fields(Case3Cfg)} - set(export_c.RUNTIME) - {"b0_band"}
         for name in structural:
             if getattr(c.case, name) != getattr(first.case, name):

@@ -123,6 +123,9 @@ def generate(ctrl: AdaptivePredictive, dtype: str = "double") -> dict[str, str]:
     include are generated from the controller."""
     if dtype not in ("double", "float"):
         raise ValueError(f"dtype must be 'double' or 'float' (got {dtype!r})")
+    for name in ("jump_hold", "soft_start"):
+        if getattr(ctrl.s, name) > 0:
+            raise ValueError(f"case.{name} is not in the C step; set case.{name}=0 to export or batch")
     config, weights = _config_header(ctrl, dtype)
     return {"narmax_ctrl_config.h": config, "narmax_ctrl_weights.h": weights,
             "narmax_ctrl.h": c_source("narmax_ctrl.h"), "narmax_ctrl.c": c_source("narmax_ctrl.c")}  # fmt: skip

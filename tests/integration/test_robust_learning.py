@@ -66,3 +66,27 @@ def test_dead_zone_keeps_learning_no_worse_than_off_in_heavy_noise(tmp_path, cac
     off, _ = run(tmp_path, cache, *noisy, "case.adapt=false")
     on, _ = run(tmp_path, cache, *noisy, "case.dead_zone=1")
     assert on["sum_abs_e"] <= off["sum_abs_e"]
+
+
+def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
+    """|e| over the first 0.25 s of the physical scenario (12 + 4 sin 30t from rest), offline seed 0."""
+    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
+          "scenario=physical", "duration=0.25", "seed=0", *overrides]  # fmt: skip
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
+    out = tmp_path / ("start" + "_".join(o.replace("=", "-") for o in overrides))
+    run_online(cfg, out)
+    return np.abs(np.load(out / "trajectory.npz")["e"])
+
+
+def test_jump_hold_keeps_the_start_up_out_of_the_feed_forward(tmp_path, cache):
+    """The start onto 12 V: learning then teaches the feed-forward the missing delayed echo, which it must
+    unlearn when the echo arrives 10 ms later. Held for 20 ms, the loop is the frozen one until then."""
+    first_50ms, echo = slice(0, 500), slice(100, 200)
+    learning = start_up(tmp_path, cache)
+    frozen = start_up(tmp_path, cache, "case.adapt=false")
+    held = start_up(tmp_path, cache, "case.jump_hold=0.02")
+    assert np.array_equal(held[:200], frozen[:200])  # nothing learned during the hold
+    assert learning[echo].sum() > 1.2 * held[echo].sum()  # the failure: 12.8 against 9.7 measured
+    assert held[first_50ms].sum() < 0.9 * learning[first_50ms].sum()  # 39.4 against 47.6
+    assert held[2000:].sum() < 0.1 * frozen[2000:].sum()  # and it still learns afterwards

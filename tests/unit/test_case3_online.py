@@ -6,10 +6,11 @@ import torch
 
 from narmax_ctrl.closed_loop import TimeGrid, run
 from narmax_ctrl.controllers import Observation
+from narmax_ctrl.export_c import generate
 from narmax_ctrl.models import FuzzyController, NarxPlant
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings, NarxJacobian
 from narmax_ctrl.plants import BuckConverter
-from narmax_ctrl.signals import Sine
+from narmax_ctrl.signals import Reference, Sine, Step
 
 Ts, N = 1e-4, 300
 
@@ -150,3 +151,53 @@ def test_switch_s_and_theorem4_exclude_each_other():
     Case3Settings(switch_s=True, theorem4=True, adapt=False).check()  # frozen: nothing is taught
     with pytest.raises(ValueError, match="teach"):
         Case3Settings(teach="all").check()
+
+
+def test_a_reference_jump_holds_learning_for_jump_hold():
+    """The start onto a reference away from rest is a jump: Theorem 4 pauses for exactly `jump_hold`; a sine
+    from 0 moves less than the one-step RMSE per period and is never one."""
+    hold = 50 * Ts
+    model, ctrl = models()
+    raised = Sine(amplitude=4.0, offset=12.0)  # r(0) = 12: a 12 V jump from the histories at rest
+    c3 = AdaptivePredictive(Ts, model, ctrl, Case3Settings(jump_hold=hold, learn_band=0.0), (-1.0, 1.0),
+                            rmse_one_step=0.05, b0_offline=8.0)  # fmt: skip
+    traj = run(BuckConverter(Ts), c3, raised, TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
+    learning = traj.signals[:, c3.signal_names.index("learning")]
+    assert np.all(learning[:50] == 0) and np.all(learning[50:] == 1)
+    c = c3.summary()
+    assert c["reference_jumps"] == 1 and c["theorem4_updates"] == N - 50 and c["paused"] == 49  # step 0 starts
+    smooth, _, _, _ = closed_loop(Case3Settings(jump_hold=hold, learn_band=0.0))  # 12 sin 30t from 0
+    assert smooth.summary()["reference_jumps"] == 0 and smooth.summary()["theorem4_updates"] == N - 1
+
+
+class Approach(Reference):
+    """12 V approached from rest with time constant `T`: the soft start's target written out."""
+
+    T = 2 * Ts
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        return 12.0 - 12.0 * np.exp(-np.asarray(t, float) / self.T)
+
+
+def test_soft_start_is_the_reference_approached_from_rest():
+    """Frozen Case 3 with `soft_start` on a 12 V step at t = 0 applies exactly the inputs of the same controller
+    without it fed the exponential approach `12 (1 - exp(-t / T))`; the plant still faces the raw step."""
+    model, ctrl = models()
+    grid = TimeGrid(Ts, Ts, N * Ts)
+    soft = AdaptivePredictive(Ts, model, ctrl, Case3Settings(adapt=False, soft_start=Approach.T), (-1.0, 1.0),
+                              0.05, 8.0)  # fmt: skip
+    a = run(BuckConverter(Ts), soft, Step(0.0, 12.0, 0.0), grid, -1.0, 1.0, 1e3)
+    plain = AdaptivePredictive(Ts, model, ctrl, Case3Settings(adapt=False), (-1.0, 1.0), 0.05, 8.0)
+    b = run(BuckConverter(Ts), plain, Approach(), grid, -1.0, 1.0, 1e3)
+    assert np.allclose(a.u, b.u, rtol=0, atol=1e-9) and np.all(a.r == 12.0)
+    assert soft.summary()["reference_jumps"] == 1
+
+
+def test_jump_options_are_checked_and_not_exported_to_c():
+    for name in ("jump_hold", "soft_start"):
+        with pytest.raises(ValueError, match=name):
+            Case3Settings(**{name: -1.0}).check()
+        model, ctrl = models()
+        c3 = AdaptivePredictive(Ts, model, ctrl, Case3Settings(**{name: 0.01}), (-1.0, 1.0), 0.05, 8.0)
+        with pytest.raises(ValueError, match=name):
+            generate(c3)

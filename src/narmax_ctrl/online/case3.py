@@ -21,7 +21,8 @@ inputs `u_{k-1}, u_{k-2}, ...` and the carried sensitivities; all start at 0.
    by default with the integral part of a PI-type `C_X` as the teacher at the
    rate `alpha_X / |g|^2` (its path runs through an integrator), then leakage
    toward the offline weights and the optional trust region; no controller
-   update while `|e|` is beyond the offline model's accuracy (`learn_band`).
+   update while `|e|` is beyond the offline model's accuracy (`learn_band`) or for `jump_hold` s after a
+   reference jump (whose target `soft_start` may approach exponentially).
 7. Predict `yhat_k` (30), advance the sensitivities.
 
 Float64 throughout; the closed-form Jacobians run in compiled kernels
@@ -135,12 +136,15 @@ class AdaptivePredictive(Controller):
         self.radius = self.s.trust_radius * float(np.linalg.norm(self.thC0))
         self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
-        self.counts |= {"theorem4_updates": 0, "paused": 0, "trust_projections": 0}
+        self.counts |= {"theorem4_updates": 0, "paused": 0, "trust_projections": 0, "reference_jumps": 0}
+        self.hold_steps, self.hold = round(self.s.jump_hold / self.Ts), 0
+        self.r_raw, self.shift = 0.0, 0.0  # the last reference given; what the soft start still holds back
+        self.soft_decay = math.exp(-self.Ts / self.s.soft_start) if self.s.soft_start > 0 else 0.0
 
     # -- one period ------------------------------------------------------------------------------------
     def step(self, obs: Observation) -> float:
         s, P, C = self.s, self.P, self.C
-        y1, r_k = obs.y_prev, obs.r
+        y1, r_k = obs.y_prev, self._shape(obs.r)
         # histories and sensitivities: row 1 becomes "k-1"
         self.hist[1:] = self.hist[:-1]
         self.sens[1:] = self.sens[:-1]
@@ -162,6 +166,9 @@ class AdaptivePredictive(Controller):
         soft = ef2 / (ef2 + nf2) if nf2 > 0 else 1.0
         # learning pauses while the error is beyond what the offline model's accuracy can explain
         quiet = s.learn_band > 0 and abs(self.e_last) > s.learn_band * self.rmse
+        # after a reference jump learning pauses while the plant answers it, its delayed echo included
+        quiet = quiet or self.hold > 0
+        self.hold = max(self.hold - 1, 0)
 
         # 1. model update (Theorem 2) and the model switch ------------------------------------------
         e_P = yh1 - y1
@@ -296,6 +303,18 @@ class AdaptivePredictive(Controller):
         return x.copy()
 
     _sX_prev: float = 0.0
+
+    def _shape(self, r: float) -> float:
+        """The target of this period. A reference jump (a one-period change beyond the offline model's one-step
+        accuracy; the start from the histories at rest is one) starts the learning hold and, with a soft start,
+        is approached exponentially with time constant `soft_start`."""
+        jump, self.r_raw = r - self.r_raw, r
+        if abs(jump) > self.rmse:
+            self.counts["reference_jumps"] += 1
+            self.hold = self.hold_steps
+            self.shift += jump
+        self.shift *= self.soft_decay
+        return r - self.shift
 
     def _protect(self) -> None:
         """Leakage toward the offline weights, the trust region, the consequents' box (after a C_F step)."""

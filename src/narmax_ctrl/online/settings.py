@@ -44,6 +44,9 @@ class Case3Settings:
     learn_band: float = 1.0  # learning pauses while |e_{k-1}| > learn_band * the offline one-step RMSE (0: off)
     dead_zone: float = 0.0  # soft dead zone: Theorem 4 slows while the low-passed error is within the noise (0: off)
     noise_tau: int = 500  # periods of the noise estimate and of the low-passed error
+    # a reference jump: a one-period change beyond the offline one-step RMSE (the start from rest is one)
+    jump_hold: float = 0.0  # no controller learning for this long after a reference jump [s] (0: off)
+    soft_start: float = 0.0  # the target approaches a jump with this time constant [s] (0: off; opt-in pre-filter)
 
     @classmethod
     def paper(cls, **changes: Any) -> Case3Settings:
@@ -67,7 +70,7 @@ class Case3Settings:
         if not (self.switch_k > 0 and self.switch_back_steps >= 1):
             raise ValueError(f"switch_k must be > 0 and switch_back_steps >= 1 (got {self.switch_k}, "
                              f"{self.switch_back_steps})")  # fmt: skip
-        for name in ("leak", "trust_radius", "learn_band", "dead_zone"):
+        for name in ("leak", "trust_radius", "learn_band", "dead_zone", "jump_hold", "soft_start"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 (got {getattr(self, name)})")
         if not self.leak < 1:
