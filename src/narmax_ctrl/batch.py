@@ -113,9 +113,6 @@ def shareable(cfgs: list[RunOnlineConfig]) -> str | None:
             return "the offline stage differs (its hash covers the plant, the scenario's reference and the seed)"
         if not isinstance(c.case, Case3Cfg) or not isinstance(c.plant, BuckCfg):
             return "batched runs are for case=case3 on plant=buck"
-        for name in ("jump_hold", "soft_start"):
-            if getattr(c.case, name) > 0:
-                return f"case.{name} is not in the C step"
         structural = {f.name for f in dataclasses.fields(Case3Cfg)} - set(export_c.RUNTIME) - {"b0_band"}
         for name in structural:
             if getattr(c.case, name) != getattr(first.case, name):
@@ -188,7 +185,8 @@ MAX_COMBINATIONS = 100_000
 
 def axes(overrides: list[str]) -> list[list[str]]:
     """Hydra-style sweep overrides (`key=a,b`), each as its list of `key=value`; a malformed one, a key given
-    twice, a key added with `+` or a grid of more than `MAX_COMBINATIONS` is a `ConfigError`."""
+    twice, a key added with `+`, a `hydra.*` key (run-batch has `--out`) or a grid of more than
+    `MAX_COMBINATIONS` is a `ConfigError`."""
     out, seen = [], set()
     for o in overrides:
         key, eq, values = o.partition("=")
@@ -198,6 +196,9 @@ def axes(overrides: list[str]) -> list[list[str]]:
             raise ConfigError(f"{o}: adds a key the schema does not have; write key=value for an existing key")
         if key in seen:
             raise ConfigError(f"{key} is given twice; give its values once (key=a,b)")
+        if key.lstrip("~").startswith("hydra.") or key.lstrip("~") == "hydra":
+            raise ConfigError(f"{key}: run-batch runs in one process without Hydra's run folders; give the results "
+                              "folder as --out DIR")  # fmt: skip
         seen.add(key)
         split = values.split(",") if not values.startswith("[") else [values]
         out.append([f"{key}={v}" for v in split])

@@ -221,6 +221,8 @@ BATCH = [
     (["case.alpha_X=abc,0.2"], "case.alpha_X: Value 'abc' of type 'str' could not be converted to Float"),
     (["nosuchgroup=x"], "nosuchgroup: Key 'nosuchgroup' not in 'RunOnlineConfig'"),
     (["plant=nosuch"], "Could not find 'plant/nosuch' (available: buck, tank)"),
+    (["hydra.run.dir=elsewhere"], "hydra.run.dir: run-batch runs in one process"),  # (ignored: the results
+    # went to outputs/batch/<time> and the key was shown as a run's label)
     ([f"{k}={TEN}" for k in ("case.alpha_X", "case.alpha_Y", "case.alpha_C", "seed", "case.Ts", "duration")],
      "the grid has 1e+06 combinations (10 x 10 x 10 x 10 x 10 x 10)"),  # (expanded and composed one by one)
 ]  # fmt: skip
