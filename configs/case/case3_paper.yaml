@@ -18,3 +18,5 @@ Ki_X: 50.0
 teach: u_X
 leak: 0.0
 learn_band: 0.0
+jump_hold: 0.0
+soft_start: 0.0

@@ -83,10 +83,19 @@ def test_jump_hold_keeps_the_start_up_out_of_the_feed_forward(tmp_path, cache):
     """The start onto 12 V: learning then teaches the feed-forward the missing delayed echo, which it must
     unlearn when the echo arrives 10 ms later. Held for 20 ms, the loop is the frozen one until then."""
     first_50ms, echo = slice(0, 500), slice(100, 200)
-    learning = start_up(tmp_path, cache)
-    frozen = start_up(tmp_path, cache, "case.adapt=false")
-    held = start_up(tmp_path, cache, "case.jump_hold=0.02")
+    learning = start_up(tmp_path, cache, "case.soft_start=0", "case.jump_hold=0")
+    frozen = start_up(tmp_path, cache, "case.soft_start=0", "case.adapt=false")
+    held = start_up(tmp_path, cache, "case.soft_start=0")  # the default hold, 20 ms
     assert np.array_equal(held[:200], frozen[:200])  # nothing learned during the hold
     assert learning[echo].sum() > 1.2 * held[echo].sum()  # the failure: 12.8 against 9.7 measured
     assert held[first_50ms].sum() < 0.9 * learning[first_50ms].sum()  # 39.4 against 47.6
     assert held[2000:].sum() < 0.1 * frozen[2000:].sum()  # and it still learns afterwards
+
+
+def test_soft_start_lowers_the_start_up_learning_or_frozen(tmp_path, cache):
+    """The default one-period soft start against none over the physical start-up (errors scored against the
+    raw reference). Over 1 s, offline seeds 0-4, medians 33.5 against 39.9 learning, 71.6 against 81.1 frozen."""
+    for extra in ((), ("case.adapt=false",)):
+        soft = start_up(tmp_path, cache, *extra).sum()
+        hard = start_up(tmp_path, cache, "case.soft_start=0", *extra).sum()
+        assert soft < 0.95 * hard, extra

@@ -6,7 +6,6 @@ import torch
 
 from narmax_ctrl.closed_loop import TimeGrid, run
 from narmax_ctrl.controllers import Observation
-from narmax_ctrl.export_c import generate
 from narmax_ctrl.models import FuzzyController, NarxPlant
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings, NarxJacobian
 from narmax_ctrl.plants import BuckConverter
@@ -187,17 +186,13 @@ def test_soft_start_is_the_reference_approached_from_rest():
     soft = AdaptivePredictive(Ts, model, ctrl, Case3Settings(adapt=False, soft_start=Approach.T), (-1.0, 1.0),
                               0.05, 8.0)  # fmt: skip
     a = run(BuckConverter(Ts), soft, Step(0.0, 12.0, 0.0), grid, -1.0, 1.0, 1e3)
-    plain = AdaptivePredictive(Ts, model, ctrl, Case3Settings(adapt=False), (-1.0, 1.0), 0.05, 8.0)
+    plain = AdaptivePredictive(Ts, model, ctrl, Case3Settings(adapt=False, soft_start=0.0), (-1.0, 1.0), 0.05, 8.0)
     b = run(BuckConverter(Ts), plain, Approach(), grid, -1.0, 1.0, 1e3)
     assert np.allclose(a.u, b.u, rtol=0, atol=1e-9) and np.all(a.r == 12.0)
     assert soft.summary()["reference_jumps"] == 1
 
 
-def test_jump_options_are_checked_and_not_exported_to_c():
+def test_jump_options_are_checked():
     for name in ("jump_hold", "soft_start"):
         with pytest.raises(ValueError, match=name):
             Case3Settings(**{name: -1.0}).check()
-        model, ctrl = models()
-        c3 = AdaptivePredictive(Ts, model, ctrl, Case3Settings(**{name: 0.01}), (-1.0, 1.0), 0.05, 8.0)
-        with pytest.raises(ValueError, match=name):
-            generate(c3)

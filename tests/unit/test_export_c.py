@@ -13,7 +13,7 @@ from narmax_ctrl.closed_loop import TimeGrid, run
 from narmax_ctrl.controllers import Observation
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
 from narmax_ctrl.plants import BuckConverter
-from narmax_ctrl.signals import Sine
+from narmax_ctrl.signals import Reference, Sine
 
 pytestmark = pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler (gcc or cc) on PATH")
 Ts, N = 1e-4, 2500
@@ -86,10 +86,27 @@ def test_every_option_matches_step_by_step(tmp_path, case3, settings):
     assert lockstep(case3(**kw), export_c.CStep(case3(**kw), "double", build_dir=tmp_path), 1000) < 1e-9
 
 
-def lockstep(py, c, steps: int) -> float:
+class Jumps(Reference):
+    """12 + 4 sin 30t from rest (a jump at t = 0), then down by 3 V at 60 ms: two reference jumps."""
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, float)
+        return 12.0 + 4.0 * np.sin(30.0 * t) - 3.0 * (t >= 0.06)
+
+
+@pytest.mark.parametrize("settings", [{}, {"soft_start": 0.0}, {"jump_hold": 5e-3, "soft_start": 5e-4},
+                                      {"adapt": False}, {"jump_hold": 0.0}], ids=_name)  # fmt: skip
+def test_reference_jumps_match_step_by_step(tmp_path, case3, settings):
+    """The learning hold and the soft start after a reference jump: u_k within 1e-9 over 1,000 steps."""
+    py, c = case3(**settings), export_c.CStep(case3(**settings), "double", build_dir=tmp_path)
+    assert lockstep(py, c, 1000, Jumps()) < 1e-9
+    assert py.summary()["reference_jumps"] == 2
+
+
+def lockstep(py, c, steps: int, ref: Reference | None = None) -> float:
     """The largest |u_py - u_c| when the Python and C steps see the same (r_k, y_{k-1}) of one buck
     converter driven by the Python step."""
-    plant, ref = BuckConverter(Ts), Sine()
+    plant, ref = BuckConverter(Ts), ref or Sine()
     y, worst = plant.reset(), 0.0
     for k in range(steps):
         obs = Observation(k, k * Ts, float(ref(np.array([(k + 1) * Ts]))[0]), 0.0, y, plant.state, 0.0)

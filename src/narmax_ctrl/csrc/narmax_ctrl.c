@@ -240,6 +240,17 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
         for (int c = 0; c < 5; c++) s->hist[r][c] = s->hist[r - 1][c];
         for (int i = 0; i < NC_NP + 3 * NC_NC; i++) s->sens[r][i] = s->sens[r - 1][i];
     }
+    /* a reference jump (a one-period change beyond the offline one-step RMSE; the start from rest is one)
+     * holds learning for jump_hold s and, with a soft start, is approached exponentially */
+    real jump = r_k - s->r_raw;
+    s->r_raw = r_k;
+    if (NC_FABS(jump) > NC_RMSE) {
+        s->counts[NC_COUNT_REFERENCE_JUMPS]++;
+        s->hold = (long)(NC_JUMP_HOLD / NC_TS + (real)0.5);
+        s->shift += jump;
+    }
+    s->shift *= NC_SOFT_START > 0 ? NC_EXP(-NC_TS / NC_SOFT_START) : (real)0;
+    r_k -= s->shift;
     s->hist[1][Y] = y1;
     s->hist[0][R] = r_k;
     real yh1 = s->hist[1][YH];
@@ -255,7 +266,8 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     /* soft dead zone (Theorem 4 slows while the low-passed error is within the noise); pause on large errors */
     real nf = NC_DEAD_ZONE * noise / NC_SQRT((real)2 * NC_NOISE_TAU), nf2 = nf * nf, ef2 = s->e_f * s->e_f;
     real soft = nf2 > 0 ? ef2 / (ef2 + nf2) : (real)1;
-    int quiet = NC_LEARN_BAND > 0 && NC_FABS(s->e_last) > NC_LEARN_BAND * NC_RMSE;
+    int quiet = (NC_LEARN_BAND > 0 && NC_FABS(s->e_last) > NC_LEARN_BAND * NC_RMSE) || s->hold > 0;
+    if (s->hold > 0) s->hold--;
 
     /* 1. model update (Theorem 2) and the model switch */
     real e_p = yh1 - y1, yh1_post = yh1;

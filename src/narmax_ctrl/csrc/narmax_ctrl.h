@@ -26,6 +26,7 @@ enum {
     NC_COUNT_SATURATED,
     NC_COUNT_PAUSED,
     NC_COUNT_TRUST_PROJECTIONS,
+    NC_COUNT_REFERENCE_JUMPS,
     NC_NCOUNTS
 };
 
@@ -40,6 +41,8 @@ typedef struct {
     int started, secant_valid, switched, good_steps;
     long counts[NC_NCOUNTS];             /* event counters, named by the enum above */
     real noise_ms, e_last, e_f;          /* the noise estimate and the low-passed error */
+    real r_raw, shift;                   /* the last reference given; what the soft start still holds back */
+    long hold;                           /* periods of the learning hold after a reference jump still to go */
     int s_prev;
     real sig[NC_NSIG];                       /* the signals of the last step, as in the Python loop */
     real set[NC_NSET];                   /* the numeric online settings (see the defines above) */

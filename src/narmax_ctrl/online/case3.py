@@ -137,7 +137,7 @@ class AdaptivePredictive(Controller):
         self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
         self.counts |= {"theorem4_updates": 0, "paused": 0, "trust_projections": 0, "reference_jumps": 0}
-        self.hold_steps, self.hold = round(self.s.jump_hold / self.Ts), 0
+        self.hold_steps, self.hold = int(self.s.jump_hold / self.Ts + 0.5), 0  # as the C step rounds
         self.r_raw, self.shift = 0.0, 0.0  # the last reference given; what the soft start still holds back
         self.soft_decay = math.exp(-self.Ts / self.s.soft_start) if self.s.soft_start > 0 else 0.0
 

@@ -8,7 +8,8 @@ from typing import Any
 #: the paper's online stage as printed (configs/case/case3_paper.yaml): the P-type predictive term under the
 #: switch s, Theorems 2 and 3, no Theorem 4, no robust-learning protection
 PAPER = {"predictive": "p", "switch_s": True, "adapt_model": True, "adapt_controller": True, "theorem4": False,
-         "alpha_X": 0.1, "Ki_X": 50.0, "teach": "u_X", "leak": 0.0, "learn_band": 0.0}  # fmt: skip
+         "alpha_X": 0.1, "Ki_X": 50.0, "teach": "u_X", "leak": 0.0, "learn_band": 0.0, "jump_hold": 0.0,
+         "soft_start": 0.0}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,12 @@ class Case3Settings:
     dead_zone: float = 0.0  # soft dead zone: Theorem 4 slows while the low-passed error is within the noise (0: off)
     noise_tau: int = 500  # periods of the noise estimate and of the low-passed error
     # a reference jump: a one-period change beyond the offline one-step RMSE (the start from rest is one)
-    jump_hold: float = 0.0  # no controller learning for this long after a reference jump [s] (0: off)
-    soft_start: float = 0.0  # the target approaches a jump with this time constant [s] (0: off; opt-in pre-filter)
+    #: no controller learning for this long after a reference jump [s] (0: off); the default covers the buck
+    #: converter's delayed echo at any phase of tau(t) (at most 2 tau0 = 20 ms)
+    jump_hold: float = 0.02
+    #: the target approaches a jump with this time constant [s] (0: off); errors are still scored against the
+    #: raw reference
+    soft_start: float = 1e-4
 
     @classmethod
     def paper(cls, **changes: Any) -> Case3Settings:
