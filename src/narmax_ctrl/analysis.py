@@ -37,7 +37,7 @@ from .controllers import DiscretePI
 from .offline import identification_data, model_metrics, narx_problem
 from .offline.cache import objects
 from .offline.identification import check_data_size, model_lags
-from .offline.stage import fit_polynomial
+from .offline.stage import fit_polynomial, torch_threads
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)
@@ -169,11 +169,12 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         try:
             plant, reference, settings = objects(c)
             d = identification_data(plant, reference, settings, np.random.default_rng(c.seed))
-            if settings.model.kind == "polynomial":
-                res, d, _ = fit_polynomial(settings, d)
-            else:
-                res = rlo.train(narx_problem(settings, d), build.rlo_settings(c.model.rlo, c.seed, "model.rlo"))
-            m = model_metrics(res.model, d.u, d.y, d.k[d.parts["test"]], d.Xs["test"])
+            with torch_threads(c.threads):
+                if settings.model.kind == "polynomial":
+                    res, d, _ = fit_polynomial(settings, d)
+                else:
+                    res = rlo.train(narx_problem(settings, d), build.rlo_settings(c.model.rlo, c.seed, "model.rlo"))
+                m = model_metrics(res.model, d.u, d.y, d.k[d.parts["test"]], d.Xs["test"])
             row |= {k: v for k, v in m.items() if not k.startswith("_")}
             row["mean_abs_emod_test"] = m["sum_abs_emod_test"] / d.k[d.parts["test"]].size
         except Exception as exc:  # a period at which identification fails is a result too

@@ -30,7 +30,8 @@ def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
     scenario = dataclasses.replace(cfg.scenario, load_step=None, vin_step=None)  # changes the data never see
     return TrainOfflineConfig(
         plant=dataclasses.replace(cfg.plant, Ts=Ts), scenario=scenario, excitation=cfg.excitation, data=cfg.data,
-        model=cfg.model, controller=cfg.controller, seed=cfg.seed, cache_dir=cfg.cache_dir, progress=cfg.log.progress,
+        model=cfg.model, controller=cfg.controller, seed=cfg.seed, threads=cfg.threads,
+        cache_dir=cfg.cache_dir, progress=cfg.log.progress,
     )  # fmt: skip
 
 

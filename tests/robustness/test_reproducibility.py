@@ -1,6 +1,7 @@
 """Same seed, same numbers; another seed, other numbers; sweep jobs do not depend on the order they ran in."""
 
 import json
+import os
 
 from conftest import SMALL_OFFLINE
 from test_cli import cli
@@ -23,6 +24,24 @@ def test_train_offline_same_seed_same_metrics(tmp_path):
     a, b, c = train("a"), train("b"), train("c", "seed=2")
     assert a == b
     assert a["free_run_nrmse"] != c["free_run_nrmse"] and a["config_hash"] != c["config_hash"]
+
+
+def test_the_stage_does_not_depend_on_the_threads_of_the_process(tmp_path):
+    """torch splits its float reductions by thread count, so the weights depend on it; the stage trains on
+    `threads` whatever the process was started with (OMP_NUM_THREADS, a launcher's one thread per job)."""
+
+    def train(name, *extra, omp="2"):
+        env = os.environ | {"OMP_NUM_THREADS": omp}
+        p = cli("train-offline", *SMALL_OFFLINE, *extra, f"cache_dir={tmp_path / name / 'cache'}",
+                f"hydra.run.dir={tmp_path / name}", cwd=tmp_path, env=env)  # fmt: skip
+        assert p.returncode == 0, p.stdout + p.stderr
+        return numbers(tmp_path / name / "metrics.json")
+
+    one, three = train("omp1", omp="1"), train("omp3", omp="3")
+    assert one == three
+    pinned1, pinned3 = train("t1", "threads=1"), train("t3", "threads=3")
+    assert pinned1["free_run_nrmse"] != pinned3["free_run_nrmse"]  # what the pin removes (0.47963 / 0.47972)
+    assert len({one["config_hash"], pinned1["config_hash"], pinned3["config_hash"]}) == 3
 
 
 def test_sweep_jobs_do_not_depend_on_their_order(tmp_path):

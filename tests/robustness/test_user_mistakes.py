@@ -22,6 +22,8 @@ RUN_ONLINE = [
     (["case=case3", "case.switch_s=true"], "case.switch_s and theorem4 exclude each other"),
     (["seed=1180591620717411303424"], "seed must be an integer in [0, 4294967295]"),  # 2**70
     (["seed=-1"], "seed must be an integer in"),  # (it said "plant.expected ...")
+    (["threads=0"], "threads must be an integer in [1, 1024]"),
+    (["threads=1.5"], "threads"),
     (["duration=0.00015"], "duration must be a whole number of report_dt"),  # (it shortened the run silently)
     (["+case.kp=1"], "adds a key the schema does not have"),  # (it was accepted and ignored)
     (["scenario.load_step=[1.0,-4.0]"], "scenario.load_step must be"),  # (it named plant.load_step)

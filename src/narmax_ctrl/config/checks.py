@@ -142,6 +142,7 @@ EXCITATION_KEYS: dict[str, tuple[str, ...]] = {
 
 #: seeds are handed to NumPy, torch and numba, which take unsigned 32-bit values
 MAX_SEED = 2**32 - 1
+MAX_THREADS = 1024  # torch threads of the offline stage
 
 
 def validate_data(d: DataCfg) -> None:
@@ -254,6 +255,8 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     _check_finite(cfg, "")
     _require(isinstance(cfg.seed, int) and 0 <= cfg.seed <= MAX_SEED, "seed", f"an integer in [0, {MAX_SEED}]",
              cfg.seed)  # fmt: skip
+    _require(isinstance(cfg.threads, int) and 1 <= cfg.threads <= MAX_THREADS, "threads",
+             f"an integer in [1, {MAX_THREADS}] (torch threads of the offline stage)", cfg.threads)  # fmt: skip
     _require(cfg.plant.Ts > 0, "plant.Ts", "> 0", cfg.plant.Ts)
     for key in ("load_step", "vin_step"):
         step = getattr(cfg.scenario, key)
@@ -349,7 +352,8 @@ def unused_keys(cfg: Any) -> dict[str, str]:
         return _offline_unused(cfg) | out
     if not isinstance(cfg.case, Case3Cfg):
         why = f"case={cfg.case.name} has no offline stage (case3 has)"
-        out |= dict.fromkeys(("excitation", "data", "model", "controller", "offline_dir", "cache_dir"), why)
+        out |= dict.fromkeys(("excitation", "data", "model", "controller", "offline_dir", "cache_dir", "threads"),
+                             why)  # fmt: skip
     else:
         out |= _offline_unused(cfg)
     if cfg.online.backend != "c":

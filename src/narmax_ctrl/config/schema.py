@@ -376,6 +376,9 @@ class TrainOfflineConfig:
     model: ModelCfg = field(default_factory=ModelCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     seed: int = 0
+    #: torch threads the offline stage trains on, whatever the machine or launcher: the split of torch's float
+    #: reductions depends on it, and with it the trained stage (docs/results.md, "Offline stage")
+    threads: int = 2
     #: trained checkpoints are kept under <cache_dir>/<hash of everything above>/
     cache_dir: str = "outputs/cache"
     progress: bool = True
@@ -417,6 +420,8 @@ class RunOnlineConfig:
     #: grid of every metric and saved trajectory [s]; null: the scenario's (1e-4 s for the buck converter)
     report_dt: float | None = None
     seed: int = 0
+    #: torch threads of the offline stage a Case 3 run trains (see TrainOfflineConfig.threads)
+    threads: int = 2
     #: |y| beyond this counts as divergence [V]
     y_bound: float = 500.0
     #: metrics skip the first settle_s seconds (below duration); None: the reference's own period (0 if aperiodic)

@@ -38,7 +38,7 @@ def config_hash(cfg: TrainOfflineConfig) -> str:
                                                               "controller")}  # fmt: skip
     for key in ("name", "load_step", "vin_step", "duration", "report_dt"):  # online-only parts and the label
         parts["scenario"].pop(key, None)
-    parts |= {"seed": cfg.seed, "checkpoint_format": checkpoint.FORMAT_VERSION}
+    parts |= {"seed": cfg.seed, "threads": cfg.threads, "checkpoint_format": checkpoint.FORMAT_VERSION}
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -46,7 +46,7 @@ def settings(cfg: TrainOfflineConfig) -> OfflineSettings:
     """What the stage is told of the configuration."""
     return OfflineSettings(u_bounds=(cfg.scenario.u_min, cfg.scenario.u_max), excitation=cfg.excitation,
                            data=cfg.data, model=cfg.model, controller=cfg.controller, seed=cfg.seed,
-                           progress=cfg.progress)  # fmt: skip
+                           threads=cfg.threads, progress=cfg.progress)  # fmt: skip
 
 
 def objects(cfg: TrainOfflineConfig) -> tuple[Plant, Reference, OfflineSettings]:

@@ -16,6 +16,7 @@ class OfflineSettings:
     model: ModelCfg = field(default_factory=ModelCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     seed: int = 0
+    threads: int = 2  # torch threads of the training (TrainOfflineConfig.threads)
     progress: bool = True
 
 

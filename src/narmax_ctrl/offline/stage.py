@@ -14,11 +14,13 @@ The configuration-level cache (`offline.cache`) calls this and keeps a copy by c
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import logging
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -249,11 +251,27 @@ def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RL
             plots.close(fig)
 
 
+@contextlib.contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """torch on `n` threads inside the block (the trained weights depend on it), as before after it."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir: Path | str,
           provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
     """Run the offline stage for `plant` and `reference`; checkpoints and outputs go to `out_dir`."""
+    with torch_threads(settings.threads):
+        return _train(plant, reference, settings, Path(out_dir), provenance)
+
+
+def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir: Path,
+           provenance: Provenance | None) -> OfflineResult:  # fmt: skip
     t_start = time.perf_counter()
-    out_dir = Path(out_dir)
     s = resolved(settings, plant, reference)
     model_rlo, ctrl_rlo = check(s)
     prov = provenance or Provenance.of(plant, reference, settings)
@@ -317,8 +335,13 @@ def train_records(records: list[Record], settings: OfflineSettings, out_dir: Pat
                   provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
     """The plant model alone, identified from measured records (no plant to simulate, no reference to track:
     `controller` is None). Outputs as `train`'s, the controller's left out."""
+    with torch_threads(settings.threads):
+        return _train_records(records, settings, Path(out_dir), provenance)
+
+
+def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Path,
+                   provenance: Provenance | None) -> OfflineResult:  # fmt: skip
     t_start = time.perf_counter()
-    out_dir = Path(out_dir)
     s = kind_of(settings, measured=True)
     s = dataclasses.replace(s, model=scales.model_scalers(s.model, scales.record_scales(records)))
     model_rlo, _ = check(s)
