@@ -23,6 +23,8 @@ RUN_ONLINE = [
     (["seed=1180591620717411303424"], "seed must be an integer in [0, 4294967295]"),  # 2**70
     (["seed=-1"], "seed must be an integer in"),  # (it said "plant.expected ...")
     (["threads=0"], "threads must be an integer in [1, 1024]"),
+    (["case=case3", "case.jump_hold=1e300"], "case.jump_hold must be at most 2,147,483,647 periods"),  # (C: undefined)
+    (["case=case3", "case.soft_start=0.5", "duration=0.1"], "case.soft_start must be < duration"),  # (never reached r)
     (["threads=1.5"], "threads"),
     (["duration=0.00015"], "duration must be a whole number of report_dt"),  # (it shortened the run silently)
     (["+case.kp=1"], "adds a key the schema does not have"),  # (it was accepted and ignored)

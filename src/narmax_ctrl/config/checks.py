@@ -143,6 +143,7 @@ EXCITATION_KEYS: dict[str, tuple[str, ...]] = {
 #: seeds are handed to NumPy, torch and numba, which take unsigned 32-bit values
 MAX_SEED = 2**32 - 1
 MAX_THREADS = 1024  # torch threads of the offline stage
+MAX_HOLD_PERIODS = 2**31 - 1  # case.jump_hold in periods: the C step counts them in a long (32 bits on a MCU)
 
 
 def validate_data(d: DataCfg) -> None:
@@ -282,6 +283,11 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     if isinstance(cfg, RunOnlineConfig):
         if cfg.offline_dir is not None and isinstance(cfg.case, Case3Cfg):
             offline_folder(cfg.offline_dir, "plant_model.pt and controller.pt")
+        if isinstance(cfg.case, Case3Cfg):
+            Ts = cfg.case.Ts or cfg.plant.Ts
+            _require(cfg.case.jump_hold / Ts <= MAX_HOLD_PERIODS, "case.jump_hold",
+                     f"at most {MAX_HOLD_PERIODS:,} periods of {Ts:g} s (the C step's counter)",
+                     cfg.case.jump_hold)  # fmt: skip
         if isinstance(cfg, ExportConfig):
             _require(cfg.export.out_dir is None or bool(cfg.export.out_dir.strip()), "export.out_dir",
                      "a folder, or null for the run folder", cfg.export.out_dir)  # fmt: skip
@@ -290,6 +296,10 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
         _require(cfg.report_dt > 0, "report_dt", "> 0", cfg.report_dt)
         _require(cfg.y_bound > 0, "y_bound", "> 0", cfg.y_bound)
         _require(cfg.settle_s is None or cfg.settle_s >= 0, "settle_s", ">= 0 (or null)", cfg.settle_s)
+        if isinstance(cfg.case, Case3Cfg) and not isinstance(cfg, ExportConfig):
+            _require(cfg.case.soft_start < cfg.duration, "case.soft_start",
+                     f"< duration = {cfg.duration:g} s (the target would not reach a jump of the reference within "
+                     "the run; 0 turns the soft start off)", cfg.case.soft_start)  # fmt: skip
         _require(cfg.settle_s is None or cfg.settle_s < cfg.duration, "settle_s",
                  f"< duration = {cfg.duration:g} s (the metrics are taken after settle_s)", cfg.settle_s)  # fmt: skip
         _require(cfg.log.tb_every >= 1, "log.tb_every", ">= 1", cfg.log.tb_every)
