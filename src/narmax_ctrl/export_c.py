@@ -37,7 +37,7 @@ CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"]
 #: the numeric online settings kept in the state (changeable per instance with `narmax_ctrl_set`), in order
 RUNTIME = ("alpha_P", "alpha_C", "alpha_X", "eta_bar_P", "eta_bar_C", "eta_bar_X", "eps", "K1", "Kp_X", "Ki_X",
            "switch_k", "switch_back_steps", "b0_lo", "b0_hi", "rmse", "b0_offline", "leak", "trust_radius",
-           "learn_band", "dead_zone", "noise_tau", "jump_hold", "soft_start")  # fmt: skip
+           "learn_band", "dead_zone", "noise_tau", "jump_k", "jump_hold", "soft_start")  # fmt: skip
 
 
 #: the C name of each runtime setting (`NC_<name>`)
@@ -45,7 +45,7 @@ MACRO = {"alpha_P": "ALPHA_P", "alpha_C": "ALPHA_C", "alpha_X": "ALPHA_X", "eta_
          "eta_bar_C": "ETA_BAR_C", "eta_bar_X": "ETA_BAR_X", "eps": "EPS", "K1": "K1", "Kp_X": "KP_X", "Ki_X": "KI_X",
          "switch_k": "SWITCH_K", "switch_back_steps": "SWITCH_BACK", "b0_lo": "B0_LO", "b0_hi": "B0_HI",
          "rmse": "RMSE", "b0_offline": "B0_OFF", "leak": "LEAK", "trust_radius": "TRUST", "learn_band": "LEARN_BAND",
-         "dead_zone": "DEAD_ZONE", "noise_tau": "NOISE_TAU", "jump_hold": "JUMP_HOLD",
+         "dead_zone": "DEAD_ZONE", "noise_tau": "NOISE_TAU", "jump_k": "JUMP_K", "jump_hold": "JUMP_HOLD",
          "soft_start": "SOFT_START"}  # fmt: skip
 
 

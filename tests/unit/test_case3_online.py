@@ -167,6 +167,11 @@ def test_a_reference_jump_holds_learning_for_jump_hold():
     assert c["reference_jumps"] == 1 and c["theorem4_updates"] == N - 50 and c["paused"] == 49  # step 0 starts
     smooth, _, _, _ = closed_loop(Case3Settings(jump_hold=hold, learn_band=0.0))  # 12 sin 30t from 0
     assert smooth.summary()["reference_jumps"] == 0 and smooth.summary()["theorem4_updates"] == N - 1
+    # 12 sin 300t moves 7x the RMSE per period near its zero crossings, but smoothly: its start is the one jump
+    fast = AdaptivePredictive(Ts, model, ctrl, Case3Settings(jump_hold=hold, learn_band=0.0), (-1.0, 1.0),
+                              rmse_one_step=0.05, b0_offline=8.0)  # fmt: skip
+    run(BuckConverter(Ts), fast, Sine(omega=300.0), TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
+    assert fast.summary()["reference_jumps"] == 1 and fast.summary()["theorem4_updates"] == N - 50
 
 
 class Approach(Reference):

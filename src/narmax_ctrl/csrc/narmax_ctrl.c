@@ -240,11 +240,13 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
         for (int c = 0; c < 5; c++) s->hist[r][c] = s->hist[r - 1][c];
         for (int i = 0; i < NC_NP + 3 * NC_NC; i++) s->sens[r][i] = s->sens[r - 1][i];
     }
-    /* a reference jump (a one-period change beyond the offline one-step RMSE; the start from rest is one)
-     * holds learning for jump_hold s and, with a soft start, is approached exponentially */
-    real jump = r_k - s->r_raw;
+    /* a reference jump (a one-period change beyond jump_k x the offline one-step RMSE, unlike the previous period's
+     * change; the start from rest is one) holds learning for jump_hold s and, with a soft start, is
+     * approached exponentially */
+    real jump = r_k - s->r_raw, bend = jump - s->dr_raw;
     s->r_raw = r_k;
-    if (NC_FABS(jump) > NC_RMSE) {
+    s->dr_raw = jump;
+    if (NC_FABS(jump) > NC_JUMP_K * NC_RMSE && NC_FABS(bend) > NC_JUMP_K * NC_RMSE) {
         s->counts[NC_COUNT_REFERENCE_JUMPS]++;
         s->hold = (long)(NC_JUMP_HOLD / NC_TS + (real)0.5);
         s->shift += jump;

@@ -41,7 +41,7 @@ typedef struct {
     int started, secant_valid, switched, good_steps;
     long counts[NC_NCOUNTS];             /* event counters, named by the enum above */
     real noise_ms, e_last, e_f;          /* the noise estimate and the low-passed error */
-    real r_raw, shift;                   /* the last reference given; what the soft start still holds back */
+    real r_raw, dr_raw, shift;           /* the last reference given, its last change, what the soft start holds back */
     long hold;                           /* periods of the learning hold after a reference jump still to go */
     int s_prev;
     real sig[NC_NSIG];                       /* the signals of the last step, as in the Python loop */

@@ -22,7 +22,8 @@ inputs `u_{k-1}, u_{k-2}, ...` and the carried sensitivities; all start at 0.
    rate `alpha_X / |g|^2` (its path runs through an integrator), then leakage
    toward the offline weights and the optional trust region; no controller
    update while `|e|` is beyond the offline model's accuracy (`learn_band`) or for `jump_hold` s after a
-   reference jump (whose target `soft_start` may approach exponentially).
+   reference jump (a change beyond that accuracy, unlike the previous period's change), whose target
+   `soft_start` approaches exponentially.
 7. Predict `yhat_k` (30), advance the sensitivities.
 
 Float64 throughout; the closed-form Jacobians run in compiled kernels
@@ -138,7 +139,8 @@ class AdaptivePredictive(Controller):
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
         self.counts |= {"theorem4_updates": 0, "paused": 0, "trust_projections": 0, "reference_jumps": 0}
         self.hold_steps, self.hold = int(self.s.jump_hold / self.Ts + 0.5), 0  # as the C step rounds
-        self.r_raw, self.shift = 0.0, 0.0  # the last reference given; what the soft start still holds back
+        # the last reference given, its last one-period change, what the soft start still holds back
+        self.r_raw, self.dr_raw, self.shift = 0.0, 0.0, 0.0
         self.soft_decay = math.exp(-self.Ts / self.s.soft_start) if self.s.soft_start > 0 else 0.0
 
     # -- one period ------------------------------------------------------------------------------------
@@ -305,11 +307,14 @@ class AdaptivePredictive(Controller):
     _sX_prev: float = 0.0
 
     def _shape(self, r: float) -> float:
-        """The target of this period. A reference jump (a one-period change beyond the offline model's one-step
-        accuracy; the start from the histories at rest is one) starts the learning hold and, with a soft start,
-        is approached exponentially with time constant `soft_start`."""
+        """The target of this period. A reference jump (a one-period change beyond `jump_k` x the offline
+        one-step RMSE that also differs from the previous period's change by as much: a fast but smooth
+        reference is no jump; the start from the histories at rest onto a raised reference is one) starts the
+        learning hold and, with a soft start, is approached exponentially with time constant `soft_start`."""
         jump, self.r_raw = r - self.r_raw, r
-        if abs(jump) > self.rmse:
+        bend, self.dr_raw = jump - self.dr_raw, jump
+        level = self.s.jump_k * self.rmse
+        if abs(jump) > level and abs(bend) > level:
             self.counts["reference_jumps"] += 1
             self.hold = self.hold_steps
             self.shift += jump

@@ -45,7 +45,10 @@ class Case3Settings:
     learn_band: float = 1.0  # learning pauses while |e_{k-1}| > learn_band * the offline one-step RMSE (0: off)
     dead_zone: float = 0.0  # soft dead zone: Theorem 4 slows while the low-passed error is within the noise (0: off)
     noise_tau: int = 500  # periods of the noise estimate and of the low-passed error
-    # a reference jump: a one-period change beyond the offline one-step RMSE (the start from rest is one)
+    #: a reference jump: a one-period change beyond jump_k x the offline one-step RMSE that also differs by as
+    #: much from the previous period's change (a fast smooth reference is none; the start from rest onto a
+    #: raised reference is one)
+    jump_k: float = 5.0
     #: no controller learning for this long after a reference jump [s] (0: off); the default covers the buck
     #: converter's delayed echo at any phase of tau(t) (at most 2 tau0 = 20 ms)
     jump_hold: float = 0.02
@@ -75,6 +78,8 @@ class Case3Settings:
         if not (self.switch_k > 0 and self.switch_back_steps >= 1):
             raise ValueError(f"switch_k must be > 0 and switch_back_steps >= 1 (got {self.switch_k}, "
                              f"{self.switch_back_steps})")  # fmt: skip
+        if not self.jump_k > 0:
+            raise ValueError(f"jump_k must be > 0 (got {self.jump_k})")
         for name in ("leak", "trust_radius", "learn_band", "dead_zone", "jump_hold", "soft_start"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 (got {getattr(self, name)})")
