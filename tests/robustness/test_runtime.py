@@ -26,9 +26,16 @@ def test_divergence_stops_with_step_and_cause_and_keeps_the_partial_run(tmp_path
     assert (run / "figures" / "response.png").is_file() and "diverged" in p.stdout + p.stderr
 
 
+def _listen_to_ctrl_c() -> None:
+    """In the child: SIGINT as a terminal's foreground process has it (a shell's background job, such as a CI
+    script started with `&`, inherits it ignored, and Python then never raises KeyboardInterrupt)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupt(args, cwd, after, wait=2.0, sig=signal.SIGINT):
     exe = shutil.which(args[0], path=str(Path(sys.executable).parent))
-    p = subprocess.Popen([exe, *args[1:]], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    p = subprocess.Popen([exe, *args[1:]], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         preexec_fn=_listen_to_ctrl_c)  # fmt: skip
     for line in p.stdout:
         if after in line:
             break
