@@ -37,6 +37,7 @@ from .controllers import DiscretePI
 from .offline import identification_data, model_metrics, narx_problem
 from .offline.cache import objects
 from .offline.identification import check_data_size, model_lags
+from .offline.settings import identification_only
 from .offline.stage import fit_polynomial, torch_threads
 from .plants import BuckConverter
 
@@ -168,6 +169,7 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         row: dict[str, Any] = {"Ts": Ts, "n_samples": n}
         try:
             plant, reference, settings = objects(c)
+            settings = identification_only(settings)
             d = identification_data(plant, reference, settings, np.random.default_rng(c.seed))
             with torch_threads(c.threads):
                 if settings.model.kind == "polynomial":

@@ -333,6 +333,8 @@ THIRD_PASS = [
     ("ts-analysis", ["ts_grid=[1e3]"], "ts_grid: the period 1000 s: plant.history_dt"),  # (after the other periods)
     ("export-c", ["export.out_dir="], "export.out_dir must be a folder, or null for the run folder"),  # (run folder)
     ("export-c", ["export.out_dir={tmp}/afile"], "export.out_dir: folder {tmp}/afile cannot be written"),
+    ("train-offline", ["model.kind=polynomial", "model.poly.max_zero=0"],
+     "model.poly.max_zero must be a number > 0 or null (got 0.0)"),  # (no term would ever be admitted)
 ]  # fmt: skip
 
 
@@ -378,6 +380,8 @@ UNUSED = [  # (config, overrides, the keys warned about)
     ("export_c", ["duration=2", "log.figures=false", "online.backend=c", "case.alpha_X=0.2"],
      ["duration", "log.figures", "online.backend"]),
     ("validate_model", ["offline_dir=x", "data.split=[0.5,0.25,0.25]", "max_lag=5"], ["data.split"]),
+    ("train_offline", ["data.path=r.csv", "model.poly.max_zero=0.3"], ["model.poly.max_zero"]),  # no controller
+    ("ts_analysis", ["model.poly.max_zero=0.3"], ["model.poly.max_zero"]),
 ]  # fmt: skip
 
 

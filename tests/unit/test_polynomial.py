@@ -1,6 +1,8 @@
 """The polynomial NARMAX model: structure selection (FROLS), extended least squares, the model's
 free run and one-step predictor, its closed-form Jacobians, checkpoints and the C step."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -9,6 +11,7 @@ from test_export_c import lockstep
 from narmax_ctrl import checkpoint, data, export_c
 from narmax_ctrl.config import PolyCfg
 from narmax_ctrl.models import FuzzyController, PolyNarx, one_step
+from narmax_ctrl.models.polynomial import features, term_index
 from narmax_ctrl.offline import structure
 from narmax_ctrl.offline.identification import split_parts
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
@@ -34,8 +37,9 @@ def select(u, y, cfg):
 
 
 def test_frols_finds_the_true_terms_and_coefficients():
+    """Unconstrained (`max_zero=None`): the system's zero, -0.5 y_{k-1}, leaves 0.5 where |y| > 1."""
     u, y = simulate(3000, np.random.default_rng(0), noise=1e-3)
-    model, report, _ = select(u, y, PolyCfg(degree=2, max_u_lag=2, max_y_lag=3, max_terms=12))
+    model, report, _ = select(u, y, PolyCfg(degree=2, max_u_lag=2, max_y_lag=3, max_terms=12, max_zero=None))
     assert sorted(report["terms"]) == sorted(["y(k-1)", "y(k-2)", "u(k)", "u(k-1)*y(k-1)"])
     coef = dict(zip(report["terms"], model.theta.detach().numpy(), strict=True))
     for term, want in {"y(k-1)": 0.5, "y(k-2)": -0.2, "u(k)": 0.8, "u(k-1)*y(k-1)": 0.4}.items():
@@ -156,3 +160,52 @@ def test_noise_columns_stop_at_record_breaks():
     e = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
     np.testing.assert_array_equal(structure.noise_columns(e, k, [1, 2]),
                                   [[0, 0], [1, 0], [2, 1], [0, 0], [4, 0], [5, 4]])  # fmt: skip
+
+
+def max_zero_by_autograd(model: PolyNarx, X: np.ndarray) -> np.ndarray:
+    """The largest |zero| of `sum_i (d yhat / d u_{k-i}) z^-i` per row: torch autograd, then `np.roots`."""
+    Xt = torch.as_tensor(X, dtype=torch.float64).requires_grad_(True)
+    (J,) = torch.autograd.grad(model(Xt).sum(), Xt)
+    n_u = len(model.u_lags)
+    return np.array([np.abs(np.roots(b)).max() for b in J[:, :n_u].numpy()])
+
+
+def test_input_zeros_against_autograd_and_roots():
+    """`input_polynomial` = autograd's `d yhat / d u_{k-i}`; `zeros_within` = every root of it inside the
+    radius, row by row, for radii on both sides of the roots."""
+    rng = np.random.default_rng(5)
+    n_in, n_u = 5, 3  # u lags 0..2, y lags 1..2
+    cands = structure.candidates(n_in, 2)
+    cols = [0, 1, 2, 3, 4, 6, 9, 13, 17, 19]
+    m = PolyNarx((0, 1, 2), (1, 2), [list(cands[j]) for j in cols], 1.0, 1.0)
+    theta = rng.uniform(-1, 1, len(cols))
+    with torch.no_grad():
+        m.theta.copy_(torch.as_tensor(theta))
+    X = rng.uniform(-1, 1, (200, n_in))
+    P = features(X, term_index(cands, n_in))
+    B = structure.input_polynomial(P, structure.gradient_map(cands, n_u), cols, theta, n_u)
+    Xt = torch.as_tensor(X).requires_grad_(True)
+    (J,) = torch.autograd.grad(m(Xt).sum(), Xt)
+    np.testing.assert_allclose(B, J[:, :n_u].numpy(), rtol=1e-12, atol=1e-12)
+    radius = max_zero_by_autograd(m, X)
+    for rho in (0.3, 0.7, 1.0, 2.0):
+        np.testing.assert_array_equal(structure.zeros_within(B, rho), radius < rho)
+    assert 0 < (radius < 1.0).mean() < 1  # both outcomes occur
+
+
+def test_selection_keeps_the_inverse_stable():
+    """A non-minimum-phase system (zero at 1.25): unconstrained, FROLS takes `u(k-1)` and the model's zero
+    is about 1.25; with `max_zero` = 0.9 every training row's zeros stay within it."""
+    rng = np.random.default_rng(6)
+    u = rng.uniform(-1, 1, 4000)
+    y = np.zeros_like(u)
+    for k in range(1, len(u)):
+        y[k] = 0.6 * y[k - 1] + 0.8 * u[k] - 1.0 * u[k - 1] + 0.2 * u[k] * u[k] + 1e-3 * rng.standard_normal()
+    free = PolyCfg(max_u_lag=2, max_y_lag=2, max_terms=8, noise_lags=[], max_zero=None)
+    lags = data.Lags((0, 1, 2), (1, 2))
+    X, _, _ = data.regressors(u, y, lags, 1.0, 1.0)
+    model, report, cols = select(u, y, free)
+    assert "u(k-1)" in report["terms"]
+    assert np.median(max_zero_by_autograd(model, X[:, cols])) == pytest.approx(1.25, abs=0.02)
+    model, report, cols = select(u, y, dataclasses.replace(free, max_zero=0.9))
+    assert model.u_lags == (0, 1) and np.max(max_zero_by_autograd(model, X[:, cols])) < 0.9

@@ -7,6 +7,7 @@ from ..records import dataset_path
 from .checks import (
     MAX_SEED,
     ConfigError,
+    check_poly,
     composition_message,
     given_unused,
     normalize,
@@ -84,6 +85,7 @@ __all__ = [
     "TrainOfflineConfig",
     "TsAnalysisConfig",
     "ValidateModelConfig",
+    "check_poly",
     "composition_message",
     "given_unused",
     "normalize",

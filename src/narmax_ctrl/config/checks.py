@@ -25,6 +25,7 @@ from .schema import (
     PluginCaseCfg,
     PluginPlantCfg,
     PluginReferenceCfg,
+    PolyCfg,
     ReferenceCfg,
     RunOnlineConfig,
     TrainOfflineConfig,
@@ -222,6 +223,24 @@ def _validate_reference(ref: Any) -> None:
                  "a CSV file with the columns t, r (for kind=file)", ref.file)  # fmt: skip
 
 
+def check_poly(cfg: PolyCfg) -> None:
+    """`model.poly` in range (a ValueError naming the key)."""
+    for name, lo in (("degree", 1), ("max_u_lag", 0), ("max_y_lag", 1), ("max_terms", 1), ("els_iterations", 1)):
+        v = getattr(cfg, name)
+        if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
+            raise ValueError(f"poly.{name} must be an integer >= {lo} (got {v!r})")
+    if cfg.degree > 3:
+        raise ValueError(f"poly.degree must be 1, 2 or 3 (got {cfg.degree})")
+    if not 0 <= cfg.parsimony < 1:
+        raise ValueError(f"poly.parsimony must lie in [0, 1) (got {cfg.parsimony})")
+    mz = cfg.max_zero
+    if mz is not None and not (isinstance(mz, int | float) and not isinstance(mz, bool) and 0 < mz < math.inf):
+        raise ValueError(f"poly.max_zero must be a number > 0 or null (got {mz!r})")
+    lags = list(cfg.noise_lags)
+    if any(not isinstance(j, int) or isinstance(j, bool) or j < 1 for j in lags) or len(set(lags)) != len(lags):
+        raise ValueError(f"poly.noise_lags must be distinct integers >= 1 (got {lags})")
+
+
 def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     """The data and lag settings both commands share (the offline stage is trained by either)."""
     d, n = cfg.data, cfg.excitation.n_samples
@@ -232,6 +251,11 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     _require(len(d.split) == 3 and all(f > 0 for f in d.split) and abs(sum(d.split) - 1) < 1e-9, "data.split",
              "three positive fractions (train, validation, test) that sum to 1", d.split)  # fmt: skip
     _require(n >= 100, "excitation.n_samples", ">= 100", n)
+    if _model_kind(cfg) == "polynomial":
+        try:
+            check_poly(cfg.model.poly)
+        except ValueError as exc:
+            raise ConfigError(f"model.{exc}") from exc
     if d.path:  # the records' lengths are checked when they are read; no excitation
         return
     ts_grid = isinstance(cfg, TsAnalysisConfig)  # one period per grid point: the Nyquist check is per period
@@ -334,6 +358,8 @@ def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]
     elif kind == "polynomial":
         why = "the plant model is the polynomial (model.kind): its terms are searched with model.poly"
         out |= {f"model.{k}": why for k in ("u_lags", "y_lags", "hidden", "activation", "val_free_run", "rlo")}
+        if cfg.data.path or isinstance(cfg, TsAnalysisConfig):
+            out["model.poly.max_zero"] = "no controller is trained on this model, so it need not be invertible"
     return out
 
 

@@ -30,3 +30,11 @@ def with_model_kind(s: OfflineSettings, measured: bool) -> OfflineSettings:
     if s.model.kind != "auto":
         return s
     return dataclasses.replace(s, model=dataclasses.replace(s.model, kind="polynomial" if measured else "network"))
+
+
+def identification_only(s: OfflineSettings) -> OfflineSettings:
+    """The settings of a stage that trains no controller (a measured record, `ts-analysis`): the model is
+    the product, so it need not be invertible (`model.poly.max_zero` off; it costs the full plant's free
+    run 0.035 -> 0.057, docs/results.md)."""
+    poly = dataclasses.replace(s.model.poly, max_zero=None)
+    return dataclasses.replace(s, model=dataclasses.replace(s.model, poly=poly))

@@ -30,7 +30,7 @@ import torch
 from torch import nn
 
 from .. import artifacts, build, checkpoint, data, limits, plots, rlo, tb, validation
-from ..config import ConfigError
+from ..config import ConfigError, check_poly
 from ..models import FuzzyController, NarxPlant
 from ..plants import Plant
 from ..records import Record
@@ -46,7 +46,7 @@ from .identification import (
     tensors,
 )
 from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
-from .settings import OfflineSettings, with_model_kind
+from .settings import OfflineSettings, identification_only, with_model_kind
 
 log = logging.getLogger(__name__)
 
@@ -105,7 +105,7 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
     build.narx_model(s.model)
     if s.model.kind == "polynomial":
         try:
-            structure.check(s.model.poly)
+            check_poly(s.model.poly)
         except ValueError as exc:
             raise ConfigError(f"model.{exc}") from exc
     build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
@@ -342,7 +342,7 @@ def train_records(records: list[Record], settings: OfflineSettings, out_dir: Pat
 def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Path,
                    provenance: Provenance | None) -> OfflineResult:  # fmt: skip
     t_start = time.perf_counter()
-    s = kind_of(settings, measured=True)
+    s = identification_only(kind_of(settings, measured=True))
     s = dataclasses.replace(s, model=scales.model_scalers(s.model, scales.record_scales(records)))
     model_rlo, _ = check(s)
     prov = provenance or Provenance(dataclasses.asdict(s), "")

@@ -3,7 +3,8 @@
 1. Candidates: every product of at most `degree` of the regressors `u_{k-i}` (`i = 0..max_u_lag`) and
    `y_{k-j}` (`j = 1..max_y_lag`), the constant included.
 2. Forward orthogonal least squares (FROLS, Billings' error-reduction ratio): at each step the candidate
-   whose part orthogonal to the terms already chosen explains the most of `y` on the training rows.
+   whose part orthogonal to the terms already chosen explains the most of `y` on the training rows,
+   among those that keep the model invertible (`max_zero`, below).
 3. The model size: of the first `max_terms` terms in that order, the shortest prefix whose least-squares
    model's **free run** on the validation part is within `parsimony` of the best prefix (all prefixes
    are simulated at once).
@@ -15,39 +16,30 @@
    part at least as well as plain least squares.
 
 The chosen model keeps only the lags its terms use.
+
+Invertibility (`max_zero`): the inverse-model controller solves the model for `u_k`, so the zeros of the
+model's input polynomial `b(z) = sum_i (d yhat_k / d u_{k-i}) z^-i` become its poles. A term is admitted
+only if the least-squares model with it has every zero of `b` within `max_zero` at every training row.
+Without this the full plant's best free run comes from a pole-zero pair near 1 (`u(k)` and `u(k-1)`
+nearly cancelling, a zero at 0.99): a slightly better fit whose inverse is nearly unstable.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from itertools import combinations_with_replacement
 
 import numpy as np
 import torch
 
 from .. import data
-from ..config import PolyCfg
+from ..config import PolyCfg, check_poly
 from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
 from .evaluation import segments
 
 log = logging.getLogger(__name__)
-
-
-def check(cfg: PolyCfg) -> None:
-    """`model.poly` in range (a ValueError naming the key)."""
-    for name, lo in (("degree", 1), ("max_u_lag", 0), ("max_y_lag", 1), ("max_terms", 1), ("els_iterations", 1)):
-        v = getattr(cfg, name)
-        if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
-            raise ValueError(f"poly.{name} must be an integer >= {lo} (got {v!r})")
-    if cfg.degree > 3:
-        raise ValueError(f"poly.degree must be 1, 2 or 3 (got {cfg.degree})")
-    if not 0 <= cfg.parsimony < 1:
-        raise ValueError(f"poly.parsimony must lie in [0, 1) (got {cfg.parsimony})")
-    lags = list(cfg.noise_lags)
-    if any(not isinstance(j, int) or isinstance(j, bool) or j < 1 for j in lags) or len(set(lags)) != len(lags):
-        raise ValueError(f"poly.noise_lags must be distinct integers >= 1 (got {lags})")
 
 
 def candidates(n_in: int, degree: int) -> list[tuple[int, ...]]:
@@ -60,9 +52,11 @@ def n_candidates(n_in: int, degree: int) -> int:
     return sum(math.comb(n_in + d - 1, d) for d in range(degree + 1))
 
 
-def frols(P: np.ndarray, y: np.ndarray, n_terms: int) -> tuple[list[int], list[float]]:
+def frols(P: np.ndarray, y: np.ndarray, n_terms: int,
+          admissible: Callable[[list[int]], bool] | None = None) -> tuple[list[int], list[float]]:  # fmt: skip
     """Forward orthogonal least squares: the first `n_terms` columns of `P` in the order of their
-    error-reduction ratio `g^2 (w.w) / (y.y)` (`w` the part orthogonal to those chosen); and the ratios."""
+    error-reduction ratio `g^2 (w.w) / (y.y)` (`w` the part orthogonal to those chosen); and the ratios.
+    With `admissible`, each step takes the best column for which `admissible(chosen + [column])` holds."""
     W = np.array(P, dtype=float)
     yy = float(y @ y)
     chosen: list[int] = []
@@ -75,12 +69,51 @@ def frols(P: np.ndarray, y: np.ndarray, n_terms: int) -> tuple[list[int], list[f
         if not ok.any():
             break
         err = np.where(ok, (W.T @ y) ** 2 / np.where(ok, norms, 1.0) / yy, -np.inf)
-        j = int(np.argmax(err))
+        ranked = (int(i) for i in np.argsort(-err, kind="stable") if ok[i])
+        j = next((i for i in ranked if admissible is None or admissible([*chosen, i])), -1)
+        if j < 0:
+            break
         chosen.append(j)
         errs.append(float(err[j]))
         q = W[:, j] / np.sqrt(norms[j])
         W -= np.outer(q, q @ W)
     return chosen, errs
+
+
+def gradient_map(cands: Sequence[tuple[int, ...]], n_u: int) -> list[list[tuple[int, int]]]:
+    """For each candidate, its derivatives by the input columns `0..n_u-1` as `(column, candidate)` pairs:
+    d(x_a x_b ...)/dx_i is a lower-degree candidate (the product without one factor `i`), once per factor."""
+    pos = {c: j for j, c in enumerate(cands)}
+    return [[(i, pos[c[:p] + c[p + 1 :]]) for p, i in enumerate(c) if i < n_u] for c in cands]
+
+
+def input_polynomial(P: np.ndarray, grads: list[list[tuple[int, int]]], cols: Sequence[int], theta: np.ndarray,
+                     n_u: int) -> np.ndarray:  # fmt: skip
+    """`(rows, n_u)` coefficients `b_i = d yhat / d u_{k-i}` of the model `theta` on the candidates `cols`,
+    at each row of the candidate features `P`."""
+    M = np.zeros((P.shape[1], n_u))
+    for j, th in zip(cols, theta, strict=True):
+        for i, rest in grads[j]:
+            M[rest, i] += th
+    used = np.flatnonzero(M.any(1))
+    return P[:, used] @ M[used]
+
+
+def zeros_within(B: np.ndarray, rho: float) -> np.ndarray:
+    """Per row: do all zeros of `b(z) = sum_i B_i z^-i` lie strictly within radius `rho`? The Schur-Cohn
+    step-down test on `B_i rho^-i` (a row with `B_0 = 0` fails unless all its `B` are 0)."""
+    nz = np.flatnonzero(B.any(0))
+    if nz.size == 0 or nz[-1] == 0:
+        return np.ones(len(B), dtype=bool)
+    c = B[:, : nz[-1] + 1] * rho ** -np.arange(nz[-1] + 1)
+    ok = c[:, 0] != 0
+    with np.errstate(all="ignore"):
+        a = c / c[:, :1]
+        for m in range(c.shape[1] - 1, 0, -1):
+            k = a[:, m : m + 1]
+            ok &= np.abs(k[:, 0]) < 1
+            a = (a[:, :m] - k * a[:, m:0:-1]) / (1 - k * k)
+    return ok
 
 
 def noise_columns(e: np.ndarray, k: np.ndarray, noise_lags: Sequence[int]) -> np.ndarray:
@@ -115,13 +148,28 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     `y`; targets `Y` in output units; the `train` part fits, the `val` part chooses the size). The
     model, a report (terms in words, error-reduction ratios, validation free-run NRMSE per size) and
     the columns of `X` it keeps."""
-    check(cfg)
+    check_poly(cfg)
     tr, k_val = parts["train"], k[parts["val"]]
     Y = S_y * np.asarray(Y, dtype=float)  # the model predicts S_y y_k
     cands = candidates(X.shape[1], cfg.degree)
     index = term_index(cands, X.shape[1])
     P = features(X[tr], index)
-    order, errs = frols(P, Y[tr], cfg.max_terms)
+    n_u = len(lags.u)  # the candidate lags are u_{k-0..max_u_lag}, in order
+    constrained = cfg.max_zero is not None and n_u > 1
+    grads = gradient_map(cands, n_u)
+    G, Py = (P.T @ P, P.T @ Y[tr]) if constrained else (None, None)
+
+    def invertible(cols: list[int], theta: np.ndarray | None = None) -> bool:
+        """`max_zero` holds for the model on `cols` (least squares unless `theta`) at every training row."""
+        if not constrained:
+            return True
+        if theta is None:  # the normal equations: a test of the zeros, not the final estimate
+            theta = np.linalg.lstsq(G[np.ix_(cols, cols)], Py[cols], rcond=None)[0]
+        return bool(zeros_within(input_polynomial(P, grads, cols, theta, n_u), cfg.max_zero).all())
+
+    order, errs = frols(P, Y[tr], cfg.max_terms, invertible if constrained else None)
+    if not order:
+        raise ValueError(f"poly.max_zero: no term keeps the model's input zeros within {cfg.max_zero}")
     thetas = np.zeros((len(order), len(cands)))
     for n in range(1, len(order) + 1):
         thetas[n - 1, order[:n]] = np.linalg.lstsq(P[:, order[:n]], Y[tr], rcond=None)[0]
@@ -156,7 +204,7 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
         th = np.zeros((1, len(cands)))
         th[0, order[:n]] = theta
         val_els = float(validation_nrmse(th)[0])
-        if not val_els <= val[n - 1]:
+        if not (val_els <= val[n - 1] and invertible(order[:n], theta)):
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
     noise_lags = cfg.noise_lags if c.size else []
     model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags)
