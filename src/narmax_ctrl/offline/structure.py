@@ -101,7 +101,7 @@ def input_polynomial(P: np.ndarray, grads: list[list[tuple[int, int]]], cols: Se
 
 def zeros_within(B: np.ndarray, rho: float) -> np.ndarray:
     """Per row: do all zeros of `b(z) = sum_i B_i z^-i` lie strictly within radius `rho`? The Schur-Cohn
-    step-down test on `B_i rho^-i` (a row with `B_0 = 0` fails unless all its `B` are 0)."""
+    step-down test on `B_i rho^-i`. A row with `B_0 = 0` fails: the controller's gain is zero there."""
     nz = np.flatnonzero(B.any(0))
     if nz.size == 0 or nz[-1] == 0:
         return np.ones(len(B), dtype=bool)
@@ -167,7 +167,7 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
             theta = np.linalg.lstsq(G[np.ix_(cols, cols)], Py[cols], rcond=None)[0]
         return bool(zeros_within(input_polynomial(P, grads, cols, theta, n_u), cfg.max_zero).all())
 
-    order, errs = frols(P, Y[tr], cfg.max_terms, invertible if constrained else None)
+    order, errs = frols(P, Y[tr], cfg.max_terms, invertible)
     if not order:
         raise ValueError(f"poly.max_zero: no term keeps the model's input zeros within {cfg.max_zero}")
     thetas = np.zeros((len(order), len(cands)))
