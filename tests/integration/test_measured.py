@@ -30,6 +30,7 @@ def test_train_offline_identifies_the_shipped_record_and_validates_on_its_test_p
     assert set(v["correlation"]["tests"]) == {"phi_ee", "phi_ue", "phi_e_eu", "phi_u2e", "phi_u2e2"}
     assert (off / "plant_model.pt").is_file() and not (off / "controller.pt").exists()
     assert m["model_selection"]["n_terms"] == len(m["model_selection"]["terms"]) >= 2  # model.kind auto: polynomial
+    assert m["model_selection"]["max_zero"] is None  # no controller is trained: the fit is not constrained
     for fig in ("model_fit", "correlation"):
         assert (off / "figures" / f"{fig}.png").stat().st_size > 5000
     assert "no controller" in out

@@ -190,7 +190,15 @@ def test_input_zeros_against_autograd_and_roots():
     radius = max_zero_by_autograd(m, X)
     for rho in (0.3, 0.7, 1.0, 2.0):
         np.testing.assert_array_equal(structure.zeros_within(B, rho), radius < rho)
+    np.testing.assert_allclose(structure.zero_radius(B), radius, rtol=1e-9)
     assert 0 < (radius < 1.0).mean() < 1  # both outcomes occur
+
+
+def test_zero_radius_of_degenerate_input_polynomials():
+    """`b = b_0` alone has no zero; `b_0 = 0` has one at infinity (no inverse); `b = 1 - 0.5 z^-1`: 0.5."""
+    B = np.array([[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, -0.5, 0.0], [1.0, 0.0, -0.25]])
+    np.testing.assert_allclose(structure.zero_radius(B), [0.0, np.inf, 0.5, 0.5])
+    np.testing.assert_allclose(structure.zero_radius(B[:1, :1]), [0.0])
 
 
 def test_selection_keeps_the_inverse_stable():
@@ -206,6 +214,11 @@ def test_selection_keeps_the_inverse_stable():
     X, _, _ = data.regressors(u, y, lags, 1.0, 1.0)
     model, report, cols = select(u, y, free)
     assert "u(k-1)" in report["terms"]
-    assert np.median(max_zero_by_autograd(model, X[:, cols])) == pytest.approx(1.25, abs=0.02)
+    train = split_parts(len(X), [0.6, 0.2, 0.2])["train"]
+    radius = max_zero_by_autograd(model, X[:, cols])
+    assert np.median(radius) == pytest.approx(1.25, abs=0.02)
+    assert report["input_zero_max"] == pytest.approx(radius[train].max(), rel=1e-9)
     model, report, cols = select(u, y, dataclasses.replace(free, max_zero=0.9))
-    assert model.u_lags == (0, 1) and np.max(max_zero_by_autograd(model, X[:, cols])) < 0.9
+    radius = max_zero_by_autograd(model, X[:, cols])
+    assert model.u_lags == (0, 1) and radius.max() < 0.9
+    assert report["input_zero_max"] == pytest.approx(radius[train].max(), rel=1e-9) and report["max_zero"] == 0.9

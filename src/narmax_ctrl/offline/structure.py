@@ -15,7 +15,8 @@
    passes. The noise model is kept only when the de-biased process part simulates the validation
    part at least as well as plain least squares.
 
-The chosen model keeps only the lags its terms use.
+The chosen model keeps only the lags its terms use. The report gives the largest zero of its input
+polynomial over the training rows (`input_zero_max`; null where `d yhat / d u_k = 0` at some row).
 
 Invertibility (`max_zero`): the inverse-model controller solves the model for `u_k`, so the zeros of the
 model's input polynomial `b(z) = sum_i (d yhat_k / d u_{k-i}) z^-i` become its poles. A term is admitted
@@ -116,6 +117,20 @@ def zeros_within(B: np.ndarray, rho: float) -> np.ndarray:
     return ok
 
 
+def zero_radius(B: np.ndarray) -> np.ndarray:
+    """Per row, the largest |zero| of `b(z) = sum_i B_i z^-i` (the companion matrix's eigenvalues; `inf`
+    where `B_0 = 0`, which no inverse survives): the radius of the inverse controller's poles."""
+    n = int(np.flatnonzero(B.any(0))[-1]) if B.any() else 0
+    ok = B[:, 0] != 0
+    out = np.where(ok, 0.0, np.inf)
+    if n and ok.any():
+        comp = np.zeros((int(ok.sum()), n, n))
+        comp[:, 0, :] = -B[ok, 1 : n + 1] / B[ok, :1]
+        comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
+        out[ok] = np.abs(np.linalg.eigvals(comp)).max(-1)
+    return out
+
+
 def noise_columns(e: np.ndarray, k: np.ndarray, noise_lags: Sequence[int]) -> np.ndarray:
     """`(rows, n_noise)` past residuals `e_{k-j}` of each row (`k` ascending), zero where the lag
     crosses a record break (no row holds sample `k - j`)."""
@@ -207,13 +222,17 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
         if not (val_els <= val[n - 1] and invertible(order[:n], theta)):
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
     noise_lags = cfg.noise_lags if c.size else []
+    radius = float(zero_radius(input_polynomial(P, grads, order[:n], theta, n_u)).max())
+    if constrained and not radius < cfg.max_zero:  # the selection tested the normal equations' solution
+        log.warning("polynomial model: an input zero of %.4g lies beyond poly.max_zero = %g", radius, cfg.max_zero)
     model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags)
     with torch.no_grad():
         model.theta.copy_(torch.as_tensor(theta))
         model.noise.copy_(torch.as_tensor(c))
     report = {"terms": model.describe(), "err": errs[:n], "val_free_run_nrmse_by_size": val.tolist(),
               "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise_lags": list(noise_lags), "noise": c.tolist(),
-              "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els}  # fmt: skip
-    log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d): %s", n, val[n - 1],
-             best, int(np.argmin(val)) + 1, " + ".join(model.describe()))  # fmt: skip
+              "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els,
+              "max_zero": cfg.max_zero, "input_zero_max": radius if math.isfinite(radius) else None}  # fmt: skip
+    log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d; largest input zero %.3g):"
+             " %s", n, val[n - 1], best, int(np.argmin(val)) + 1, radius, " + ".join(model.describe()))  # fmt: skip
     return model, report, used
