@@ -1,0 +1,152 @@
+"""What limits identification on the simulated plants? The polynomial model (unconstrained) over seeds.
+
+    python scripts/identification_floor_study.py [--seeds 5] [--json floor.json]    (about 2 minutes)
+
+Free-run NRMSE on the test part of the project's identification records, median over seeds, for:
+
+- `full`, `delay_only` (`plant.uncertainty=false`), `drift_only` (`plant.delay=false`): which of
+  the two disturbances of eq. (1b) the model cannot follow;
+- `sim_error`: the full plant's chosen coefficients refined by simulation error (trust-region least
+  squares on the free run of the training part, scipy's `least_squares`);
+- `echo_windows`: the full plant's chosen terms plus the input's averages over `--windows` windows of
+  `--width` lags (1 .. windows x width, spanning the delay's 0-200 samples), least squares.
+
+- `residuals`: the correlation tests on the nominal plant's test part when the record has measurement
+  noise (`--noise` V), with the moving-average noise terms of `--noise-lags` (the number of values
+  outside the band and the largest, per test).
+
+Longer records need no code: `excitation.n_samples` (see docs/results.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import statistics
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+from scipy.optimize import least_squares
+
+import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl import offline, validation
+from narmax_ctrl.models.polynomial import PolyNarx, features, free_run_poly
+from narmax_ctrl.offline.cache import objects
+from narmax_ctrl.offline.evaluation import segments
+from narmax_ctrl.offline.stage import fit_polynomial
+
+PLANTS = {"full": [], "delay_only": ["plant.uncertainty=false"], "drift_only": ["plant.delay=false"]}
+NOMINAL = ["plant.uncertainty=false", "plant.delay=false"]
+
+
+def identified(seed: int, plant_overrides: list[str]) -> tuple[PolyNarx, offline.IdentificationData]:
+    """The unconstrained polynomial model of one seed's records, and the records."""
+    overrides = [*plant_overrides, f"seed={seed}", "model.kind=polynomial", "model.poly.max_zero=null"]
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("train_offline", overrides=overrides))
+    plant, reference, settings = objects(cfg)
+    d = offline.identification_data(plant, reference, settings, np.random.default_rng(seed))
+    res, d, _ = fit_polynomial(settings, d)
+    return res.model, d
+
+
+def test_nrmse(model: PolyNarx, d: offline.IdentificationData) -> float:
+    k = d.k[d.parts["test"]]
+    return offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])["free_run_nrmse"]
+
+
+def free_run_errors(model: PolyNarx, theta: np.ndarray, d: offline.IdentificationData, part: str) -> np.ndarray:
+    """Free-run errors of `model` with coefficients `theta` (rows: several at once) over one part."""
+    m, out = model.max_lag, []
+    for a, b in segments(d.k[d.parts[part]], m):
+        with np.errstate(all="ignore"):
+            yh = free_run_poly(theta, model.index, d.u[a:b], d.y[a : a + m], model.u_lags, model.y_lags, model.S_u,
+                               model.S_y)  # fmt: skip
+        out.append(yh - d.y[a + m : b])
+    return np.nan_to_num(np.concatenate(out, -1), nan=1e3)
+
+
+def refined_by_simulation_error(model: PolyNarx, d: offline.IdentificationData) -> float:
+    """Test NRMSE after fitting the coefficients to the training part's free run (Jacobian by differences,
+    every perturbed model simulated at once)."""
+    theta = model.theta.detach().numpy().copy()
+
+    def jac(th: np.ndarray) -> np.ndarray:
+        h = 1e-7 * np.maximum(np.abs(th), 1e-3)
+        R = free_run_errors(model, np.vstack([th, th + np.diag(h)]), d, "train")
+        return ((R[1:] - R[0]) / h[:, None]).T
+
+    fit = least_squares(lambda th: free_run_errors(model, th[None], d, "train")[0], theta, jac=jac,
+                        x_scale="jac", max_nfev=30)  # fmt: skip
+    with torch.no_grad():
+        model.theta.copy_(torch.as_tensor(fit.x))
+    return test_nrmse(model, d)
+
+
+def with_echo_windows(model: PolyNarx, d: offline.IdentificationData, windows: int, width: int) -> float:
+    """Test NRMSE of the chosen terms plus input averages over lag windows (exogenous: exact in a free run)."""
+    cs = np.r_[0.0, np.cumsum(d.u)]
+    n = np.arange(len(d.u))
+    W = np.stack([(cs[np.maximum(n - lo + 1, 0)] - cs[np.maximum(n - lo - width + 1, 0)]) / width
+                  for lo in range(1, windows * width, width)], -1)  # fmt: skip
+    P = features(d.X, model.index)
+    tr = d.parts["train"]
+    sol = np.linalg.lstsq(np.hstack([P[tr], W[d.k[tr]]]), model.S_y * d.Y[tr], rcond=None)[0]
+    theta, w = sol[: P.shape[1]], sol[P.shape[1] :]
+    sq, count, m = 0.0, 0, model.max_lag
+    k_test = d.k[d.parts["test"]]
+    for a, b in segments(k_test, m):
+        yh = d.y[a:b].copy()
+        for k in range(a + m, b):
+            x = np.r_[[model.S_u * d.u[k - i] for i in model.u_lags], [model.S_y * yh[k - a - j] for j in model.y_lags]]
+            yh[k - a] = (features(x[None], model.index)[0] @ theta + W[k] @ w) / model.S_y
+        sq += float(((yh[m:] - d.y[a + m : b]) ** 2).sum())
+        count += b - a - m
+    return float(np.sqrt(sq / count) / np.std(d.y[k_test]))
+
+
+def residual_tests(model: PolyNarx, d: offline.IdentificationData) -> str:
+    """The correlation tests on the one-step residuals of the test part: `name outside/max|value|`."""
+    k = d.k[d.parts["test"]]
+    m = offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])
+    c = validation.correlation_tests(d.u[k], d.y[k] - m["_one_step"])
+    tests = " ".join(f"{name} {t['n_outside']}/{t['max_abs']:.3f}" for name, t in c["tests"].items())
+    return f"{'passed' if c['passed'] else 'failed'} (band {c['band']:.3f}): {tests}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--windows", type=int, default=8)
+    ap.add_argument("--width", type=int, default=25)
+    ap.add_argument("--noise", type=float, default=0.01, help="measurement noise of the residual tests' record [V]")
+    ap.add_argument("--noise-lags", default="1,2,3,4", help="the noise terms' lags there (empty: none)")
+    ap.add_argument("--json", help="write the per-seed figures here")
+    a = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    torch.set_num_threads(1)
+    rows: dict[str, list[float]] = {}
+    for seed in range(a.seeds):
+        for name, overrides in PLANTS.items():
+            model, d = identified(seed, overrides)
+            rows.setdefault(name, []).append(test_nrmse(model, d))
+            if name == "full":
+                rows.setdefault("echo_windows", []).append(with_echo_windows(model, d, a.windows, a.width))
+                rows.setdefault("sim_error", []).append(refined_by_simulation_error(model, d))
+        print(f"seed {seed}: " + ", ".join(f"{k} {v[-1]:.4g}" for k, v in rows.items()), flush=True)
+        noisy = [*NOMINAL, f"plant.noise_std={a.noise}", f"model.poly.noise_lags=[{a.noise_lags}]"]
+        tests = residual_tests(*identified(seed, noisy))
+        print(f"seed {seed}: residual tests, nominal plant, noise {a.noise} V: {tests}", flush=True)
+    print("\n| case | per seed | median |\n|---|---|---|")
+    for name, v in rows.items():
+        print(f"| {name} | {' / '.join(f'{x:.4g}' for x in v)} | {statistics.median(v):.4g} |")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
