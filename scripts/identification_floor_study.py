@@ -12,8 +12,8 @@ Free-run NRMSE on the test part of the project's identification records, median 
   `--width` lags (1 .. windows x width, spanning the delay's 0-200 samples), least squares.
 
 - `residuals`: the correlation tests on the nominal plant's test part when the record has measurement
-  noise (`--noise` V), with the moving-average noise terms of `--noise-lags` (the number of values
-  outside the band and the largest, per test).
+  noise (`--noise` V), with the moving-average noise terms of `--noise-lags` and any other
+  `--residual-overrides` (the number of values outside the band and the largest, per test).
 
 Longer records need no code: `excitation.n_samples` (see docs/results.md).
 """
@@ -124,6 +124,7 @@ def main() -> None:
     ap.add_argument("--width", type=int, default=25)
     ap.add_argument("--noise", type=float, default=0.01, help="measurement noise of the residual tests' record [V]")
     ap.add_argument("--noise-lags", default="1,2,3,4", help="the noise terms' lags there (empty: none)")
+    ap.add_argument("--residual-overrides", nargs="*", default=[], help="more overrides there (model.poly.*)")
     ap.add_argument("--json", help="write the per-seed figures here")
     a = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -137,7 +138,12 @@ def main() -> None:
                 rows.setdefault("echo_windows", []).append(with_echo_windows(model, d, a.windows, a.width))
                 rows.setdefault("sim_error", []).append(refined_by_simulation_error(model, d))
         print(f"seed {seed}: " + ", ".join(f"{k} {v[-1]:.4g}" for k, v in rows.items()), flush=True)
-        noisy = [*NOMINAL, f"plant.noise_std={a.noise}", f"model.poly.noise_lags=[{a.noise_lags}]"]
+        noisy = [
+            *NOMINAL,
+            f"plant.noise_std={a.noise}",
+            f"model.poly.noise_lags=[{a.noise_lags}]",
+            *a.residual_overrides,
+        ]
         tests = residual_tests(*identified(seed, noisy))
         print(f"seed {seed}: residual tests, nominal plant, noise {a.noise} V: {tests}", flush=True)
     print("\n| case | per seed | median |\n|---|---|---|")
