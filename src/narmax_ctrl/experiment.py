@@ -35,8 +35,9 @@ def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
     )  # fmt: skip
 
 
-def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> AdaptivePredictive:
-    """Case 3 around the offline stage: from `offline_dir`, or the cache (trained first when absent)."""
+def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path, warn_unaccepted: bool = True) -> AdaptivePredictive:
+    """Case 3 around the offline stage: from `offline_dir`, or the cache (trained first when absent); a warning
+    when its controller failed the structure check (unless the caller refuses it instead)."""
     cfg = resolve(cfg)
     if cfg.data.path:
         raise ConfigError("data.path identifies a plant model from a measured record; Case 3 also needs the inverse "
@@ -48,7 +49,17 @@ def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> AdaptivePredictive:
         log.info("offline stage: checkpoints from %s", off.cache_dir)
     else:
         off = load_or_train(ocfg, out_dir / "offline")
-    return AdaptivePredictive.from_offline(off, settings, (cfg.scenario.u_min, cfg.scenario.u_max), Ts)
+    ctrl = AdaptivePredictive.from_offline(off, settings, (cfg.scenario.u_min, cfg.scenario.u_max), Ts)
+    if warn_unaccepted and not ctrl.structure_check.get("accepted", True):
+        log.warning("%s: Case 3 runs on it but may track poorly or diverge. Retrain it (another seed, "
+                    "controller.training=...)", unaccepted(ctrl.structure_check))  # fmt: skip
+    return ctrl
+
+
+def unaccepted(structure: dict[str, Any]) -> str:
+    """What a failed structure check of the offline controller found (`offline.evaluation.inverse_structure`)."""
+    return (f"the offline controller failed its structure check (S = {structure['sum_past_u_sensitivity']:.3f}, "
+            f"b0 du/dy = {structure['inverse_gain_ratio']:.3f}; docs/interpretation.md)")  # fmt: skip
 
 
 def controller_period(cfg: RunOnlineConfig) -> float:
@@ -243,15 +254,11 @@ def export(cfg: ExportConfig, out_dir: Path, run_dir: Path | None = None) -> dic
         artifacts.check_writable(out_dir)
     except OSError as exc:
         raise ConfigError(f"export.out_dir: {exc}" if cfg.export.out_dir else str(exc)) from exc
-    ctrl = case3(cfg, controller_period(cfg), run_dir or out_dir)
+    ctrl = case3(cfg, controller_period(cfg), run_dir or out_dir, warn_unaccepted=cfg.export.allow_unaccepted)
     structure = ctrl.structure_check
     if not structure.get("accepted", True) and not cfg.export.allow_unaccepted:
-        raise ConfigError(
-            f"export-c: the offline controller failed its structure check (S = "
-            f"{structure['sum_past_u_sensitivity']:.3f}, b0 du/dy = {structure['inverse_gain_ratio']:.3f}; "
-            "docs/interpretation.md): not exported. Retrain it "
-            "(another seed, controller.training=...) or export anyway with export.allow_unaccepted=true"
-        )
+        raise ConfigError(f"export-c: {unaccepted(structure)}: not exported. Retrain it (another seed, "
+                          "controller.training=...) or export anyway with export.allow_unaccepted=true")  # fmt: skip
     report = export_c.export(ctrl, out_dir, cfg.export.dtype)
     artifacts.write_json(out_dir / "export.json", report)
     return report

@@ -107,7 +107,7 @@ def test_sizes_out_of_reach_are_refused_before_allocation(tmp_path):
 @pytest.mark.slow
 def test_export_refuses_an_unaccepted_controller_and_keeps_training_outputs_out_of_the_firmware(tmp_path):
     """The tank's small-budget controller fails its structure check: refused, unless allowed; either way the
-    offline stage trained along the way stays in the run folder, not among the C files."""
+    offline stage trained along the way stays in the run folder, not among the C files. run-online warns."""
     common = ["experiment=tank", *SMALL[1:], "excitation.n_samples=3000", f"cache_dir={tmp_path / 'cache'}"]
     fw = tmp_path / "firmware"
     p = cli("export-c", *common, f"export.out_dir={fw}", f"hydra.run.dir={tmp_path / 'run1'}", cwd=tmp_path)
@@ -119,6 +119,12 @@ def test_export_refuses_an_unaccepted_controller_and_keeps_training_outputs_out_
     assert p.returncode == 0, p.stdout + p.stderr
     assert {q.name for q in fw.iterdir()} <= {"narmax_ctrl.c", "narmax_ctrl.h", "narmax_ctrl_config.h",
                                              "narmax_ctrl_weights.h", "export.json"}  # fmt: skip
+    # run-online uses the same (cached) stage, and says that its controller failed the check
+    p = cli("run-online", *common, "duration=60", "log.tensorboard=false", "log.figures=false",
+            f"hydra.run.dir={tmp_path / 'run3'}", cwd=tmp_path)  # fmt: skip
+    out = p.stdout + p.stderr
+    assert p.returncode == 0 and "reusing" in out, out
+    assert out.count("failed its structure check (S = ") == 1 and "may track poorly" in out
 
 
 def test_export_checks_the_structure_it_was_given(tmp_path, monkeypatch):
@@ -128,7 +134,7 @@ def test_export_checks_the_structure_it_was_given(tmp_path, monkeypatch):
         def __init__(self) -> None:
             self.structure_check = {"accepted": False, "sum_past_u_sensitivity": 0.9, "inverse_gain_ratio": 0.1}
 
-    monkeypatch.setattr(experiment, "case3", lambda cfg, Ts, out: Stub())
+    monkeypatch.setattr(experiment, "case3", lambda cfg, Ts, out, **_: Stub())
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("export_c"))
     with pytest.raises(ConfigError, match="S = 0.900, b0 du/dy = 0.100"):
