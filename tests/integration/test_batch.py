@@ -15,7 +15,8 @@ from narmax_ctrl.experiment import run_online
 
 pytestmark = pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler (gcc or cc) on PATH")
 SMALL = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.final_epochs=60",
-         "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.final_epochs=60"]  # fmt: skip
+         "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.final_epochs=60",
+         "controller.retries=0"]  # fmt: skip
 
 
 @pytest.fixture(scope="module")

@@ -57,7 +57,7 @@ def test_default_run_is_case3_with_its_offline_stage(tmp_path):
     run_dir, cache = tmp_path / "run", tmp_path / "cache"
     small = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
              "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
-             "controller.rlo.final_epochs=60"]  # fmt: skip
+             "controller.rlo.final_epochs=60", "controller.retries=0"]  # fmt: skip
     p = cli("run-online", *small, "duration=0.05", f"cache_dir={cache}", f"hydra.run.dir={run_dir}", cwd=tmp_path)
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((run_dir / "metrics.json").read_text())
@@ -101,7 +101,7 @@ def test_export_c_writes_a_compiling_library(tmp_path):
     out = tmp_path / "c"
     small = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
              "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
-             "controller.rlo.final_epochs=60"]  # fmt: skip
+             "controller.rlo.final_epochs=60", "controller.retries=0"]  # fmt: skip
     # the small budget's controller fails its structure check (export-c refuses it by default: test_outputs.py)
     p = cli("export-c", *small, f"export.out_dir={out}", f"cache_dir={tmp_path / 'cache'}",
             "export.allow_unaccepted=true", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip

@@ -9,7 +9,8 @@ from test_cli import cli
 pytestmark = pytest.mark.slow
 
 NOMINAL = ["plant.uncertainty=false", "plant.delay=false", "model.kind=polynomial"]
-SMALL_CTRL = ["controller.rlo.particles=6", "controller.rlo.iterations=3", "controller.rlo.final_epochs=100"]
+SMALL_CTRL = ["controller.rlo.particles=6", "controller.rlo.iterations=3", "controller.rlo.final_epochs=100",
+             "controller.retries=0"]  # fmt: skip
 
 
 def test_polynomial_stage_identifies_runs_online_and_exports(tmp_path):

@@ -1,6 +1,7 @@
 """train-offline end to end on a small configuration, through the console script."""
 
 import json
+import math
 
 import pytest
 import torch
@@ -16,7 +17,7 @@ SMALL = [
     "excitation.n_samples=6000",
     "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.epochs=1", "model.rlo.final_epochs=60",
     "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.epochs=1",
-    "controller.rlo.final_epochs=60",
+    "controller.rlo.final_epochs=60", "controller.retries=0",
 ]  # fmt: skip
 
 
@@ -31,6 +32,9 @@ def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
         assert key in m, key
     assert len(m["model_pso_history"]) == 2 and m["one_step_nrmse"] < 0.2
     assert m["excitation"]["failures"] == []
+    tries = m["controller_attempts"]  # every training of the controller, the kept one among them
+    assert len(tries) == 1  # the small budget trains it once (controller.retries=0)
+    assert m["controller_structure"] in [{k: v for k, v in t.items() if k != "fit_s"} for t in tries]
     cache = tmp_path / "cache" / m["config_hash"]
     for folder in (run_dir, cache):
         ck = checkpoint.load(folder / "plant_model.pt", "plant_model", NarxPlant().structure(), m["config_hash"])
@@ -115,3 +119,29 @@ def test_ts_analysis_end_to_end(tmp_path):
     assert res["csp"] in grid and res["ubsp"] in grid and res["ubsp"] >= res["csp"]
     assert res["stability_limit"]["case1"] == pytest.approx(2.5e-5, rel=0.1)
     assert (run / "fig1_ts.png").stat().st_size > 20_000
+
+
+@pytest.mark.slow
+def test_a_failed_controller_is_trained_again_from_other_seeds(tmp_path):
+    """The tank's small-budget controller fails its structure check: with retries, the first training is the
+    single one, every attempt is recorded under its own seed, and the kept one is the first accepted, or,
+    when none is, the nearest to accepted (smallest |log(b0 du/dy)| among the right signs)."""
+    common = ["experiment=tank", *SMALL[1:-1], "excitation.n_samples=3000", "progress=false",
+              f"cache_dir={tmp_path / 'cache'}"]  # fmt: skip
+    once = offline.cache.train_configured(load(*common, "controller.retries=0"), tmp_path / "once").metrics
+    m = offline.cache.train_configured(load(*common, "controller.retries=2"), tmp_path / "retried").metrics
+    assert not once["controller_structure"]["accepted"]
+    tries = [{k: v for k, v in t.items() if k != "fit_s"} for t in m["controller_attempts"]]
+    assert tries[0] == once["controller_structure"] and len({t["seed"] for t in tries}) == len(tries)
+    accepted = [t["accepted"] for t in tries]
+    if any(accepted):
+        assert accepted.index(True) == len(tries) - 1 and m["controller_structure"] == tries[-1]
+    else:
+        assert len(tries) == 3
+
+        def distance(t):  # S >= 1 ("repeat the last u") first, then the gain ratio's distance from 1
+            r = t["inverse_gain_ratio"]
+            return t["sum_past_u_sensitivity"] >= 1, abs(math.log(r)) if r > 0 else math.inf
+
+        nearest = min(range(3), key=lambda i: distance(tries[i]))
+        assert m["controller_structure"] == tries[nearest]

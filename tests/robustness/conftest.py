@@ -7,4 +7,5 @@ SMALL_OFFLINE = [
     "excitation.n_samples=6000",
     "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.final_epochs=60",
     "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.final_epochs=60",
+    "controller.retries=0",
 ]  # fmt: skip

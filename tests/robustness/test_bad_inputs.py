@@ -335,6 +335,7 @@ THIRD_PASS = [
     ("export-c", ["export.out_dir={tmp}/afile"], "export.out_dir: folder {tmp}/afile cannot be written"),
     ("train-offline", ["model.kind=polynomial", "model.poly.max_zero=0"],
      "model.poly.max_zero must be a number > 0 or null (got 0.0)"),  # (no term would ever be admitted)
+    ("run-online", ["controller.retries=-1"], "controller.retries must be >= 0 (got -1)"),  # (trained none)
 ]  # fmt: skip
 
 

@@ -67,3 +67,40 @@ def test_records_are_never_joined_across_a_break():
     model = NarxPlant(S_y=0.1).double()
     expect = np.concatenate([model.free_run(r.u, r.y[:m])[m:] for r in recs])
     assert free_run_rows(model, d.u, d.y, d.k) == pytest.approx(expect, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("ratios", "kept", "n_trained"),
+    [
+        ([1.0], 0, 1),  # accepted at once: one training
+        ([0.2, 0.9, 1.0], 1, 2),  # the first accepted ends the retries
+        ([0.2, 0.3, 4.0], 1, 3),  # none accepted: the nearest (|log 0.3| < |log 4| < |log 0.2|)
+        ([-0.1, 0.05, 0.0], 1, 3),  # a wrong sign is never nearer than a right one
+    ],
+)
+def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, ratios, kept, n_trained):
+    """`train_controller` with scripted trainings: each attempt a new seed (the first the configured one),
+    every attempt's check recorded, the kept controller the one the rule names."""
+    from narmax_ctrl import rlo
+    from narmax_ctrl.offline import stage
+
+    seeds: list[int] = []
+    trained: list[rlo.RLOResult] = []
+
+    def train(problem, settings, progress, name):
+        seeds.append(settings.seed)
+        trained.append(rlo.RLOResult(torch.nn.Linear(1, 1), 1.0, [], [], 0.5))
+        return trained[-1]
+
+    def structure(ctrl, model, D, X):
+        ratio = ratios[len(seeds) - 1]
+        return {"sum_past_u_sensitivity": 0.1, "du_dy": ratio, "b0": 1.0, "inverse_gain_ratio": ratio,
+                "accepted": 0.5 <= ratio <= 2.0}  # fmt: skip
+
+    monkeypatch.setattr(stage.rlo, "train", train)
+    monkeypatch.setattr(stage, "inverse_structure", structure)
+    res, chosen, attempts = stage.train_controller(None, rlo.RLOSettings(seed=7), 2, False, None, None, None, None)
+    assert len(attempts) == n_trained and seeds[0] == 7 and len(set(seeds)) == n_trained
+    assert [a["inverse_gain_ratio"] for a in attempts] == ratios[:n_trained]
+    assert res is trained[kept] and chosen["seed"] == seeds[kept]
+    assert chosen == {k: v for k, v in attempts[kept].items() if k != "fit_s"}

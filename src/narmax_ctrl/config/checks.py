@@ -251,6 +251,7 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     _require(len(d.split) == 3 and all(f > 0 for f in d.split) and abs(sum(d.split) - 1) < 1e-9, "data.split",
              "three positive fractions (train, validation, test) that sum to 1", d.split)  # fmt: skip
     _require(n >= 100, "excitation.n_samples", ">= 100", n)
+    _require(cfg.controller.retries >= 0, "controller.retries", ">= 0", cfg.controller.retries)
     if _model_kind(cfg) == "polynomial":
         try:
             check_poly(cfg.model.poly)

@@ -369,6 +369,9 @@ class ControllerCfg:
     M: int = 5
     width_floor: float = 0.05
     training: str = "specialized"  # specialized (through the frozen model) | direct (the paper's pairs, eq. (29))
+    #: while the trained controller fails its structure check, train it again from another swarm seed, at most
+    #: this many times (0: once); the first accepted is kept, else the closest to accepted
+    retries: int = 2
     rlo: RLOCfg = field(default_factory=RLOCfg)
 
 

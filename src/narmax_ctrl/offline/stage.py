@@ -19,8 +19,9 @@ import dataclasses
 import hashlib
 import json
 import logging
+import math
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -229,6 +230,48 @@ def fit_polynomial(s: OfflineSettings, d: IdentificationData) -> tuple[rlo.RLORe
     return rlo.RLOResult(model, 1.0 / (best + 0.01), [], [], time.perf_counter() - t0), d, report
 
 
+def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: int, progress: bool, model: nn.Module,
+                     D_test: torch.Tensor, X_test: torch.Tensor, interrupted: Callable[[rlo.RLOResult], None],
+                     ) -> tuple[rlo.RLOResult, dict[str, Any], list[dict[str, Any]]]:  # fmt: skip
+    """Step 3: the inverse controller by RLO and its structure check (`inverse_structure`, on the test part);
+    while the check fails, again from a seed derived from the configured one and the attempt, at most `retries`
+    times. The first accepted controller is kept, else the nearest to accepted; also every attempt's check."""
+    attempts: list[dict[str, Any]] = []
+    kept: tuple[rlo.RLOResult, dict[str, Any]] | None = None
+    for attempt in range(retries + 1):
+        seed = (
+            ctrl_rlo.seed
+            if attempt == 0
+            else int(np.random.SeedSequence([ctrl_rlo.seed, attempt]).generate_state(1)[0])
+        )
+        log.info("controller: RLO with %d particles x %d iterations (seed %d)", ctrl_rlo.particles,
+                 ctrl_rlo.iterations, seed)  # fmt: skip
+        res = rlo.train(problem, dataclasses.replace(ctrl_rlo, seed=seed), progress, "controller")
+        if res.interrupted:
+            interrupted(res)
+        structure = inverse_structure(res.model, model, D_test, X_test) | {"seed": seed}
+        attempts.append(structure | {"fit_s": res.fit_s})
+        accepted = structure["accepted"]
+        log.info("controller: S = %.3f, du/dy = %.4g /V, 1/b0 = %.4g /V -> %s", structure["sum_past_u_sensitivity"],
+                 structure["du_dy"], 1 / structure["b0"], "accepted" if accepted else "NOT accepted")  # fmt: skip
+        if kept is None or _rejection(structure) < _rejection(kept[1]):
+            kept = res, structure
+        if accepted:
+            break
+        if attempt < retries:
+            log.warning("controller: the structure check failed (b0 du/dy = %.3g, S = %.3g); training it again from "
+                        "another seed (%d of controller.retries = %d)", structure["inverse_gain_ratio"],
+                        structure["sum_past_u_sensitivity"], attempt + 1, retries)  # fmt: skip
+    assert kept is not None
+    return kept[0], kept[1], attempts
+
+
+def _rejection(structure: dict[str, Any]) -> tuple[bool, float]:
+    """How far a controller is from accepted (smaller is nearer): `S >= 1` first, then `|log(b0 du/dy)|`."""
+    ratio = structure["inverse_gain_ratio"]
+    return structure["sum_past_u_sensitivity"] >= 1.0, abs(math.log(ratio)) if ratio > 0 else math.inf
+
+
 def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult], prov: Provenance,
                   metrics: dict[str, Any], report: dict[str, Any]) -> None:  # fmt: skip
     """metrics.json (first: it survives a full disk), validation.json, figures, TensorBoard."""
@@ -290,21 +333,18 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     # Step 3: inverse controller
     c = s.controller
     problem, (D_test, u_test, k_ctrl) = inverse_problem(s, d, model)
-    log.info("controller (%s): RLO with %d particles x %d iterations", c.training, ctrl_rlo.particles,
-             ctrl_rlo.iterations)  # fmt: skip
-    res_c = rlo.train(problem, ctrl_rlo, s.progress, "controller")
-    ctrl: FuzzyController = res_c.model
-    if res_c.interrupted:
-        _save_partial(out_dir, prov, {"model": fit.rlo, "controller": res_c}, {PLANT_MODEL: model, CONTROLLER: ctrl},
+
+    def interrupted(res: rlo.RLOResult) -> None:
+        _save_partial(out_dir, prov, {"model": fit.rlo, "controller": res}, {PLANT_MODEL: model, CONTROLLER: res.model},
                       {"model": fit.metrics, "arx": fit.arx})  # fmt: skip
+
+    res_c, structure, attempts = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
+                                                  d.Xs["test"], interrupted)  # fmt: skip
+    ctrl: FuzzyController = res_c.model
     for p in model.parameters():
         p.requires_grad_(True)
     with torch.no_grad():
         u_fit = ctrl(D_test).double().numpy()
-    structure = inverse_structure(ctrl, model, D_test, d.Xs["test"])
-    verdict = "accepted" if structure["accepted"] else "NOT accepted"
-    log.info("controller: S = %.3f, du/dy = %.4g /V, 1/b0 = %.4g /V -> %s", structure["sum_past_u_sensitivity"],
-             structure["du_dy"], 1 / structure["b0"], verdict)  # fmt: skip
 
     metrics: dict[str, Any] = {
         "config_hash": prov.config_hash,
@@ -314,7 +354,8 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
         "controller_training": c.training,
         "controller_fit_rmse": float(np.sqrt(np.mean((u_fit - u_test) ** 2))),
         "controller_structure": structure,
-        "controller_fit_s": res_c.fit_s,
+        "controller_attempts": attempts,
+        "controller_fit_s": sum(a["fit_s"] for a in attempts),
         "controller_fitness": res_c.fitness,
         "controller_pso_history": res_c.history,
     }
