@@ -1,6 +1,6 @@
 """Does online learning earn its place, robustly? Case 3 over seeds, a neighbourhood of the defaults and scenarios.
 
-    python scripts/robustness_study.py [--seeds 5] [--jobs 2] [--out outputs/robustness]
+    python scripts/robustness_study.py [--seeds 5] [--jobs 2] [--out outputs/robustness] [OVERRIDE ...]
 
 For each scenario (paper and mismatch over 3 s, physical over 1 s, the paper
 scenario with measurement noise `plant.noise_std=0.02` over 3 s), each offline
@@ -12,7 +12,8 @@ Writes `study.json` (every run), `study.md` (per scenario and point: median
 and worst `sum|e|` for on and off, the worst max error, how many diverged or
 rode the input bounds, on how many seeds learning beat off) and
 `study.png`. The first run of a scenario and seed trains its offline stage
-into the cache (about 15 s each).
+into the cache (about 15 s each). Overrides after the options go to every
+run (`model.kind=polynomial`: the study of the polynomial stage).
 """
 
 from __future__ import annotations
@@ -53,8 +54,11 @@ def points() -> list[tuple[str, dict[str, float]]]:
     return out
 
 
-def run_one(job: tuple[str, int, dict[str, float], bool, str]) -> dict:
-    scenario, seed, change, learn, cache = job
+Job = tuple[str, int, dict[str, float], bool, str, tuple[str, ...]]
+
+
+def run_one(job: Job) -> dict:
+    scenario, seed, change, learn, cache, extra = job
     from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf
 
@@ -64,6 +68,7 @@ def run_one(job: tuple[str, int, dict[str, float], bool, str]) -> dict:
     overrides = [*SCENARIOS[scenario], f"seed={seed}", f"cache_dir={cache}", "log.progress=false",
                  "log.tensorboard=false", "log.figures=false", f"case.adapt={str(learn).lower()}"]  # fmt: skip
     overrides += [f"case.{k}={v:.6g}" for k, v in change.items()]
+    overrides += list(extra)
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=overrides))
     with tempfile.TemporaryDirectory() as tmp:
@@ -73,17 +78,17 @@ def run_one(job: tuple[str, int, dict[str, float], bool, str]) -> dict:
             "u_saturated_fraction": m["u_saturated_fraction"]}  # fmt: skip
 
 
-def jobs(seeds: int, cache: str) -> list[tuple[str, int, dict[str, float], bool, str]]:
+def jobs(seeds: int, cache: str, extra: tuple[str, ...] = ()) -> list[Job]:
     out, seen = [], set()
     for scenario in SCENARIOS:
         for seed in range(seeds):
             for _, change in points():
-                out.append((scenario, seed, change, True, cache))
+                out.append((scenario, seed, change, True, cache, extra))
                 gains = {k: v for k, v in change.items() if k in GAINS}
                 key = (scenario, seed, tuple(sorted(gains.items())))
                 if key not in seen:
                     seen.add(key)
-                    out.append((scenario, seed, gains, False, cache))
+                    out.append((scenario, seed, gains, False, cache, extra))
     return out
 
 
@@ -151,10 +156,11 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="outputs/robustness")
     ap.add_argument("--cache", default="outputs/cache")
+    ap.add_argument("overrides", nargs="*", help="more run-online overrides for every run, e.g. model.kind=polynomial")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    todo = jobs(args.seeds, args.cache)
+    todo = jobs(args.seeds, args.cache, tuple(args.overrides))
     # offline stages first, one per scenario and seed, so parallel jobs never train the same one twice
     first = {(j[0], j[1]): j for j in todo}
     with ProcessPoolExecutor(args.jobs) as pool:

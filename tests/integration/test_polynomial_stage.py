@@ -24,7 +24,7 @@ def test_polynomial_stage_identifies_runs_online_and_exports(tmp_path):
     sel = m["model_selection"]
     assert 0 in sel["u_lags"] and len(sel["terms"]) == sel["n_terms"]
     assert any("*" in t for t in sel["terms"])  # the bilinear u i_L term needs products
-    assert sel["max_zero"] == 0.5 and 0 < sel["input_zero_max"] < 0.5  # a controller is trained on it: invertible
+    assert sel["max_zero"] == 0.7 and 0 < sel["input_zero_max"] < 0.7  # a controller is trained on it: invertible
 
     run = tmp_path / "run"
     p = cli("run-online", *NOMINAL, *SMALL_CTRL, cache, "duration=0.05", f"hydra.run.dir={run}", cwd=tmp_path)

@@ -330,9 +330,10 @@ class PolyCfg:
     els_iterations: int = 10
     #: the largest |zero| of the input polynomial sum_i (d yhat_k / d u_{k-i}) z^-i at every training row
     #: (the inverse controller's poles); a term that breaks it is not selected. Only where a controller is
-    #: trained on the model (not for a measured record or in ts-analysis); null: unconstrained. 0.5: Case 3
-    #: on the polynomial 390 -> 6.7 (paper, 3 s), 0.9 still diverges (docs/results.md)
-    max_zero: float | None = 0.5
+    #: trained on the model (not for a measured record or in ts-analysis); null: unconstrained. 0.7: Case 3
+    #: on the polynomial 390 -> 6.7 (paper, 3 s), level with 0.5 there and better on the physical scenario;
+    #: 0.9 diverges (docs/results.md)
+    max_zero: float | None = 0.7
 
 
 @dataclass
