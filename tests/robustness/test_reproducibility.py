@@ -11,7 +11,11 @@ TIMINGS = {"wall_s", "realtime_factor", "fit_s", "model_fit_s", "controller_fit_
 
 def numbers(path):
     m = json.loads(path.read_text())
-    return {k: v for k, v in m.items() if k not in TIMINGS}
+    out = {k: v for k, v in m.items() if k not in TIMINGS}
+    if "controller_attempts" in out:  # each training's own time
+        out["controller_attempts"] = [{k: v for k, v in a.items() if k not in TIMINGS}
+                                      for a in out["controller_attempts"]]  # fmt: skip
+    return out
 
 
 def test_train_offline_same_seed_same_metrics(tmp_path):
