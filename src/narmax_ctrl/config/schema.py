@@ -332,7 +332,7 @@ class PolyCfg:
     #: (the inverse controller's poles); a term that breaks it is not selected. Only where a controller is
     #: trained on the model (not for a measured record or in ts-analysis); null: unconstrained. 0.7: Case 3
     #: on the polynomial 390 -> 6.7 (paper, 3 s), level with 0.5 there and better on the physical scenario;
-    #: 0.9 diverges (docs/results.md)
+    #: at 0.9 seed 0 diverged (one training, before the controller retries; docs/results.md)
     max_zero: float | None = 0.7
 
 
