@@ -65,7 +65,8 @@ def case1_loop(Ts: float, duration: float, repeats: int) -> dict[str, float]:
 
 
 def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
-    """Default RLO of the plant model on the default data; swarm of 20 vs one model, same Adam epochs."""
+    """Default RLO of the network plant model (`model.kind=network`) on the default data; swarm of 20 vs one
+    model, same Adam epochs."""
     import dataclasses
 
     import torch
@@ -77,7 +78,7 @@ def offline_rlo(repeats: int) -> dict[str, dict[str, float]]:
     from narmax_ctrl.offline.cache import objects
 
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("train_offline"))
+        cfg = OmegaConf.to_object(compose("train_offline", overrides=["model.kind=network"]))
     plant, reference, settings = objects(cfg)
     t0 = time.perf_counter()
     d = offline.identification_data(plant, reference, settings, np.random.default_rng(cfg.seed))
@@ -284,8 +285,8 @@ def main() -> None:
         "loop_case1_Ts1e-5": case1_loop(1e-5, 0.2, args.repeats),
     }
     res |= offline_rlo(args.repeats)
-    res |= online_case3(args.repeats)
-    res |= online_case3(args.repeats, ("model.kind=polynomial",), "case3_poly")
+    res |= online_case3(args.repeats)  # the default stage: the polynomial model
+    res |= online_case3(args.repeats, ("model.kind=network",), "case3_network")
     res |= batched_sweep()
     ref = res["plant_solve_ivp_full"]["us_per_step"]
     for key in ("plant_zoh_full", "plant_zoh_nominal"):

@@ -38,7 +38,7 @@ from narmax_ctrl.offline.cache import objects
 
 def load(*overrides: str) -> TrainOfflineConfig:
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        return OmegaConf.to_object(compose("train_offline", overrides=list(overrides)))
+        return OmegaConf.to_object(compose("train_offline", overrides=["model.kind=network", *overrides]))
 
 
 def fit_model(cfg: TrainOfflineConfig, method: str) -> dict:

@@ -159,8 +159,6 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         raise ConfigError(f"ts_grid names {twice[0]:g} s more than once; give each period once (got {list(grid)})")
     if not (cfg.excitation_s > 0 and cfg.ubsp_factor > 1):
         raise ConfigError(f"excitation_s must be > 0 and ubsp_factor > 1 (got {cfg.excitation_s}, {cfg.ubsp_factor})")
-    if cfg.model.kind == "auto":  # the model is the product here: the polynomial (docs/results.md)
-        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, kind="polynomial"))
     configs = {Ts: period_config(cfg, Ts) for Ts in sorted(grid)}  # every period checked before any is studied
     artifacts.check_writable(out_dir)
     rows = []

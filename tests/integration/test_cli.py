@@ -99,7 +99,7 @@ def test_plain_install_ships_the_configs(tmp_path):
 
 def test_export_c_writes_a_compiling_library(tmp_path):
     out = tmp_path / "c"
-    small = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
+    small = ["model.kind=network", "excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
              "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
              "controller.rlo.final_epochs=60", "controller.retries=0"]  # fmt: skip
     # the small budget's controller fails its structure check (export-c refuses it by default: test_outputs.py)
@@ -108,6 +108,6 @@ def test_export_c_writes_a_compiling_library(tmp_path):
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((out / "export.json").read_text())
     assert (out / "narmax_ctrl.h").is_file() and (out / "narmax_ctrl.c").is_file()
-    assert report["constant_bytes"] == (57 + 53) * 8
+    assert report["constant_bytes"] == (57 + 53) * 8  # the 5-8-1 network's and the controller's parameters
     if report["compiler"]:
         assert report["state_bytes"] > report["constant_bytes"]

@@ -1,8 +1,9 @@
 """Robust online learning on the trained offline stage: each protection against the failure it prevents.
 
 The failures are real ones of the unprotected feedback-error learning (Theorem 4), found on the
-default offline stage of seed 1 (paper scenario): without leakage the learned feed-forward bursts
-within 1.5 s; the leakage or the trust region keeps it bounded; the 30 s run does not drift.
+network offline stage of seed 1 (paper scenario): without leakage the learned feed-forward bursts
+within 1.5 s; the leakage or the trust region keeps it bounded. The other checks run on the default
+(polynomial) stage: the 30 s run does not drift, learning beats frozen, the start-up handling helps.
 """
 
 from pathlib import Path
@@ -35,11 +36,14 @@ def run(tmp_path: Path, cache: Path, *overrides: str) -> tuple[dict, np.ndarray]
 
 
 def test_leakage_and_trust_region_stop_the_burst(tmp_path, cache):
-    _, bare = run(tmp_path, cache, "seed=1", "duration=1.5", "case.leak=0")
+    """On the network stage (`model.kind=network`), where the burst was found. Without leakage the polynomial
+    stage of seed 1 creeps instead (half-second sums 5.1, 3.5, 5.1, 6.5, 8.1, 9.2: 37.4 over 3 s, 7.5 with it)."""
+    net = ("model.kind=network", "seed=1", "duration=1.5")
+    _, bare = run(tmp_path, cache, *net, "case.leak=0")
     assert bare[2] > 20 * bare[0]  # the failure: the unprotected learning bursts (2.8, 34, 178 measured)
     for protection in ("case.leak=1e-3", "case.trust_radius=0.01"):
         extra = () if protection == "case.leak=1e-3" else ("case.leak=0",)
-        m, halves = run(tmp_path, cache, "seed=1", "duration=1.5", protection, *extra)
+        m, halves = run(tmp_path, cache, *net, protection, *extra)
         assert halves.max() < 1.5 * halves.min() + 1.0, protection  # bounded: no half-second sum runs away
         assert m["sum_abs_e"] < 0.1 * bare.sum() and m["u_saturated_fraction"] == 0.0
 

@@ -22,8 +22,16 @@ SMALL = [
 
 
 def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
+    """The network stage (`model.kind=network`): its swarm's history, checkpoint and TensorBoard tags too."""
     run_dir = tmp_path / "run"
-    p = cli("train-offline", *SMALL, f"hydra.run.dir={run_dir}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)
+    p = cli(
+        "train-offline",
+        "model.kind=network",
+        *SMALL,
+        f"hydra.run.dir={run_dir}",
+        f"cache_dir={tmp_path / 'cache'}",
+        cwd=tmp_path,
+    )
     out = p.stdout + p.stderr
     assert p.returncode == 0, out
     m = json.loads((run_dir / "metrics.json").read_text())

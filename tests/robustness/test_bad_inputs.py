@@ -336,6 +336,7 @@ THIRD_PASS = [
     ("train-offline", ["model.kind=polynomial", "model.poly.max_zero=0"],
      "model.poly.max_zero must be a number > 0 or null (got 0.0)"),  # (no term would ever be admitted)
     ("run-online", ["controller.retries=-1"], "controller.retries must be >= 0 (got -1)"),  # (trained none)
+    ("train-offline", ["model.kind=auto"], "model.kind must be one of ('polynomial', 'network') (got 'auto')"),
 ]  # fmt: skip
 
 
@@ -370,8 +371,9 @@ UNUSED = [  # (config, overrides, the keys warned about)
      ["offline_dir", "model.hidden", "excitation.n_samples"]),
     ("run_online", ["case=pi", "scenario.reference.file=r.csv", "online.c_dtype=float"],
      ["scenario.reference.file", "online.c_dtype"]),
-    ("run_online", ["case=case3", "excitation.hold_min=3", "model.poly.degree=1", "cache_dir=c"],
-     ["excitation.hold_min", "model.poly.degree"]),
+    ("run_online", ["case=case3", "excitation.hold_min=3", "model.hidden=3", "cache_dir=c"],
+     ["excitation.hold_min", "model.hidden"]),  # the default plant model is the polynomial
+    ("run_online", ["case=case3", "model.kind=network", "model.poly.degree=1"], ["model.poly.degree"]),
     ("train_offline", ["data.path=r.csv", "excitation.kind=white", "controller.M=3", "cache_dir=c"],
      ["excitation.kind", "controller.M", "cache_dir"]),
     ("train_offline", ["data.columns.u=x", "model.kind=polynomial", "model.hidden=3", "model.poly.degree=1"],

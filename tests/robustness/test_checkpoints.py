@@ -4,7 +4,7 @@ import pickle
 import shutil
 
 import pytest
-from conftest import SMALL_OFFLINE
+from conftest import SMALL_NETWORK, SMALL_OFFLINE
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 from test_cli import cli
@@ -53,7 +53,17 @@ def test_truncated(tmp_path, trained):
 
 
 def test_other_structure(tmp_path, trained):
-    refused(run_with(tmp_path, trained, "model.hidden=12"), "trained with hidden = 8, but the config asks for 12")
+    refused(run_with(tmp_path, trained, "model.kind=network"), "holds a polynomial plant model, but the config asks "
+            "for model.kind=network")  # fmt: skip
+    network = tmp_path / "network"
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("train_offline", overrides=[*SMALL_OFFLINE, *SMALL_NETWORK,
+                                                                      f"cache_dir={tmp_path / 'c'}"]))  # fmt: skip
+    offline.train_configured(cfg, network)
+    refused(
+        run_with(tmp_path, network, *SMALL_NETWORK, "model.hidden=12"),
+        "trained with hidden = 8, but the config asks for 12",
+    )
 
 
 def test_other_configuration(tmp_path, trained):

@@ -85,7 +85,7 @@ def test_a_full_disk_during_a_run_is_one_line_and_keeps_the_metrics(tmp_path):
 
 
 def test_sizes_out_of_reach_are_refused_before_allocation(tmp_path):
-    p = cli("train-offline", "model.hidden=100000", f"hydra.run.dir={tmp_path / 'off'}",
+    p = cli("train-offline", "model.kind=network", "model.hidden=100000", f"hydra.run.dir={tmp_path / 'off'}",
             f"cache_dir={tmp_path / 'cache'}", "progress=false", cwd=tmp_path)  # fmt: skip
     out = p.stdout + p.stderr
     assert p.returncode == 2 and "GiB of training arrays" in out and "Traceback" not in out

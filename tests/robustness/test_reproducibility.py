@@ -3,7 +3,7 @@
 import json
 import os
 
-from conftest import SMALL_OFFLINE
+from conftest import SMALL_NETWORK, SMALL_OFFLINE
 from test_cli import cli
 
 TIMINGS = {"wall_s", "realtime_factor", "fit_s", "model_fit_s", "controller_fit_s"}
@@ -34,9 +34,9 @@ def test_the_stage_does_not_depend_on_the_threads_of_the_process(tmp_path):
     """torch splits its float reductions by thread count, so the weights depend on it; the stage trains on
     `threads` whatever the process was started with (OMP_NUM_THREADS, a launcher's one thread per job)."""
 
-    def train(name, *extra, omp="2"):
+    def train(name, *extra, omp="2"):  # the network's RLO: the polynomial's least squares is thread-independent
         env = os.environ | {"OMP_NUM_THREADS": omp}
-        p = cli("train-offline", *SMALL_OFFLINE, *extra, f"cache_dir={tmp_path / name / 'cache'}",
+        p = cli("train-offline", *SMALL_OFFLINE, *SMALL_NETWORK, *extra, f"cache_dir={tmp_path / name / 'cache'}",
                 f"hydra.run.dir={tmp_path / name}", cwd=tmp_path, env=env)  # fmt: skip
         assert p.returncode == 0, p.stdout + p.stderr
         return numbers(tmp_path / name / "metrics.json")

@@ -1,6 +1,7 @@
 """The exported C step against the Python Case 3 loop (double: 1e-9; float: a documented tolerance)."""
 
 import ctypes
+import re
 
 import numpy as np
 import pytest
@@ -141,7 +142,7 @@ def test_library_is_self_contained_and_static(tmp_path, case3):
     includes = {line.split()[1] for line in src.splitlines() if line.startswith("#include")}
     generated = {'"narmax_ctrl_config.h"', '"narmax_ctrl_weights.h"'}
     assert includes == {"<math.h>", "<stddef.h>", '"narmax_ctrl.h"', *generated}
-    assert "{fabs}" not in src and "{{" not in src  # no template left
+    assert not re.search(r"\{[A-Za-z_]\w*\}", src)  # no template placeholder left ({{1}, {2}} is C)
     assert "malloc" not in src and "printf" not in src
     lib = ctypes.CDLL(str(export_c.compile_shared(tmp_path)))  # -Wall -Wextra -Werror
     lib.narmax_ctrl_state_size.restype = ctypes.c_size_t

@@ -57,7 +57,7 @@ def test_records_are_never_joined_across_a_break():
     the rows restarts at the break, equal to each record's own free run."""
     rng = np.random.default_rng(0)
     recs = [Record(rng.uniform(0, 1, n), rng.normal(5, 1, n), 1e-3, f"r{i}") for i, n in enumerate((120, 90))]
-    s = OfflineSettings(model=ModelCfg(S_u=1.0, S_y=0.1))
+    s = OfflineSettings(model=ModelCfg(kind="network", S_u=1.0, S_y=0.1))
     d = record_data(recs, s)
     m = d.lags.max_lag
     own = [data.regressors(r.u, r.y, d.lags, 1.0, 0.1)[0] for r in recs]

@@ -252,7 +252,7 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
              "three positive fractions (train, validation, test) that sum to 1", d.split)  # fmt: skip
     _require(n >= 100, "excitation.n_samples", ">= 100", n)
     _require(cfg.controller.retries >= 0, "controller.retries", ">= 0", cfg.controller.retries)
-    if _model_kind(cfg) == "polynomial":
+    if cfg.model.kind == "polynomial":
         try:
             check_poly(cfg.model.poly)
         except ValueError as exc:
@@ -334,13 +334,6 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
 
 
 # -- keys a command does not read ----------------------------------------------------------------------------
-def _model_kind(cfg: TrainOfflineConfig | RunOnlineConfig) -> str:
-    """`model.kind` as the stage resolves `auto` (polynomial for a record or in ts-analysis, else network)."""
-    if cfg.model.kind != "auto":
-        return cfg.model.kind
-    return "polynomial" if cfg.data.path or isinstance(cfg, TsAnalysisConfig) else "network"
-
-
 def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]:
     """The offline settings the stage of `cfg` does not read."""
     out: dict[str, str] = {}
@@ -353,7 +346,7 @@ def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]
         kind = cfg.excitation.kind
         out |= {f"excitation.{k}": f"excitation.kind={kind} does not read it"
                 for ks in EXCITATION_KEYS.values() for k in ks if k not in EXCITATION_KEYS.get(kind, ks)}  # fmt: skip
-    kind = _model_kind(cfg)
+    kind = cfg.model.kind
     if kind == "network":
         out["model.poly"] = "the plant model is the network (model.kind)"
     elif kind == "polynomial":

@@ -340,12 +340,11 @@ class PolyCfg:
 class ModelCfg:
     """The plant model: `NarxPlant`, eq. (28) (`kind: network`) or `PolyNarx` (`kind: polynomial`)."""
 
-    #: network: the paper's MLP on the lags below, trained by RLO; polynomial: terms and lags chosen
-    #: from the data by forward selection (`poly`), coefficients by least squares; auto: polynomial
-    #: for a measured record (data.path) and in ts-analysis (the model is the product there), network
-    #: for a stage that trains the Case 3 controller (its inverse and the online loop do better with it,
-    #: docs/results.md)
-    kind: str = "auto"
+    #: polynomial: terms and lags chosen from the data by forward selection (`poly`), coefficients by
+    #: (extended) least squares; network: the paper's MLP on the lags below, trained by RLO. The
+    #: polynomial fits the nominal plant 45x better (0.00017 against 0.0077) and its Case 3 is level or
+    #: better on median over ten offline seeds (docs/results.md, "The polynomial NARMAX model")
+    kind: str = "polynomial"
     poly: PolyCfg = field(default_factory=PolyCfg)
     u_lags: list[int] = field(default_factory=lambda: [0, 1, 3])
     y_lags: list[int] = field(default_factory=lambda: [1, 2])

@@ -20,16 +20,14 @@ class OfflineSettings:
     progress: bool = True
 
 
-MODEL_KINDS = ("auto", "network", "polynomial")
+MODEL_KINDS = ("polynomial", "network")
 
 
-def with_model_kind(s: OfflineSettings, measured: bool) -> OfflineSettings:
-    """`model.kind: auto` made definite: polynomial for measured records, network for a simulated stage."""
+def with_model_kind(s: OfflineSettings) -> OfflineSettings:
+    """The settings, `model.kind` checked against `MODEL_KINDS`."""
     if s.model.kind not in MODEL_KINDS:
         raise ValueError(f"model.kind must be one of {MODEL_KINDS} (got {s.model.kind!r})")
-    if s.model.kind != "auto":
-        return s
-    return dataclasses.replace(s, model=dataclasses.replace(s.model, kind="polynomial" if measured else "network"))
+    return s
 
 
 def identification_only(s: OfflineSettings) -> OfflineSettings:
