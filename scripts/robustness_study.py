@@ -13,7 +13,7 @@ and worst `sum|e|` for on and off, the worst max error, how many diverged or
 rode the input bounds, on how many seeds learning beat off) and
 `study.png`. The first run of a scenario and seed trains its offline stage
 into the cache (about 15 s each). Overrides after the options go to every
-run (`model.kind=polynomial`: the study of the polynomial stage).
+run (`model.kind=network`: the study of the paper's network stage).
 """
 
 from __future__ import annotations
@@ -156,7 +156,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="outputs/robustness")
     ap.add_argument("--cache", default="outputs/cache")
-    ap.add_argument("overrides", nargs="*", help="more run-online overrides for every run, e.g. model.kind=polynomial")
+    ap.add_argument("overrides", nargs="*", help="more run-online overrides for every run, e.g. model.kind=network")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
