@@ -77,8 +77,9 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
     if ck.get("kind") != kind:
         raise CheckpointError(f"{path} holds a {ck.get('kind')!r}, not a {kind!r}")
     if structure is not None:
+        recorded = {"kind": "network", **ck["structure"]}  # a network's structure names no kind (`models`)
         for key, want in structure.items():
-            have = ck["structure"].get(key)
+            have = recorded.get(key)
             if have != want:
                 raise CheckpointError(f"{path} was trained with {key} = {have}, but the config asks for {want}")
     if (ck.get("metrics") or {}).get("interrupted"):

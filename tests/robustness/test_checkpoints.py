@@ -53,8 +53,8 @@ def test_truncated(tmp_path, trained):
 
 
 def test_other_structure(tmp_path, trained):
-    refused(run_with(tmp_path, trained, "model.kind=network"), "holds a polynomial plant model, but the config asks "
-            "for model.kind=network")  # fmt: skip
+    refused(run_with(tmp_path, trained, "model.kind=network"), "trained with kind = polynomial, but the config asks "
+            "for network")  # fmt: skip
     network = tmp_path / "network"
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("train_offline", overrides=[*SMALL_OFFLINE, *SMALL_NETWORK,

@@ -93,18 +93,12 @@ def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
     plant, _, s = objects(cfg)
     ctrl = build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
     files = {kind: folder / f"{kind}.pt" for kind in (PLANT_MODEL, CONTROLLER)}
-    trained = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL)["structure"].get(
-        "kind", "network"
-    )  # a network's names none
-    if trained != s.model.kind:
-        raise checkpoint.CheckpointError(f"{files[PLANT_MODEL]} holds a {trained} plant model, but the config asks for "
-                                         f"model.kind={s.model.kind}")  # fmt: skip
     if s.model.kind == "polynomial":  # its terms come from the data: the checkpoint says which
         ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, {"kind": "polynomial"}, h)
         model = checkpoint.rebuild(ck_m, str(files[PLANT_MODEL]))
     else:
         model = build.narx_model(s.model)
-        ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, model.structure(), h)
+        ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, {"kind": "network", **model.structure()}, h)
     ck_c = checkpoint.load(files[CONTROLLER], CONTROLLER, ctrl.structure(), h)
     mfile = folder / "metrics.json"
     if mfile.exists() and not mfile.is_file():

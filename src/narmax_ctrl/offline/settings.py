@@ -23,11 +23,10 @@ class OfflineSettings:
 MODEL_KINDS = ("polynomial", "network")
 
 
-def with_model_kind(s: OfflineSettings) -> OfflineSettings:
-    """The settings, `model.kind` checked against `MODEL_KINDS`."""
+def check_model_kind(s: OfflineSettings) -> None:
+    """`model.kind` is one of `MODEL_KINDS` (a `ValueError` otherwise)."""
     if s.model.kind not in MODEL_KINDS:
         raise ValueError(f"model.kind must be one of {MODEL_KINDS} (got {s.model.kind!r})")
-    return s
 
 
 def identification_only(s: OfflineSettings) -> OfflineSettings:

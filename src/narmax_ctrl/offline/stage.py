@@ -47,7 +47,7 @@ from .identification import (
     tensors,
 )
 from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
-from .settings import OfflineSettings, identification_only, with_model_kind
+from .settings import OfflineSettings, check_model_kind, identification_only
 
 log = logging.getLogger(__name__)
 
@@ -83,15 +83,15 @@ class Provenance:
 def resolved(settings: OfflineSettings, plant: Plant, reference: Reference) -> OfflineSettings:
     """The settings with the model's scalers filled in from the plant's scales (`scales`)."""
     r = reference_period(reference, plant.Ts, settings.excitation.n_samples)
-    settings = kind_of(settings)
+    check_kind(settings)
     model = scales.model_scalers(settings.model, scales.scales(plant, r, settings.u_bounds))
     return dataclasses.replace(settings, model=model)
 
 
-def kind_of(settings: OfflineSettings) -> OfflineSettings:
-    """The settings with `model.kind` checked (`with_model_kind`); a bad kind is a `ConfigError`."""
+def check_kind(settings: OfflineSettings) -> None:
+    """`check_model_kind`, a bad kind a `ConfigError`."""
     try:
-        return with_model_kind(settings)
+        check_model_kind(settings)
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
 
@@ -383,7 +383,8 @@ def train_records(records: list[Record], settings: OfflineSettings, out_dir: Pat
 def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Path,
                    provenance: Provenance | None) -> OfflineResult:  # fmt: skip
     t_start = time.perf_counter()
-    s = identification_only(kind_of(settings))
+    check_kind(settings)
+    s = identification_only(settings)
     s = dataclasses.replace(s, model=scales.model_scalers(s.model, scales.record_scales(records)))
     model_rlo, _ = check(s)
     prov = provenance or Provenance(dataclasses.asdict(s), "")
