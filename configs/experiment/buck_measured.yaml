@@ -8,3 +8,9 @@ data:
     u: input
     y: y
     t: sampling_time
+model:
+  poly:
+    # select the terms twice more with the noise part projected out (offline.structure), chosen on the
+    # validation part's free run (0.236 / 0.231 / 0.191 for 0 / 1 / 2 passes); the held-out test part
+    # 0.271 -> 0.253 (docs/results.md, "The measured buck record")
+    noise_passes: 2

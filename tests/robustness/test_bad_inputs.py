@@ -337,6 +337,11 @@ THIRD_PASS = [
      "model.poly.max_zero must be a number > 0 or null (got 0.0)"),  # (no term would ever be admitted)
     ("run-online", ["controller.retries=-1"], "controller.retries must be >= 0 (got -1)"),  # (trained none)
     ("train-offline", ["model.kind=auto"], "model.kind must be one of ('polynomial', 'network') (got 'auto')"),
+    ("train-offline", ["model.poly.noise_lags=[]", "model.poly.noise_u_lags=[0]"],
+     "model.poly.noise_u_lags = [0] needs noise terms: poly.noise_lags is empty"),  # (no term to multiply)
+    ("train-offline", ["model.poly.noise_u_lags=[4]"],
+     "model.poly.noise_u_lags must be distinct input lags in 0..poly.max_u_lag = 3 (got [4])"),  # (KeyError)
+    ("train-offline", ["model.poly.noise_passes=-1"], "model.poly.noise_passes must be an integer >= 0 (got -1)"),
 ]  # fmt: skip
 
 

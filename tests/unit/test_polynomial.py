@@ -10,7 +10,7 @@ from test_export_c import lockstep
 
 from narmax_ctrl import checkpoint, data, export_c
 from narmax_ctrl.config import PolyCfg
-from narmax_ctrl.models import FuzzyController, PolyNarx, one_step
+from narmax_ctrl.models import FuzzyController, PolyNarx, from_structure, one_step
 from narmax_ctrl.models.polynomial import features, term_index
 from narmax_ctrl.offline import structure
 from narmax_ctrl.offline.identification import split_parts
@@ -19,14 +19,16 @@ from narmax_ctrl.online.jacobians import PolyJacobian
 from narmax_ctrl.plants import BuckConverter
 
 
-def simulate(n: int, rng: np.random.Generator, noise: float = 0.0, ma: float = 0.0) -> tuple[np.ndarray, ...]:
+def simulate(n: int, rng: np.random.Generator, noise: float = 0.0, ma: float = 0.0,
+             ma_u: float = 0.0) -> tuple[np.ndarray, ...]:  # fmt: skip
     """A known polynomial system: y_k = 0.5 y_{k-1} - 0.2 y_{k-2} + 0.8 u_k + 0.4 u_{k-1} y_{k-1} + v_k,
-    v_k = e_k + ma e_{k-1} (white e of std `noise`)."""
+    v_k = e_k + (ma + ma_u u_k) e_{k-1} (white e of std `noise`)."""
     u = rng.uniform(-1, 1, n)
     e = noise * rng.standard_normal(n)
     y = np.zeros(n)
     for k in range(2, n):
-        y[k] = 0.5 * y[k - 1] - 0.2 * y[k - 2] + 0.8 * u[k] + 0.4 * u[k - 1] * y[k - 1] + e[k] + ma * e[k - 1]
+        v = e[k] + (ma + ma_u * u[k]) * e[k - 1]
+        y[k] = 0.5 * y[k - 1] - 0.2 * y[k - 2] + 0.8 * u[k] + 0.4 * u[k - 1] * y[k - 1] + v
     return u, y
 
 
@@ -55,10 +57,30 @@ def test_extended_least_squares_removes_the_bias_of_coloured_noise():
     Phi = np.column_stack([y[k - 1], y[k - 2], u[k], u[k - 1] * y[k - 1]])
     true = np.array([0.5, -0.2, 0.8, 0.4])
     ls = np.linalg.lstsq(Phi, y[k], rcond=None)[0]
-    theta, c = structure.els(Phi, y[k], k, [1], 10)
+    theta, c, _ = structure.els(Phi, y[k], k, [1], 10)
     assert np.max(np.abs(ls - true)) > 0.1  # measured: 0.18 on y(k-1)
     assert np.max(np.abs(theta - true)) < 0.02
     assert c[0] == pytest.approx(0.8, abs=0.05)
+
+
+def test_extended_least_squares_estimates_the_input_times_noise_terms():
+    """Noise that enters as (0.6 + 0.5 u_k) e_{k-1}: ELS with `u_k` as the noise factor recovers both
+    coefficients and the unbiased process part."""
+    u, y = simulate(20000, np.random.default_rng(5), noise=0.3, ma=0.6, ma_u=0.5)
+    k = np.arange(2, len(y))
+    Phi = np.column_stack([y[k - 1], y[k - 2], u[k], u[k - 1] * y[k - 1]])
+    theta, c, e = structure.els(Phi, y[k], k, [1], 10, u[k][:, None])
+    np.testing.assert_allclose(theta, [0.5, -0.2, 0.8, 0.4], atol=0.02)
+    np.testing.assert_allclose(c, [0.6, 0.5], atol=0.05)
+    assert np.std(e) == pytest.approx(0.3, rel=0.02)  # the residuals are the white innovations
+
+
+def test_noise_columns_follow_the_model_order_and_stop_at_breaks():
+    k = np.array([0, 1, 2, 10, 11])  # a record break between samples 2 and 10
+    e, f = np.array([1.0, 2.0, 3.0, 4.0, 5.0]), np.array([[10.0], [20.0], [30.0], [40.0], [50.0]])
+    E = structure.noise_columns(e, k, [1, 2], f)
+    np.testing.assert_array_equal(E[:, :2], [[0, 0], [1, 0], [2, 1], [0, 0], [4, 0]])  # e_{k-1}, e_{k-2}
+    np.testing.assert_array_equal(E[:, 2:], E[:, :2] * f)  # then u e, lag by lag
 
 
 def small_model(noise_lags=()) -> PolyNarx:
@@ -93,6 +115,27 @@ def test_one_step_with_noise_terms_is_the_residual_recursion():
         want.append(yh)
         e_prev = m.S_y * (y[k] - yh)
     np.testing.assert_allclose(one_step(m, X, y), want, rtol=1e-12)
+
+
+def test_one_step_with_input_noise_terms_is_the_residual_recursion():
+    """yhat_k = f_k + (c_1 + c_01 x_{k,0}) e_{k-1} / S_y with the scaled input x_{k,0}; and the structure
+    that rebuilds the model keeps `noise_u_lags`."""
+    m = PolyNarx((0, 1), (1, 2), [[], [2], [3], [0]], 1.0, 0.5, noise_lags=(1,), noise_u_lags=(0,))
+    with torch.no_grad():
+        m.theta.copy_(torch.tensor([0.01, 0.6, -0.25, 0.3], dtype=torch.float64))
+        m.noise.copy_(torch.tensor([0.5, 0.3], dtype=torch.float64))
+    rng = np.random.default_rng(6)
+    X, y = rng.uniform(-1, 1, (50, 4)), rng.uniform(-1, 1, 50)
+    f = m(torch.as_tensor(X)).detach().numpy()
+    want, e_prev = [], 0.0
+    for k in range(50):
+        yh = f[k] + (0.5 + 0.3 * X[k, 0]) * e_prev / m.S_y
+        want.append(yh)
+        e_prev = m.S_y * (y[k] - yh)
+    np.testing.assert_allclose(one_step(m, X, y), want, rtol=1e-12)
+    assert from_structure(m.structure()).structure() == m.structure()
+    with pytest.raises(ValueError, match="noise_u_lags must be distinct lags of u_lags"):
+        PolyNarx((0,), (1,), [[0]], noise_lags=(1,), noise_u_lags=(2,))
 
 
 def test_closed_form_jacobians_match_autograd():

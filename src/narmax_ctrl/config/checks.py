@@ -225,7 +225,8 @@ def _validate_reference(ref: Any) -> None:
 
 def check_poly(cfg: PolyCfg) -> None:
     """`model.poly` in range (a ValueError naming the key)."""
-    for name, lo in (("degree", 1), ("max_u_lag", 0), ("max_y_lag", 1), ("max_terms", 1), ("els_iterations", 1)):
+    for name, lo in (("degree", 1), ("max_u_lag", 0), ("max_y_lag", 1), ("max_terms", 1), ("els_iterations", 1),
+                     ("noise_passes", 0)):
         v = getattr(cfg, name)
         if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
             raise ValueError(f"poly.{name} must be an integer >= {lo} (got {v!r})")
@@ -239,6 +240,13 @@ def check_poly(cfg: PolyCfg) -> None:
     lags = list(cfg.noise_lags)
     if any(not isinstance(j, int) or isinstance(j, bool) or j < 1 for j in lags) or len(set(lags)) != len(lags):
         raise ValueError(f"poly.noise_lags must be distinct integers >= 1 (got {lags})")
+    ulags = list(cfg.noise_u_lags)
+    if ulags and not lags:
+        raise ValueError(f"poly.noise_u_lags = {ulags} needs noise terms: poly.noise_lags is empty")
+    if any(not isinstance(i, int) or isinstance(i, bool) or not 0 <= i <= cfg.max_u_lag for i in ulags) or len(
+            set(ulags)) != len(ulags):
+        raise ValueError(f"poly.noise_u_lags must be distinct input lags in 0..poly.max_u_lag = {cfg.max_u_lag} "
+                         f"(got {ulags})")  # fmt: skip
 
 
 def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:

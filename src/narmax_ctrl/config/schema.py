@@ -327,6 +327,13 @@ class PolyCfg:
     #: lags j of the moving-average noise terms c_j e_{k-j}, estimated by extended least squares
     #: (empty: no noise model). 1-4: the measured buck record's held-out free run 0.40 -> 0.27
     noise_lags: list[int] = field(default_factory=lambda: [1, 2, 3, 4])
+    #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0]:
+    #: 2 of 5 noisy nominal records pass every residual test (with noise_passes 2), the measured one worse
+    noise_u_lags: list[int] = field(default_factory=list)
+    #: forward selections repeated with the noise part projected out (offline.structure; 0: one selection).
+    #: 2 on the measured record (experiment=buck_measured): held-out free run 0.271 -> 0.253; not yet the
+    #: default of control stages, whose Case 3 figures were measured with one selection
+    noise_passes: int = 0
     els_iterations: int = 10
     #: the largest |zero| of the input polynomial sum_i (d yhat_k / d u_{k-i}) z^-i at every training row
     #: (the inverse controller's poles); a term that breaks it is not selected. Only where a controller is

@@ -1,12 +1,14 @@
 """`PolyNarx`: a polynomial NARMAX model, the classical alternative to the network of eq. (28).
 
-    yhat_k = (sum_t theta_t phi_t(x_k) + sum_j c_j e_{k-j}) / S_y
+    yhat_k = (sum_t theta_t phi_t(x_k) + sum_j (c_j + sum_i c_ij S_u u_{k-i}) e_{k-j}) / S_y
 
 `x_k` is the scaled regressor of `NarxPlant` (u columns first, then y columns); each process term
 `phi_t` is a product of at most `degree` of its entries (the empty product is the constant). The
-noise (moving-average) part `c_j e_{k-j}` uses the past one-step residuals `e = S_y (y - yhat)`:
-it serves one-step prediction and unbiased estimation (extended least squares), and is zero in a
-free run (30), where no residual is known. The terms and their coefficients come from
+noise (moving-average) part uses the past one-step residuals `e = S_y (y - yhat)`, alone (`c_j`,
+`j` in `noise_lags`) and times the input (`c_ij`, `i` in `noise_u_lags`: measurement noise on the
+output of a bilinear plant enters its one-step equation as `u e` products). It serves one-step
+prediction and unbiased estimation (extended least squares), and is zero in a free run (30), where
+no residual is known. The terms and their coefficients come from
 `offline.structure` (forward selection by error-reduction ratio, then least squares).
 """
 
@@ -52,6 +54,7 @@ class PolyNarx(nn.Module):
         S_u: float = 1.0,
         S_y: float = 1.0,
         noise_lags: Sequence[int] = (),
+        noise_u_lags: Sequence[int] = (),
     ) -> None:
         super().__init__()
         check_regressors(u_lags, y_lags, S_u, S_y)
@@ -62,11 +65,18 @@ class PolyNarx(nn.Module):
         self.u_lags, self.y_lags = tuple(int(i) for i in u_lags), tuple(int(j) for j in y_lags)
         self.S_u, self.S_y = float(S_u), float(S_y)
         self.terms = [sorted(int(i) for i in t) for t in terms]
+        if noise_u_lags and (not noise_lags or not set(noise_u_lags) <= set(u_lags)
+                             or len(set(noise_u_lags)) != len(noise_u_lags)):
+            raise ValueError(f"noise_u_lags must be distinct lags of u_lags {list(u_lags)} and need noise_lags "
+                             f"(got {list(noise_u_lags)} with noise_lags {list(noise_lags)})")  # fmt: skip
         self.noise_lags = tuple(int(j) for j in noise_lags)
+        self.noise_u_lags = tuple(int(i) for i in noise_u_lags)
         self.index = term_index(self.terms, len(self.u_lags) + len(self.y_lags))
         self.register_buffer("_index_t", torch.as_tensor(self.index), persistent=False)  # forward's gather
         self.theta = nn.Parameter(torch.zeros(len(self.terms), dtype=torch.float64))
-        self.register_buffer("noise", torch.zeros(len(self.noise_lags), dtype=torch.float64))
+        # c_j, then c_ij by i (the order of noise_u_lags), j within
+        n_noise = len(self.noise_lags) * (1 + len(self.noise_u_lags))
+        self.register_buffer("noise", torch.zeros(n_noise, dtype=torch.float64))
 
     @property
     def max_lag(self) -> int:
@@ -79,7 +89,8 @@ class PolyNarx(nn.Module):
     def structure(self) -> dict:
         """What a checkpoint must match to be loaded into this model (and what rebuilds it)."""
         return {"kind": self.kind, "u_lags": list(self.u_lags), "y_lags": list(self.y_lags), "terms": self.terms,
-                "S_u": self.S_u, "S_y": self.S_y, "noise_lags": list(self.noise_lags)}  # fmt: skip
+                "S_u": self.S_u, "S_y": self.S_y, "noise_lags": list(self.noise_lags),
+                "noise_u_lags": list(self.noise_u_lags)}  # fmt: skip
 
     def describe(self) -> list[str]:
         """The terms in words, `u(k-1)*y(k-2)`, in the order of `theta`."""
@@ -94,14 +105,26 @@ class PolyNarx(nn.Module):
 
     def one_step(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
         """One-step predictions of one contiguous run (rows `X`, measured `y` on them), the noise part
-        fed by its own residuals: `e = lfilter(1, 1 + sum c_j z^-j, S_y y - phi theta)`."""
+        fed by its own residuals: `e_k = w_k - sum_j a_j(k) e_{k-j}`, `w = S_y y - phi theta`, with
+        `a_j(k) = c_j + sum_i c_ij x_{k,i}` (a fixed filter, `lfilter`, without `noise_u_lags`)."""
+        X = np.asarray(X, dtype=float)
         f = features(X, self.index) @ self.theta.detach().double().numpy()
         if not self.noise_lags:
             return f / self.S_y
-        a = np.zeros(max(self.noise_lags) + 1)
-        a[0] = 1.0
-        a[list(self.noise_lags)] = self.noise.double().numpy()
-        e = scipy.signal.lfilter([1.0], a, self.S_y * np.asarray(y, dtype=float) - f)
+        w = self.S_y * np.asarray(y, dtype=float) - f
+        c = self.noise.double().numpy().reshape(1 + len(self.noise_u_lags), len(self.noise_lags))
+        if not self.noise_u_lags:
+            a = np.zeros(max(self.noise_lags) + 1)
+            a[0] = 1.0
+            a[list(self.noise_lags)] = c[0]
+            e = scipy.signal.lfilter([1.0], a, w)
+        else:
+            cols = [self.u_lags.index(i) for i in self.noise_u_lags]
+            A = c[0] + X[:, cols] @ c[1:]  # (rows, n_noise_lags): a_j(k)
+            e = np.zeros_like(w)
+            for k in range(len(w)):
+                past = [(n, k - j) for n, j in enumerate(self.noise_lags) if k >= j]
+                e[k] = w[k] - sum(A[k, n] * e[i] for n, i in past)
         return (self.S_y * np.asarray(y, dtype=float) - e) / self.S_y
 
     def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:

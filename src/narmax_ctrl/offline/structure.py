@@ -15,6 +15,13 @@
    passes. The noise model is kept only when the de-biased process part simulates the validation
    part at least as well as plain least squares.
 
+With noise terms, step 2 is repeated `noise_passes` times on the data with the noise part taken out:
+the residuals of extended least squares on the terms chosen so far give the noise columns, and the
+candidates and `y` are projected orthogonally to them before the next forward selection. On a noisy
+record the first pass chooses terms that fit the noise's colour (past outputs stand in for past noise);
+the later passes choose on what the noise does not explain (measured on the nominal plant with 0.02 V
+of measurement noise: docs/results.md, "Residual tests").
+
 The chosen model keeps only the lags its terms use. The report gives the largest zero of its input
 polynomial over the training rows (`input_zero_max`; null where `d yhat / d u_k = 0` at some row).
 
@@ -132,30 +139,35 @@ def zero_radius(B: np.ndarray) -> np.ndarray:
     return out
 
 
-def noise_columns(e: np.ndarray, k: np.ndarray, noise_lags: Sequence[int]) -> np.ndarray:
+def noise_columns(e: np.ndarray, k: np.ndarray, noise_lags: Sequence[int],
+                  factors: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """`(rows, n_noise)` past residuals `e_{k-j}` of each row (`k` ascending), zero where the lag
-    crosses a record break (no row holds sample `k - j`)."""
+    crosses a record break (no row holds sample `k - j`); then the same times each column of `factors`
+    (`(rows, m)`: the scaled inputs `S_u u_{k-i}` of `noise_u_lags`), in `PolyNarx.noise` order."""
     E = np.zeros((len(k), len(noise_lags)))
     for c, j in enumerate(noise_lags):
         src = np.minimum(np.searchsorted(k, k - j), len(k) - 1)
         ok = k[src] == k - j
         E[ok, c] = e[src[ok]]
-    return E
+    if factors is None or not factors.shape[1]:
+        return E
+    return np.hstack([E, *(E * factors[:, i : i + 1] for i in range(factors.shape[1]))])
 
 
-def els(Phi: np.ndarray, Y: np.ndarray, k: np.ndarray, noise_lags: Sequence[int],
-        iterations: int) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def els(Phi: np.ndarray, Y: np.ndarray, k: np.ndarray, noise_lags: Sequence[int], iterations: int,
+        factors: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Extended least squares: the process coefficients `theta` and the noise coefficients `c`, fitted
-    together on the residuals of the previous pass (the first pass: plain least squares)."""
+    together on the residuals of the previous pass (the first pass: plain least squares); and the last
+    residuals `e`. `factors` as in `noise_columns`."""
     theta = np.linalg.lstsq(Phi, Y, rcond=None)[0]
-    c = np.zeros(len(noise_lags))
+    c = np.zeros(0)
     e = Y - Phi @ theta
     for _ in range(iterations if noise_lags else 0):
-        E = noise_columns(e, k, noise_lags)
+        E = noise_columns(e, k, noise_lags, factors)
         sol = np.linalg.lstsq(np.hstack([Phi, E]), Y, rcond=None)[0]
         theta, c = sol[: Phi.shape[1]], sol[Phi.shape[1] :]
         e = Y - Phi @ theta - E @ c
-    return theta, c
+    return theta, c, e
 
 
 def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice], u: np.ndarray, y: np.ndarray,
@@ -183,7 +195,12 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
             theta = np.linalg.lstsq(G[np.ix_(cols, cols)], Py[cols], rcond=None)[0]
         return bool(zeros_within(input_polynomial(P, grads, cols, theta, n_u), cfg.max_zero).all())
 
+    F = X[tr][:, list(cfg.noise_u_lags)]  # the candidate u columns are lags 0..max_u_lag, in order
     order, errs = frols(P, Y[tr], cfg.max_terms, invertible)
+    for _ in range(cfg.noise_passes if cfg.noise_lags and order else 0):  # select again, the noise part out
+        e = els(P[:, order], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations, F)[2]
+        Q = np.linalg.qr(noise_columns(e, k[tr], cfg.noise_lags, F))[0]
+        order, errs = frols(P - Q @ (Q.T @ P), Y[tr] - Q @ (Q.T @ Y[tr]), cfg.max_terms, invertible)
     if not order:
         raise ValueError(f"poly.max_zero: no term keeps the model's input zeros within {cfg.max_zero}")
     thetas = np.zeros((len(order), len(cands)))
@@ -205,16 +222,8 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     best = float(val.min())
     n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
     terms = [cands[j] for j in order[:n]]
-    # keep only the columns (lags) the terms use, renumbered
-    n_u = len(lags.u)
-    used = sorted({i for t in terms for i in t} | {0})  # u_k stays: the controller's gain b0 is d yhat / d u_k
-    if not any(i >= n_u for i in used):
-        used.append(n_u)  # at least one output lag
-    col = {old: new for new, old in enumerate(used)}
-    u_keep = [lags.u[i] for i in used if i < n_u]
-    y_keep = [lags.y[i - n_u] for i in used if i >= n_u]
     # the noise model stays only if its (de-biased) process part also simulates the validation part better
-    theta, c = els(P[:, order[:n]], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations)
+    theta, c, _ = els(P[:, order[:n]], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations, F)
     val_els = float(val[n - 1])
     if cfg.noise_lags:
         th = np.zeros((1, len(cands)))
@@ -222,16 +231,24 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
         val_els = float(validation_nrmse(th)[0])
         if not (val_els <= val[n - 1] and invertible(order[:n], theta)):
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
-    noise_lags = cfg.noise_lags if c.size else []
+    noise_lags, noise_u_lags = (cfg.noise_lags, cfg.noise_u_lags) if c.size else ([], [])
+    # keep only the columns (lags) the terms and the noise model use, renumbered
+    used = sorted({i for t in terms for i in t} | {0} | set(noise_u_lags))  # u_k stays: the gain b0 is d yhat/d u_k
+    if not any(i >= n_u for i in used):
+        used.append(n_u)  # at least one output lag
+    col = {old: new for new, old in enumerate(used)}
+    u_keep = [lags.u[i] for i in used if i < n_u]
+    y_keep = [lags.y[i - n_u] for i in used if i >= n_u]
     radius = float(zero_radius(input_polynomial(P, grads, order[:n], theta, n_u)).max())
     if constrained and not radius < cfg.max_zero:  # the selection tested the normal equations' solution
         log.warning("polynomial model: an input zero of %.4g lies beyond poly.max_zero = %g", radius, cfg.max_zero)
-    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags)
+    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags, noise_u_lags)
     with torch.no_grad():
         model.theta.copy_(torch.as_tensor(theta))
         model.noise.copy_(torch.as_tensor(c))
     report = {"terms": model.describe(), "err": errs[:n], "val_free_run_nrmse_by_size": val.tolist(),
-              "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise_lags": list(noise_lags), "noise": c.tolist(),
+              "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise_lags": list(noise_lags),
+              "noise_u_lags": list(noise_u_lags), "noise": c.tolist(),
               "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els,
               "max_zero": cfg.max_zero, "input_zero_max": radius if math.isfinite(radius) else None}  # fmt: skip
     log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d; largest input zero %.3g):"
