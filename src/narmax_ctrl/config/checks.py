@@ -225,8 +225,8 @@ def _validate_reference(ref: Any) -> None:
 
 def check_poly(cfg: PolyCfg) -> None:
     """`model.poly` in range (a ValueError naming the key)."""
-    for name, lo in (("degree", 1), ("max_u_lag", 0), ("max_y_lag", 1), ("max_terms", 1), ("els_iterations", 1),
-                     ("noise_passes", 0)):
+    minima = {"degree": 1, "max_u_lag": 0, "max_y_lag": 1, "max_terms": 1, "els_iterations": 1, "noise_passes": 0}
+    for name, lo in minima.items():
         v = getattr(cfg, name)
         if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
             raise ValueError(f"poly.{name} must be an integer >= {lo} (got {v!r})")
@@ -243,8 +243,8 @@ def check_poly(cfg: PolyCfg) -> None:
     ulags = list(cfg.noise_u_lags)
     if ulags and not lags:
         raise ValueError(f"poly.noise_u_lags = {ulags} needs noise terms: poly.noise_lags is empty")
-    if any(not isinstance(i, int) or isinstance(i, bool) or not 0 <= i <= cfg.max_u_lag for i in ulags) or len(
-            set(ulags)) != len(ulags):
+    in_range = all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i <= cfg.max_u_lag for i in ulags)
+    if not in_range or len(set(ulags)) != len(ulags):
         raise ValueError(f"poly.noise_u_lags must be distinct input lags in 0..poly.max_u_lag = {cfg.max_u_lag} "
                          f"(got {ulags})")  # fmt: skip
 

@@ -65,8 +65,8 @@ class PolyNarx(nn.Module):
         self.u_lags, self.y_lags = tuple(int(i) for i in u_lags), tuple(int(j) for j in y_lags)
         self.S_u, self.S_y = float(S_u), float(S_y)
         self.terms = [sorted(int(i) for i in t) for t in terms]
-        if noise_u_lags and (not noise_lags or not set(noise_u_lags) <= set(u_lags)
-                             or len(set(noise_u_lags)) != len(noise_u_lags)):
+        distinct = len(set(noise_u_lags)) == len(noise_u_lags)
+        if noise_u_lags and not (noise_lags and set(noise_u_lags) <= set(u_lags) and distinct):
             raise ValueError(f"noise_u_lags must be distinct lags of u_lags {list(u_lags)} and need noise_lags "
                              f"(got {list(noise_u_lags)} with noise_lags {list(noise_lags)})")  # fmt: skip
         self.noise_lags = tuple(int(j) for j in noise_lags)
