@@ -41,8 +41,10 @@ def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
     assert len(m["model_pso_history"]) == 2 and m["one_step_nrmse"] < 0.2
     assert m["excitation"]["failures"] == []
     tries = m["controller_attempts"]  # every training of the controller, the kept one among them
-    assert len(tries) == 1  # the small budget trains it once (controller.retries=0)
-    assert m["controller_structure"] in [{k: v for k, v in t.items() if k != "fit_s"} for t in tries]
+    # the small budget trains it once (controller.retries=0), and once more by the fallback if that fails
+    assert [t["training"] for t in tries] == ["specialized", "direct"][: 1 if tries[0]["accepted"] else 2]
+    checks = [{k: v for k, v in t.items() if k not in ("fit_s", "training")} for t in tries]
+    assert m["controller_training"] == tries[checks.index(m["controller_structure"])]["training"]
     cache = tmp_path / "cache" / m["config_hash"]
     for folder in (run_dir, cache):
         ck = checkpoint.load(folder / "plant_model.pt", "plant_model", NarxPlant().structure(), m["config_hash"])
@@ -135,11 +137,11 @@ def test_a_failed_controller_is_trained_again_from_other_seeds(tmp_path):
     single one, every attempt is recorded under its own seed, and the kept one is the first accepted, or,
     when none is, the nearest to accepted (smallest |log(b0 du/dy)| among the right signs)."""
     common = ["experiment=tank", *SMALL[1:-1], "excitation.n_samples=3000", "progress=false",
-              f"cache_dir={tmp_path / 'cache'}"]  # fmt: skip
+              f"cache_dir={tmp_path / 'cache'}", "controller.fallback=null"]  # fmt: skip
     once = offline.cache.train_configured(load(*common, "controller.retries=0"), tmp_path / "once").metrics
     m = offline.cache.train_configured(load(*common, "controller.retries=2"), tmp_path / "retried").metrics
     assert not once["controller_structure"]["accepted"]
-    tries = [{k: v for k, v in t.items() if k != "fit_s"} for t in m["controller_attempts"]]
+    tries = [{k: v for k, v in t.items() if k not in ("fit_s", "training")} for t in m["controller_attempts"]]
     assert tries[0] == once["controller_structure"] and len({t["seed"] for t in tries}) == len(tries)
     accepted = [t["accepted"] for t in tries]
     if any(accepted):
@@ -153,3 +155,26 @@ def test_a_failed_controller_is_trained_again_from_other_seeds(tmp_path):
 
         nearest = min(range(3), key=lambda i: distance(tries[i]))
         assert m["controller_structure"] == tries[nearest]
+
+
+@pytest.mark.slow
+def test_the_fallback_method_trains_only_after_every_training_failed(tmp_path):
+    """The tank's small-budget controller fails every specialized training: the direct ones follow, each
+    recorded with its method and seed (the same seeds again); the kept controller is the first accepted direct
+    one, or, when none passes, the specialized one the same stage keeps without the fallback."""
+    common = ["experiment=tank", *SMALL[1:-1], "excitation.n_samples=3000", "progress=false",
+              f"cache_dir={tmp_path / 'cache'}", "controller.retries=1"]  # fmt: skip
+    alone = offline.cache.train_configured(load(*common, "controller.fallback=null"), tmp_path / "alone").metrics
+    m = offline.cache.train_configured(load(*common), tmp_path / "fallback").metrics
+    assert not alone["controller_structure"]["accepted"]
+    tries = m["controller_attempts"]
+    methods = [t["training"] for t in tries]
+    assert methods[:2] == ["specialized"] * 2 and set(methods[2:]) == {"direct"} and len(tries) in (3, 4)
+    assert [t["seed"] for t in tries[2:]] == [t["seed"] for t in tries[: len(tries) - 2]]
+    direct = [t for t in tries[2:] if t["accepted"]]
+    if direct:
+        assert m["controller_training"] == "direct" and m["controller_structure"]["seed"] == direct[0]["seed"]
+        assert len(tries) == 2 + tries[2:].index(direct[0]) + 1  # stops at the first accepted
+    else:
+        assert m["controller_training"] == "specialized"
+        assert m["controller_structure"] == alone["controller_structure"]

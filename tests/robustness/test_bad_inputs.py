@@ -342,6 +342,8 @@ THIRD_PASS = [
     ("train-offline", ["model.poly.noise_u_lags=[4]"],
      "model.poly.noise_u_lags must be distinct input lags in 0..poly.max_u_lag = 3 (got [4])"),  # (KeyError)
     ("train-offline", ["model.poly.noise_passes=-1"], "model.poly.noise_passes must be an integer >= 0 (got -1)"),
+    ("train-offline", ["controller.fallback=pairs"],
+     "controller.fallback must be one of ('direct', 'specialized') or null (got 'pairs')"),  # (never used)
 ]  # fmt: skip
 
 

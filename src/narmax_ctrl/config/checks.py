@@ -260,6 +260,9 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
              "three positive fractions (train, validation, test) that sum to 1", d.split)  # fmt: skip
     _require(n >= 100, "excitation.n_samples", ">= 100", n)
     _require(cfg.controller.retries >= 0, "controller.retries", ">= 0", cfg.controller.retries)
+    fallback = cfg.controller.fallback
+    _require(fallback in ("direct", "specialized", None), "controller.fallback",
+             "one of ('direct', 'specialized') or null", fallback)  # fmt: skip
     if cfg.model.kind == "polynomial":
         try:
             check_poly(cfg.model.poly)

@@ -379,6 +379,9 @@ class ControllerCfg:
     #: while the trained controller fails its structure check, train it again from another swarm seed, at most
     #: this many times (0: once); the first accepted is kept, else the closest to accepted
     retries: int = 2
+    #: when every training by `training` fails the check, train by this method too (as many times) and keep its
+    #: first accepted controller; if none passes, the nearest of `training` stays. null (or = training): none
+    fallback: str | None = "direct"
     rlo: RLOCfg = field(default_factory=RLOCfg)
 
 

@@ -103,6 +103,8 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
     ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
     if s.controller.training not in TRAININGS:
         raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
+    if s.controller.fallback not in (*TRAININGS, None):  # also refused with the configuration (config.checks)
+        raise ConfigError(f"controller.fallback must be one of {TRAININGS} or null (got {s.controller.fallback!r})")
     build.narx_model(s.model)
     if s.model.kind == "polynomial":
         try:
@@ -125,9 +127,12 @@ def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
     return NarxProblem(s.model, d.Xs, d.Ys, loader, runs if s.model.val_free_run else None)
 
 
-def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant) -> tuple[rlo.Problem, Any]:
-    """Step 3 as an RLO problem; also the test part's data vectors, targets and sample indices."""
+def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant,
+                    training: str | None = None) -> tuple[rlo.Problem, Any]:  # fmt: skip
+    """Step 3 as an RLO problem (by `training`, default `controller.training`); also the test part's data
+    vectors, targets and sample indices."""
     c, S_u, S_y = s.controller, s.model.S_u, s.model.S_y
+    training = training or c.training
 
     def new_ctrl(generator: torch.Generator | None = None) -> FuzzyController:
         return build.fuzzy_controller(c, S_u, S_y, s.u_bounds, generator)
@@ -136,7 +141,7 @@ def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant)
     D, Uk, kd = data.inverse_pairs(d.u, d.y, c.p, c.q, S_u, S_y)
     dparts = split_parts(len(kd), s.data.split)
     Ds, Us = tensors({p: D[sl] for p, sl in dparts.items()}), tensors({p: Uk[sl] for p, sl in dparts.items()})
-    if c.training == "direct":
+    if training == "direct":
         loader = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
         problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
     else:  # align the controller's data vectors with the model's regressors on the same k
@@ -340,6 +345,16 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
 
     res_c, structure, attempts = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
                                                   d.Xs["test"], interrupted)  # fmt: skip
+    attempts, training = [a | {"training": c.training} for a in attempts], c.training
+    if not structure["accepted"] and c.fallback not in (None, c.training):
+        log.warning("controller: no %s training passed the structure check; training it %s (controller.fallback)",
+                    c.training, c.fallback)  # fmt: skip
+        problem, _ = inverse_problem(s, d, model, c.fallback)
+        res_f, structure_f, more = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
+                                                    d.Xs["test"], interrupted)  # fmt: skip
+        attempts += [a | {"training": c.fallback} for a in more]
+        if structure_f["accepted"]:  # else the nearest of the first method stays
+            res_c, structure, training = res_f, structure_f, c.fallback
     ctrl: FuzzyController = res_c.model
     for p in model.parameters():
         p.requires_grad_(True)
@@ -351,7 +366,7 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
         "excitation": d.report.as_dict() | {"lo": d.levels[0], "hi": d.levels[1]},
         "scalers": {"S_u": s.model.S_u, "S_y": s.model.S_y},
         **fit.public(),
-        "controller_training": c.training,
+        "controller_training": training,
         "controller_fit_rmse": float(np.sqrt(np.mean((u_fit - u_test) ** 2))),
         "controller_structure": structure,
         "controller_attempts": attempts,
@@ -365,7 +380,7 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     mm, t_test = fit.metrics, (test + 1) * plant.Ts
     figs = {
         "model_fit": plots.model_fit_figure(t_test, d.y[test], mm["_one_step"], mm["_free_run"]),
-        "controller_fit": plots.inverse_fit_figure((k_ctrl + 1) * plant.Ts, u_test, u_fit, c.training),
+        "controller_fit": plots.inverse_fit_figure((k_ctrl + 1) * plant.Ts, u_test, u_fit, training),
         "fitness": plots.fitness_figure({"plant model": fit.rlo.history, "controller": res_c.history}),
     }
     write_outputs(out_dir, figs, {"model": fit.rlo, "controller": res_c}, prov, metrics, fit.validation)
