@@ -75,6 +75,19 @@ def test_extended_least_squares_estimates_the_input_times_noise_terms():
     assert np.std(e) == pytest.approx(0.3, rel=0.02)  # the residuals are the white innovations
 
 
+def test_selection_with_the_noise_part_out_keeps_the_true_terms():
+    """`noise_passes`: the selections after the first run on data with the noise columns projected out;
+    on MA(1)-coloured noise they still find the system's four terms, with unbiased coefficients."""
+    u, y = simulate(6000, np.random.default_rng(0), noise=0.3, ma=0.8)
+    cfg = PolyCfg(degree=2, max_u_lag=2, max_y_lag=4, max_terms=12, max_zero=None, noise_lags=[1], noise_passes=2)
+    model, report, _ = select(u, y, cfg)
+    assert sorted(report["terms"]) == sorted(["y(k-1)", "y(k-2)", "u(k)", "u(k-1)*y(k-1)"])
+    coef = dict(zip(report["terms"], model.theta.detach().numpy(), strict=True))
+    for term, want in {"y(k-1)": 0.5, "y(k-2)": -0.2, "u(k)": 0.8, "u(k-1)*y(k-1)": 0.4}.items():
+        assert coef[term] == pytest.approx(want, abs=0.03)
+    assert report["noise"][0] == pytest.approx(0.8, abs=0.05)
+
+
 def test_noise_columns_follow_the_model_order_and_stop_at_breaks():
     k = np.array([0, 1, 2, 10, 11])  # a record break between samples 2 and 10
     e, f = np.array([1.0, 2.0, 3.0, 4.0, 5.0]), np.array([[10.0], [20.0], [30.0], [40.0], [50.0]])
