@@ -327,8 +327,8 @@ class PolyCfg:
     #: lags j of the moving-average noise terms c_j e_{k-j}, estimated by extended least squares
     #: (empty: no noise model). 1-4: the measured buck record's held-out free run 0.40 -> 0.27
     noise_lags: list[int] = field(default_factory=lambda: [1, 2, 3, 4])
-    #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0]:
-    #: 2 of 5 noisy nominal records pass every residual test (with noise_passes 2), the measured one worse
+    #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0] with
+    #: noise_passes 2: 2 of 5 noisy nominal records pass every residual test; the measured one 0.253 -> 0.295
     noise_u_lags: list[int] = field(default_factory=list)
     #: forward selections repeated with the noise part projected out (offline.structure; 0: one selection).
     #: 2 on the measured record (experiment=buck_measured): held-out free run 0.271 -> 0.253; not yet the

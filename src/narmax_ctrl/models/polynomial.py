@@ -123,8 +123,7 @@ class PolyNarx(nn.Module):
             A = c[0] + X[:, cols] @ c[1:]  # (rows, n_noise_lags): a_j(k)
             e = np.zeros_like(w)
             for k in range(len(w)):
-                past = [(n, k - j) for n, j in enumerate(self.noise_lags) if k >= j]
-                e[k] = w[k] - sum(A[k, n] * e[i] for n, i in past)
+                e[k] = w[k] - sum(A[k, n] * e[k - j] for n, j in enumerate(self.noise_lags) if k >= j)
         return (self.S_y * np.asarray(y, dtype=float) - e) / self.S_y
 
     def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
