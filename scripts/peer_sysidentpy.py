@@ -22,6 +22,7 @@ import importlib.util
 import json
 import logging
 import math
+import statistics
 import sys
 import time
 from collections.abc import Sequence
@@ -49,8 +50,13 @@ from sysidentpy.model_structure_selection import FROLS  # noqa: E402  (after _li
 from sysidentpy.parameter_estimation import LeastSquares  # noqa: E402  (after _light_package)
 from sysidentpy.utils.display_results import results as frols_terms  # noqa: E402  (after _light_package)
 
-from narmax_ctrl.records import RecordError, dataset_path, load_records  # noqa: E402  (after _light_package)
-from narmax_ctrl.validation import DEFAULT_MAX_LAG, correlation_tests, nrmse  # noqa: E402  (after _light_package)
+from narmax_ctrl.records import RecordError, dataset_path, despike, load_records  # noqa: E402  (after _light_package)
+from narmax_ctrl.validation import (  # noqa: E402  (after _light_package)
+    DEFAULT_MAX_LAG,
+    blocked_folds,
+    correlation_tests,
+    nrmse,
+)
 
 log = logging.getLogger("peer_sysidentpy")
 
@@ -204,6 +210,38 @@ def frols_and_arx(
     }
 
 
+def despiked_before(y: np.ndarray, end: int, threshold: float | None) -> np.ndarray:
+    """`y` with the single-sample spikes before sample `end` replaced (`records.despike`, as the package's
+    `data.despike` does before the test part); `threshold` None: `y` unchanged."""
+    if threshold is None:
+        return y
+    clean, spikes = despike(y, threshold)
+    y = np.array(y)
+    y[spikes[spikes < end]] = clean[spikes[spikes < end]]
+    return y
+
+
+def blocked_cv(u: np.ndarray, y: np.ndarray, folds: int, offsets: Sequence[int], ylag: int, xlag: int,
+               degree: int, n_info_values: int, threshold: float | None) -> list[dict[str, Any]]:  # fmt: skip
+    """FROLS and ARX on the blocked folds of `scripts/blocked_cv.py` (`validation.blocked_folds`, the record
+    started at each offset): the training blocks, then the validation and test blocks, laid end to end
+    (SysIdentPy fits one array, so the rows that span a cut between two training blocks, at most
+    `max(ylag, xlag)` per cut, stay in); each fold's test free-run NRMSE."""
+    m, out = max(ylag, xlag), []
+    for offset in offsets:
+        for i, fold in enumerate(blocked_folds(len(u) - offset, folds)):
+            idx = np.concatenate([np.arange(b.start, b.stop) + offset
+                                  for b in (*fold["train"], fold["val"], fold["test"])])  # fmt: skip
+            n_test = fold["test"].stop - fold["test"].start
+            n_val = fold["val"].stop - fold["val"].start
+            yy = despiked_before(y[idx], len(idx) - n_test - m, threshold)
+            split = [(len(idx) - n_test - n_val) / len(idx), n_val / len(idx), n_test / len(idx)]
+            res = frols_and_arx(u[idx], yy, split, ylag, xlag, degree, n_info_values)
+            out.append({"offset": offset, "fold": i, "frols": res["frols"]["test"]["free_run_nrmse"],
+                        "arx": res["arx"]["test"]["free_run_nrmse"]})  # fmt: skip
+    return out
+
+
 def _passed(flags: dict[str, bool]) -> str:
     failed = [key for key, ok in flags.items() if not ok]
     return f"{len(flags) - len(failed)}/{len(flags)}" + (f" (failed: {', '.join(failed)})" if failed else "")
@@ -246,6 +284,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=N_INFO_VALUES,
         help="FROLS: how many ERR-ranked candidates AIC chooses among",
     )
+    parser.add_argument("--despike", type=float, default=None,
+                        help="replace output spikes above this before the test part (as data.despike)")  # fmt: skip
+    parser.add_argument("--folds", type=int, default=None, help="blocked cross-validation with this many folds")
+    parser.add_argument("--offsets", type=int, nargs="+", default=[0], help="--folds: samples dropped from the start")
     parser.add_argument("--out", type=Path, default=None, help="write the results here as JSON")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -258,9 +300,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(records) != 1:
         parser.error(f"{path} holds {len(records)} records; give a file with one")
     record = records[0]
-    result = frols_and_arx(record.u, record.y, args.split, args.ylag, args.xlag, args.degree, args.n_info_values)
-    result["record"] = {"name": record.name, "Ts": record.Ts}
-    print(markdown_table(result))
+    if args.folds is not None:
+        rows = blocked_cv(record.u, record.y, args.folds, args.offsets, args.ylag, args.xlag, args.degree,
+                          args.n_info_values, args.despike)  # fmt: skip
+        result: dict[str, Any] = {"record": record.name, "folds": rows, "despike": args.despike}
+        for model in ("frols", "arx"):
+            v = [r[model] if r[model] is not None else math.inf for r in rows]
+            print(f"{model}: " + " ".join(f"{x:.3f}" for x in v) + f"; median {statistics.median(v):.3f}, "
+                  f"mean {statistics.fmean(v):.3f}, worst {max(v):.3f}")  # fmt: skip
+    else:
+        n_test_start = split_samples(record.y.size, args.split)[2].start
+        y = despiked_before(record.y, n_test_start - max(args.ylag, args.xlag), args.despike)
+        result = frols_and_arx(record.u, y, args.split, args.ylag, args.xlag, args.degree, args.n_info_values)
+        result["record"] = {"name": record.name, "Ts": record.Ts, "despike": args.despike}
+        print(markdown_table(result))
     if args.out is not None:
         args.out.write_text(json.dumps(result, indent=2) + "\n")
         log.info("wrote %s", args.out)

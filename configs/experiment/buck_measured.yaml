@@ -8,9 +8,8 @@ data:
     u: input
     y: y
     t: sampling_time
-model:
-  poly:
-    # select the terms twice more with the noise part projected out (offline.structure), chosen on the
-    # validation part's free run (0.236 / 0.231 / 0.191 for 0 / 1 / 2 passes); the held-out test part
-    # 0.271 -> 0.253 (docs/results.md, "The measured buck record")
-    noise_passes: 2
+  # the output is quantised to 0.2 V and has eight single-sample spikes of 0.6-1.6 V: those before the
+  # test part are replaced by the median of their neighbours (records.despike). Chosen by blocked
+  # cross-validation (scripts/blocked_cv.py, five folds): median free run 0.388 -> 0.247, worst
+  # 0.754 -> 0.305 (docs/results.md, "The measured buck record")
+  despike: 0.5

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -28,8 +29,21 @@ def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
     return path
 
 
+def json_safe(value: Any) -> Any:
+    """`value` with every float that is not finite (a diverged free run's NRMSE) as None: JSON has no inf."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def write_json(path: Path, data: dict[str, Any]) -> Path:
-    return _atomic(path, lambda p: p.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n"))
+    """`data` as JSON (non-finite numbers as null, `json_safe`), atomically."""
+    text = json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n"
+    return _atomic(path, lambda p: p.write_text(text))
 
 
 def write_outputs(out_dir: Path, metrics: dict[str, Any], writers: dict[str, Callable[[], Any]]) -> None:

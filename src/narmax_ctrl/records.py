@@ -19,7 +19,7 @@ import numpy as np
 
 from .readers import DEFAULT_COLUMNS, Raw, RecordError, num, read_file
 
-__all__ = ["DEFAULT_COLUMNS", "Record", "RecordError", "dataset_path", "load_records"]
+__all__ = ["DEFAULT_COLUMNS", "Record", "RecordError", "dataset_path", "despike", "load_records"]
 
 log = logging.getLogger(__name__)
 
@@ -132,6 +132,34 @@ def load_records(
             records.append(_check(p, raw, Ts, min_samples))
     log.info("loaded %d record(s) from %d file(s)", len(records), len(paths))
     return records
+
+
+def despike(y: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
+    """Single-sample spikes of `y` replaced by the median of the sample and its two neighbours.
+
+    A sample is a spike when it lies more than `threshold` (in `y`'s units) from that median, which
+    differs from the sample only where the sample is a peak or a trough of one sample: ramps, steps and
+    plateaus of two or more samples are left as they are, and so are the first and last samples. The
+    samples are judged left to right against their left neighbour as already cleaned, so that spikes on
+    consecutive samples in alternate directions are all removed. Returns the cleaned copy and the
+    indices of the replaced samples.
+    """
+    if not (math.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"despike threshold must be a positive number (got {threshold!r})")
+    y = np.array(y, dtype=np.float64)
+    if y.ndim != 1:
+        raise ValueError(f"despike needs a 1-D output (got shape {y.shape})")
+    if y.size < 3:
+        return y, np.zeros(0, dtype=np.int64)
+    left, right = y[:-2], y[2:]
+    median = np.clip(y[1:-1], np.minimum(left, right), np.maximum(left, right))  # median of three
+    out, replaced = y.copy(), []
+    for k in np.flatnonzero(np.abs(y[1:-1] - median) > threshold) + 1:  # the candidates, few: a loop
+        m = min(max(y[k], min(out[k - 1], y[k + 1])), max(out[k - 1], y[k + 1]))
+        if abs(y[k] - m) > threshold:
+            out[k] = m
+            replaced.append(k)
+    return out, np.array(replaced, dtype=np.int64)
 
 
 def dataset_path(name: str) -> Path:

@@ -22,6 +22,7 @@ the mean-removed signals, mean removed.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from statistics import NormalDist
@@ -38,6 +39,7 @@ __all__ = [
     "P_OUTSIDE",
     "SPIKE_LEVEL",
     "TESTS",
+    "blocked_folds",
     "chance_limit",
     "correlation_figure",
     "correlation_tests",
@@ -223,6 +225,24 @@ def correlation_tests(
     passed = all(t["passed"] for t in tests.values())
     log.debug("correlation tests on %d samples: %s", n, {k: t["n_outside"] for k, t in tests.items()})
     return {"tests": tests, "n_samples": n, "max_lag": int(max_lag), "band": band, "passed": passed}
+
+
+def blocked_folds(n: int, folds: int) -> list[dict[str, Any]]:
+    """Blocked cross-validation of a record of `n` samples: `folds` contiguous blocks; fold `i` tests on
+    block `i`, validates on the block before it (cyclically) and trains on the others, in time order.
+
+    Returns one `{"train": [slice, ...], "val": slice, "test": slice}` per fold. With five folds each
+    fold is a 60 / 20 / 20 split; blocks are kept apart, so that no regressor spans a cut.
+    """
+    if isinstance(folds, bool) or int(folds) != folds or folds < 3:
+        raise ValueError(f"folds must be an integer >= 3 (train, validation and test blocks; got {folds!r})")
+    if isinstance(n, bool) or int(n) != n or n < folds:
+        raise ValueError(f"{n!r} samples cannot be cut into {folds} blocks")
+    edges = np.arange(int(folds) + 1) * (int(n) // int(folds))
+    edges[-1] = int(n)  # the last block takes the remainder
+    blocks = [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
+    return [{"train": [b for j, b in enumerate(blocks) if j not in (i, (i - 1) % folds)],
+             "val": blocks[(i - 1) % folds], "test": blocks[i]} for i in range(int(folds))]  # fmt: skip
 
 
 def validation_report(

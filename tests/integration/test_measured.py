@@ -34,6 +34,14 @@ def test_train_offline_identifies_the_shipped_record_and_validates_on_its_test_p
     for fig in ("model_fit", "correlation"):
         assert (off / "figures" / f"{fig}.png").stat().st_size > 5000
     assert "no controller" in out
+    # the preset's data.despike: the one-sample spikes of more than 0.5 V before the test part's first
+    # regressor, found here by a plain median of three, and none of the test part
+    y = np.genfromtxt(dataset_path("buck_id.csv"), delimiter=",", names=True)["y"]
+    M = max(PolyCfg().max_u_lag, PolyCfg().max_y_lag)
+    end = M + round(0.6 * (1001 - M)) + round(0.2 * (1001 - M)) - M
+    med = np.median(np.stack([y[:-2], y[1:-1], y[2:]]), axis=0)
+    expect = [k + 1 for k in np.flatnonzero(np.abs(y[1:-1] - med) > 0.5) if k + 1 < end]
+    assert m["despiked"] == {"threshold": 0.5, "samples": {"buck_id": expect}} and len(expect) == 6
 
 
 def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(trained, tmp_path):

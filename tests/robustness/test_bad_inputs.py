@@ -344,6 +344,9 @@ THIRD_PASS = [
     ("train-offline", ["model.poly.noise_passes=-1"], "model.poly.noise_passes must be an integer >= 0 (got -1)"),
     ("train-offline", ["controller.fallback=pairs"],
      "controller.fallback must be one of ('direct', 'specialized') or null (got 'pairs')"),  # (never used)
+    ("train-offline", ["experiment=buck_measured", "data.despike=0"],
+     "data.despike must be > 0 (output units) or null (got 0.0)"),  # (every one-sample wiggle replaced)
+    ("train-offline", ["experiment=buck_measured", "data.despike=inf"], "data.despike must be a finite number"),
 ]  # fmt: skip
 
 

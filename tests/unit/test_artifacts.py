@@ -41,3 +41,16 @@ def test_stale_temporary_folders_of_a_killed_write_are_removed(tmp_path):
     (tmp_path / ".other.tmp").mkdir()  # not ours: kept
     artifacts.replace_folder(target, fill_with("new"))
     assert sorted(p.name for p in tmp_path.iterdir()) == [".other.tmp", "entry"]
+
+
+def test_json_has_null_where_a_number_is_not_finite(tmp_path):
+    """A diverged free run's NRMSE (inf, nan) is written as null, and the rest as it was."""
+    import json
+
+    import numpy as np
+
+    data = {"free_run_nrmse": float("inf"), "values": [1.5, float("nan"), np.float64(-np.inf)],
+            "nested": {"ok": 2, "tuple": (float("nan"), "x")}}  # fmt: skip
+    path = artifacts.write_json(tmp_path / "m.json", data)
+    assert json.loads(path.read_text()) == {"free_run_nrmse": None, "values": [1.5, None, None],
+                                            "nested": {"ok": 2, "tuple": [None, "x"]}}  # fmt: skip

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from narmax_ctrl import data
-from narmax_ctrl.config import ModelCfg
+from narmax_ctrl.config import DataCfg, ModelCfg
 from narmax_ctrl.models import FuzzyController, NarxPlant
 from narmax_ctrl.offline import LinearARX, OfflineSettings, inverse_structure
 from narmax_ctrl.offline.evaluation import free_run_rows, segments
@@ -67,6 +67,30 @@ def test_records_are_never_joined_across_a_break():
     model = NarxPlant(S_y=0.1).double()
     expect = np.concatenate([model.free_run(r.u, r.y[:m])[m:] for r in recs])
     assert free_run_rows(model, d.u, d.y, d.k) == pytest.approx(expect, rel=1e-12)
+
+
+def test_despike_cleans_the_fitted_parts_and_leaves_the_test_part_as_measured():
+    """Spikes in the first record (training rows) and in the second one's test rows: `data.despike` replaces
+    the first (in the samples and in every regressor row that holds it) and keeps the second, with the
+    samples the test part's first row looks back at."""
+    rng = np.random.default_rng(1)
+    recs = [Record(rng.uniform(0, 1, n), np.sin(np.arange(n) / 9.0), 1e-3, f"r{i}") for i, n in enumerate((150, 150))]
+    spikes = {0: [20, 100], 1: [149 - 30, 149 - 5]}  # record 1's last rows are the test part
+    for i, ks in spikes.items():
+        recs[i].y.flags.writeable = True
+        recs[i].y[ks] += 3.0
+    model = ModelCfg(kind="network", S_u=1.0, S_y=1.0)
+    plain = record_data(recs, OfflineSettings(model=model))
+    d = record_data(recs, OfflineSettings(model=model, data=DataCfg(despike=1.0)))
+    m, first_test = d.lags.max_lag, int(d.k[d.parts["test"].start])
+    assert d.despiked == {"r0": [20, 100]} and first_test - m > 150  # the test part lies in record 1
+    changed = np.flatnonzero(d.y != plain.y)
+    assert changed.tolist() == [20, 100]
+    assert d.y[20] == pytest.approx(np.sin(20 / 9.0), abs=0.12)  # the median of the spike and its neighbours
+    assert np.array_equal(d.y[first_test - m :], plain.y[first_test - m :])  # the test part as measured
+    assert np.array_equal(d.X, np.vstack([data.regressors(r.u, y, d.lags, 1.0, 1.0)[0]
+                                          for r, y in zip(recs, (d.y[:150], d.y[150:]), strict=True)]))  # fmt: skip
+    assert np.array_equal(d.X[d.parts["test"]], plain.X[d.parts["test"]])
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from narmax_ctrl.records import Record, RecordError, dataset_path, load_records
+from narmax_ctrl.records import Record, RecordError, dataset_path, despike, load_records
 
 N = 60
 TS = 1e-3
@@ -361,3 +361,52 @@ def test_bad_arguments(tmp_path: Path) -> None:
         load_records(path, columns={"record": "a"}, record_column="b")
     with pytest.raises(ValueError, match="no file given"):
         load_records([])
+
+
+# -- despike ---------------------------------------------------------------------------------------------------
+def test_despike_replaces_single_sample_spikes_by_the_median_of_three() -> None:
+    y = np.array([14.4, 14.4, 13.2, 14.4, 14.6, 14.6, 15.8, 14.8, 14.8])
+    clean, spikes = despike(y, 0.5)
+    assert spikes.tolist() == [2, 6]
+    assert clean.tolist() == [14.4, 14.4, 14.4, 14.4, 14.6, 14.6, 14.8, 14.8, 14.8]
+    assert despike(y, 1.1)[1].tolist() == [2]  # 1.2 V away from its median; the other 1.0 V
+    assert y[2] == 13.2  # the input is not changed
+
+
+def test_despike_leaves_monotone_stretches_plateaus_and_ends_alone() -> None:
+    """The median of three moves a sample only at a one-sample peak or trough: a monotone record, however
+    steep its steps, and a spike two samples wide come back unchanged; so do the first and last samples."""
+    rng = np.random.default_rng(3)
+    steps = np.cumsum(rng.exponential(5.0, 200))
+    for y in (steps, -steps, np.array([0.0, 0.0, 9.0, 9.0, 0.0, 0.0]), np.array([9.0, 0.0, 0.0, 0.0, 9.0])):
+        clean, spikes = despike(y, 1e-6)
+        assert spikes.size == 0 and np.array_equal(clean, y)
+
+
+def test_despike_agrees_with_a_direct_median_of_three_on_random_records() -> None:
+    """Every replaced sample takes the median of its cleaned left neighbour, itself and its right
+    neighbour, and lay beyond the threshold from it; every other sample is unchanged; no spike is left."""
+    rng = np.random.default_rng(0)
+    y = rng.normal(size=500).round(1)
+    y[rng.choice(np.arange(1, 499), 40, replace=False)] += rng.choice([-4.0, 4.0], 40)
+    clean, spikes = despike(y, 1.5)
+    assert spikes.size > 20
+    for k in range(1, len(y) - 1):
+        m = float(np.median([clean[k - 1], y[k], y[k + 1]]))
+        if k in spikes:
+            assert clean[k] == m and abs(y[k] - m) > 1.5
+        else:
+            assert clean[k] == y[k] and abs(y[k] - m) <= 1.5
+    assert clean[0] == y[0] and clean[-1] == y[-1]
+    assert despike(clean, 1.5)[1].size == 0
+
+
+def test_despike_removes_alternating_spikes() -> None:
+    clean, spikes = despike(np.array([0.0, 5.0, 0.0, 5.0, 0.0, 5.0, 0.0]), 1.0)
+    assert spikes.tolist() == [1, 3, 5] and not clean.any()
+
+
+@pytest.mark.parametrize("threshold", [0.0, -1.0, float("nan"), float("inf")])
+def test_despike_refuses_a_threshold_that_is_not_a_positive_number(threshold: float) -> None:
+    with pytest.raises(ValueError, match="positive number"):
+        despike(np.zeros(5), threshold)

@@ -11,6 +11,7 @@ from matplotlib.figure import Figure
 
 from narmax_ctrl.validation import (
     TESTS,
+    blocked_folds,
     chance_limit,
     correlation_figure,
     correlation_tests,
@@ -252,3 +253,28 @@ def test_correlation_figure() -> None:
         assert TESTS[key] in ax.get_title()
     fig.savefig(io.BytesIO(), format="png")  # renders without pyplot
     assert len(correlation_figure(rep["correlation"]).axes) == len(TESTS)
+
+
+@pytest.mark.parametrize(("n", "folds"), [(1001, 5), (100, 3), (57, 7)])
+def test_blocked_folds_test_every_block_once_and_keep_the_parts_apart(n, folds):
+    """Each fold's parts cover the record once between them; every sample is tested in exactly one fold;
+    the validation block comes just before the test block (cyclically); five folds give 60 / 20 / 20."""
+    tested = np.zeros(n, dtype=int)
+    for f in blocked_folds(n, folds):
+        cover = np.zeros(n, dtype=int)
+        for b in (*f["train"], f["val"], f["test"]):
+            cover[b] += 1
+        assert (cover == 1).all()
+        tested[f["test"]] += 1
+        assert f["val"].stop % n == f["test"].start and len(f["train"]) == folds - 2
+        assert [b.start for b in f["train"]] == sorted(b.start for b in f["train"])
+    assert (tested == 1).all()
+    f = blocked_folds(1000, 5)[4]
+    assert (sum(b.stop - b.start for b in f["train"]), f["val"].stop - f["val"].start) == (600, 200)
+
+
+def test_blocked_folds_refuse_too_few_folds_or_samples():
+    with pytest.raises(ValueError, match=">= 3"):
+        blocked_folds(100, 2)
+    with pytest.raises(ValueError, match="cannot be cut"):
+        blocked_folds(4, 5)

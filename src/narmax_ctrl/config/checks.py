@@ -152,6 +152,7 @@ def validate_data(d: DataCfg) -> None:
     _check_finite(d, "data.")
     _require(d.Ts is None or d.Ts > 0, "data.Ts", "> 0 (or null: from the time column)", d.Ts)
     _require(d.min_samples >= 3, "data.min_samples", ">= 3", d.min_samples)
+    _require(d.despike is None or d.despike > 0, "data.despike", "> 0 (output units) or null", d.despike)
 
 
 def offline_folder(value: str | None, holds: str = "plant_model.pt") -> Path:
@@ -353,7 +354,7 @@ def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]
         out |= {"excitation": why, "controller": why}
     else:
         why = "data.path is null: the plant is simulated"
-        out |= {f"data.{k}": why for k in ("columns", "Ts", "min_samples")}
+        out |= {f"data.{k}": why for k in ("columns", "Ts", "min_samples", "despike")}
         kind = cfg.excitation.kind
         out |= {f"excitation.{k}": f"excitation.kind={kind} does not read it"
                 for ks in EXCITATION_KEYS.values() for k in ks if k not in EXCITATION_KEYS.get(kind, ks)}  # fmt: skip
@@ -376,7 +377,8 @@ def unused_keys(cfg: Any) -> dict[str, str]:
     cfg = normalize(cfg) if not isinstance(cfg, ValidateModelConfig) else cfg
     if isinstance(cfg, ValidateModelConfig):
         why = "validate-model reads the record, not the offline stage's data settings"
-        return {f"data.{k}": why for k in ("split", "batch_size", "y_tol_frac", "u_tol")}
+        out = {f"data.{k}": why for k in ("split", "batch_size", "y_tol_frac", "u_tol")}
+        return out | {"data.despike": "validate-model judges the model against the record as measured"}
     out: dict[str, str] = {}
     ref = cfg.scenario.reference
     if isinstance(ref, ReferenceCfg):

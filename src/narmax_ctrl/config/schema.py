@@ -279,6 +279,10 @@ class DataCfg:
     #: the sampling period of the record [s]; null: from its time column (checked uniform)
     Ts: float | None = None
     min_samples: int = 50  # per record
+    #: single-sample spikes of a record's output larger than this (output units) are replaced by the median of
+    #: the sample and its neighbours before the fit (records.despike); the test part is scored as measured.
+    #: null: off. 0.5 V on the measured buck record (quantised to 0.2 V): experiment=buck_measured
+    despike: float | None = None
     split: list[float] = field(default_factory=lambda: [0.6, 0.2, 0.2])  # train / validation / test, in time order
     batch_size: int = 256
     #: condition (27): the data's y range must reach the reference's extremes within this fraction of its span
@@ -328,11 +332,12 @@ class PolyCfg:
     #: (empty: no noise model). 1-4: the measured buck record's held-out free run 0.40 -> 0.27
     noise_lags: list[int] = field(default_factory=lambda: [1, 2, 3, 4])
     #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0] with
-    #: noise_passes 2: 2 of 5 noisy nominal records pass every residual test; the measured one 0.253 -> 0.295
+    #: noise_passes 2: 2 of 5 noisy nominal records pass every residual test; the measured one (single split,
+    #: not despiked) 0.253 -> 0.295
     noise_u_lags: list[int] = field(default_factory=list)
     #: forward selections repeated with the noise part projected out (offline.structure; 0: one selection).
-    #: 2 on the measured record (experiment=buck_measured): held-out free run 0.271 -> 0.253; not yet the
-    #: default of control stages, whose Case 3 figures were measured with one selection
+    #: On the measured record's blocked cross-validation (20 folds, data.despike 0.5) 1 and 2 passes are worse
+    #: (median free run 0.240 / 0.289 for 0 / 1; docs/results.md, "The measured buck record")
     noise_passes: int = 0
     els_iterations: int = 10
     #: the largest |zero| of the input polynomial sum_i (d yhat_k / d u_{k-i}) z^-i at every training row

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -13,7 +14,7 @@ import torch
 from .. import data, excitation, limits, validation
 from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..plants import Plant
-from ..records import Record
+from ..records import Record, despike
 from ..signals import Reference
 from . import scales
 from .settings import OfflineSettings
@@ -106,6 +107,8 @@ class IdentificationData:
     parts: dict[str, slice]
     Xs: dict[str, torch.Tensor]
     Ys: dict[str, torch.Tensor]
+    #: the output samples `data.despike` replaced, by record (0-based; measured records only)
+    despiked: dict[str, list[int]] = dataclasses.field(default_factory=dict)
 
 
 def levels(s: OfflineSettings, u_needed: np.ndarray | None, sc: scales.Scales) -> tuple[float, float]:
@@ -157,18 +160,38 @@ def record_data(records: Sequence[Record], s: OfflineSettings) -> Identification
     short = [r.name for r in records if len(r.u) <= 2 * lags.max_lag]
     if short:
         raise ConfigError(f"data: record {short[0]} is too short for the model's lags (max lag {lags.max_lag})")
-    rows, offset = [], 0
-    for rec in records:
-        X, Y, k = data.regressors(rec.u, rec.y, lags, s.model.S_u, s.model.S_y)
-        rows.append((X, Y, k + offset))
-        offset += len(rec.u)
-    X, Y, k = (np.concatenate([row[i] for row in rows]) for i in range(3))
-    u, y = np.concatenate([r.u for r in records]), np.concatenate([r.y for r in records])
+    starts = np.cumsum([0] + [len(r.u) for r in records])
+    k = np.concatenate([np.arange(lags.max_lag, len(r.u)) + a for r, a in zip(records, starts, strict=False)])
     try:
         parts = split_parts(len(k), s.data.split)
     except ValueError as exc:
         raise ConfigError(f"data.split: {exc}") from exc
     check_test_part(parts)
+    ys, spikes = [np.array(r.y) for r in records], {}
+    if s.data.despike is not None:  # before the test part's first regressor: it is scored as measured
+        ys, spikes = despiked(records, starts, int(k[parts["test"].start]) - lags.max_lag, s.data.despike)
+    rows = [data.regressors(r.u, y_r, lags, s.model.S_u, s.model.S_y) for r, y_r in zip(records, ys, strict=True)]
+    X, Y = (np.concatenate([row[i] for row in rows]) for i in range(2))
+    u, y = np.concatenate([r.u for r in records]), np.concatenate(ys)
     Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
     return IdentificationData(u, y, np.empty(0), None, (float(u.min()), float(u.max())), None, lags, X, Y, k,
-                              parts, Xs, Ys)  # fmt: skip
+                              parts, Xs, Ys, spikes)  # fmt: skip
+
+
+def despiked(records: Sequence[Record], starts: np.ndarray, end: int,
+             threshold: float) -> tuple[list[np.ndarray], dict[str, list[int]]]:  # fmt: skip
+    """Each record's output with its single-sample spikes (`records.despike`) replaced before the sample
+    `end` of the records laid one after the other (`starts`: where each begins); and the replaced
+    samples (0-based) of each record that had any."""
+    ys, replaced = [], {}
+    for rec, a in zip(records, starts, strict=False):
+        clean, spikes = despike(rec.y, threshold)
+        spikes = spikes[spikes < end - a]
+        y = np.array(rec.y)
+        y[spikes] = clean[spikes]
+        if spikes.size:
+            replaced[rec.name] = [int(i) for i in spikes]
+            log.info("data.despike: %d spike(s) of %s replaced (samples %s)", spikes.size, rec.name,
+                     ", ".join(map(str, replaced[rec.name])))  # fmt: skip
+        ys.append(y)
+    return ys, replaced

@@ -411,6 +411,8 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
     metrics = {"config_hash": prov.config_hash, "records": [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts}
                                                              for r in records],
                "scalers": {"S_u": s.model.S_u, "S_y": s.model.S_y}, **fit.public()}  # fmt: skip
+    if s.data.despike is not None:
+        metrics["despiked"] = {"threshold": s.data.despike, "samples": d.despiked}
     metrics["fit_s"] = time.perf_counter() - t_start
     checkpoint.save(out_dir / f"{PLANT_MODEL}.pt", PLANT_MODEL, fit.model, fit.model.structure(), prov.config,
                     prov.config_hash, metrics["model"])  # fmt: skip

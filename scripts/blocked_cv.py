@@ -1,0 +1,99 @@
+"""Blocked cross-validation of the plant model on a measured record: how well it simulates stretches it never saw.
+
+    python scripts/blocked_cv.py [--folds 5] [--out DIR] [OVERRIDE ...]     (default: experiment=buck_measured)
+
+The record of `data.path` (of the `train-offline` configuration the overrides compose) is cut into
+`--folds` contiguous blocks (`validation.blocked_folds`). Fold `i` is scored on block `i`, chooses the
+model size on the block before it and fits on the others, each block a record of its own (no regressor
+spans a cut). With five folds that is the usual 60 / 20 / 20 split of `data.split`, rotated, so every
+stretch of the record is a test part once. Each fold is the offline stage of the same configuration
+(`offline.train_records`, outputs in `OUT/fold_<i>`), `data.despike` and `model.poly.*` included; the
+fold's split fractions are set so that the parts are exactly its blocks.
+
+Prints the test free-run NRMSE and fit % of each fold, beside the stage's least-squares ARX, with the
+median, mean and worst, and writes `OUT/cv.json`. The shipped record's figures are in docs/results.md
+("The measured buck record"). A single held-out split of a short record can mislead: on this one the
+test part's free run moves by 0.1 with the model size.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import statistics
+from pathlib import Path
+
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+import narmax_ctrl.cli  # noqa: F401  registers the schemas
+from narmax_ctrl import validation
+from narmax_ctrl.config import TrainOfflineConfig
+from narmax_ctrl.offline.cache import measured_records, settings, validate
+from narmax_ctrl.offline.identification import model_lags
+from narmax_ctrl.offline.stage import train_records
+from narmax_ctrl.records import Record
+
+log = logging.getLogger("blocked_cv")
+
+
+def run(overrides: list[str], folds: int, out: Path, offsets: list[int]) -> dict:
+    """Every fold's offline stage on the record of the composed configuration, the record started at each
+    of `offsets` (samples dropped from its start, which moves every cut); the scores by fold."""
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg: TrainOfflineConfig = OmegaConf.to_object(compose("train_offline", overrides))
+    validate(cfg)
+    if not cfg.data.path:
+        raise SystemExit("blocked_cv: no record: give data.path=FILE (or experiment=buck_measured)")
+    records = measured_records(cfg.data)
+    if len(records) != 1:
+        raise SystemExit(f"blocked_cv: {cfg.data.path} holds {len(records)} records; give a file with one")
+    rec, s = records[0], settings(cfg)
+    m = model_lags(s.model).max_lag
+    results = []
+    runs = [(o, i, f) for o in offsets for i, f in enumerate(validation.blocked_folds(len(rec.u) - o, folds))]
+    for offset, i, fold in runs:
+        blocks = [slice(b.start + offset, b.stop + offset) for b in (*fold["train"], fold["val"], fold["test"])]
+        recs = [Record(rec.u[b], rec.y[b], rec.Ts, f"{rec.name}[{b.start}:{b.stop}]") for b in blocks]
+        rows = [b.stop - b.start - m for b in blocks]
+        n_train, n_val = sum(rows[:-2]), rows[-2]
+        split = [n_train / sum(rows), n_val / sum(rows), 1.0 - (n_train + n_val) / sum(rows)]
+        s_fold = dataclasses.replace(s, data=dataclasses.replace(s.data, split=split))
+        res = train_records(recs, s_fold, out / f"offset_{offset}" / f"fold_{i}")
+        mm = res.metrics
+        results.append({"offset": offset, "fold": i, "test": [blocks[-1].start, blocks[-1].stop],
+                        "free_run_nrmse": mm["free_run_nrmse"], "fit_percent": mm["fit_percent"],
+                        "one_step_nrmse": mm["one_step_nrmse"], "arx_free_run_nrmse": mm["arx"]["free_run_nrmse"],
+                        "n_terms": mm["model_selection"]["n_terms"] if "model_selection" in mm else None})  # fmt: skip
+    return {"record": rec.name, "folds": folds, "overrides": overrides, "results": results}
+
+
+def summary(values: list[float]) -> str:
+    return f"median {statistics.median(values):.3f}, mean {statistics.fmean(values):.3f}, worst {max(values):.3f}"
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--folds", type=int, default=5)
+    parser.add_argument("--out", type=Path, default=Path("outputs/blocked_cv"))
+    parser.add_argument("--offsets", type=int, nargs="+", default=[0], help="samples dropped from the start, each")
+    parser.add_argument("overrides", nargs="*", help="train-offline overrides (default: experiment=buck_measured)")
+    a = parser.parse_args()
+    cv = run(a.overrides or ["experiment=buck_measured"], a.folds, a.out, a.offsets)
+    print(f"{cv['record']}, {a.folds} folds, {' '.join(cv['overrides'])}")
+    print("| offset | fold | test samples | free-run NRMSE | fit % | terms | ARX free-run NRMSE |")
+    print("|---|---|---|---|---|---|---|")
+    for r in cv["results"]:
+        print(f"| {r['offset']} | {r['fold']} | {r['test'][0]}-{r['test'][1]} | {r['free_run_nrmse']:.3f} | "
+              f"{r['fit_percent']:.1f} | {r['n_terms']} | {r['arx_free_run_nrmse']:.3f} |")  # fmt: skip
+    print("model:", summary([r["free_run_nrmse"] for r in cv["results"]]))
+    print("ARX:  ", summary([r["arx_free_run_nrmse"] for r in cv["results"]]))
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "cv.json").write_text(json.dumps(cv, indent=1))
+
+
+if __name__ == "__main__":
+    main()
