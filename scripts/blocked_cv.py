@@ -26,7 +26,9 @@ import statistics
 from pathlib import Path
 
 from hydra import compose, initialize_config_module
+from hydra.errors import HydraException
 from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl import validation
@@ -46,10 +48,10 @@ def run(overrides: list[str], folds: int, out: Path, offsets: list[int]) -> dict
         cfg: TrainOfflineConfig = OmegaConf.to_object(compose("train_offline", overrides))
     validate(cfg)
     if not cfg.data.path:
-        raise SystemExit("blocked_cv: no record: give data.path=FILE (or experiment=buck_measured)")
+        raise ValueError("no record: give data.path=FILE (or experiment=buck_measured)")
     records = measured_records(cfg.data)
     if len(records) != 1:
-        raise SystemExit(f"blocked_cv: {cfg.data.path} holds {len(records)} records; give a file with one")
+        raise ValueError(f"{cfg.data.path} holds {len(records)} records; give a file with one")
     rec, s = records[0], settings(cfg)
     m = model_lags(s.model).max_lag
     results = []
@@ -82,7 +84,10 @@ def main() -> None:
     parser.add_argument("--offsets", type=int, nargs="+", default=[0], help="samples dropped from the start, each")
     parser.add_argument("overrides", nargs="*", help="train-offline overrides (default: experiment=buck_measured)")
     a = parser.parse_args()
-    cv = run(a.overrides or ["experiment=buck_measured"], a.folds, a.out, a.offsets)
+    try:
+        cv = run(a.overrides or ["experiment=buck_measured"], a.folds, a.out, a.offsets)
+    except (HydraException, OmegaConfBaseException, ValueError, OSError) as exc:  # ConfigError is a ValueError
+        raise SystemExit(f"blocked_cv: {' '.join(str(exc).split())}") from None
     print(f"{cv['record']}, {a.folds} folds, {' '.join(cv['overrides'])}")
     print("| offset | fold | test samples | free-run NRMSE | fit % | terms | ARX free-run NRMSE |")
     print("|---|---|---|---|---|---|---|")

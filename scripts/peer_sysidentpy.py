@@ -300,9 +300,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if len(records) != 1:
         parser.error(f"{path} holds {len(records)} records; give a file with one")
     record = records[0]
+    if args.despike is not None and not (math.isfinite(args.despike) and args.despike > 0):
+        parser.error(f"--despike must be a positive number (got {args.despike})")
     if args.folds is not None:
-        rows = blocked_cv(record.u, record.y, args.folds, args.offsets, args.ylag, args.xlag, args.degree,
-                          args.n_info_values, args.despike)  # fmt: skip
+        try:
+            rows = blocked_cv(record.u, record.y, args.folds, args.offsets, args.ylag, args.xlag, args.degree,
+                              args.n_info_values, args.despike)  # fmt: skip
+        except ValueError as exc:
+            parser.error(str(exc))
         result: dict[str, Any] = {"record": record.name, "folds": rows, "despike": args.despike}
         for model in ("frols", "arx"):
             v = [r[model] if r[model] is not None else math.inf for r in rows]
