@@ -10,6 +10,8 @@ Free-run NRMSE on the test part of the project's identification records, median 
   squares on the free run of the training part, scipy's `least_squares`);
 - `echo_windows`: the full plant's chosen terms plus the input's averages over `--windows` windows of
   `--width` lags (1 .. windows x width, spanning the delay's 0-200 samples), least squares.
+- `known_echo`: grey-box, the echo `zeta v_o(t - tau(t))` taken as known (the plant's `zeta` and delay
+  schedule): the polynomial identified on the undelayed output, the echo added back in its free run.
 
 - `residuals`: the correlation tests on the nominal plant's test part when the record has measurement
   noise (`--noise` V), with the moving-average noise terms of `--noise-lags` and any other
@@ -21,6 +23,7 @@ Longer records need no code: `excitation.n_samples` (see docs/results.md).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import statistics
@@ -32,25 +35,76 @@ from omegaconf import OmegaConf
 from scipy.optimize import least_squares
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
-from narmax_ctrl import offline, validation
+from narmax_ctrl import data, offline, validation
 from narmax_ctrl.models.polynomial import PolyNarx, features, free_run_poly
+from narmax_ctrl.offline import OfflineSettings
 from narmax_ctrl.offline.cache import objects
 from narmax_ctrl.offline.evaluation import segments
 from narmax_ctrl.offline.stage import fit_polynomial
+from narmax_ctrl.plants import BuckConverter
 
 PLANTS = {"full": [], "delay_only": ["plant.uncertainty=false"], "drift_only": ["plant.delay=false"]}
 NOMINAL = ["plant.uncertainty=false", "plant.delay=false"]
 
 
-def identified(seed: int, plant_overrides: list[str]) -> tuple[PolyNarx, offline.IdentificationData]:
-    """The unconstrained polynomial model of one seed's records, and the records."""
+def records(seed: int, plant_overrides: list[str]) -> tuple[BuckConverter, OfflineSettings, offline.IdentificationData]:
+    """One seed's plant, offline settings (unconstrained polynomial) and identification records."""
     overrides = [*plant_overrides, f"seed={seed}", "model.kind=polynomial", "model.poly.max_zero=null"]
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("train_offline", overrides=overrides))
     plant, reference, settings = objects(cfg)
-    d = offline.identification_data(plant, reference, settings, np.random.default_rng(seed))
+    return plant, settings, offline.identification_data(plant, reference, settings, np.random.default_rng(seed))
+
+
+def identified(seed: int, plant_overrides: list[str]) -> tuple[PolyNarx, offline.IdentificationData]:
+    """The unconstrained polynomial model of one seed's records, and the records."""
+    _, settings, d = records(seed, plant_overrides)
     res, d, _ = fit_polynomial(settings, d)
     return res.model, d
+
+
+def echo(y: np.ndarray, k: int, a: float) -> tuple[float, float]:
+    """`y(t_k - a Ts)` by linear interpolation between samples, as `(c, r)` with `y(t_k - a Ts) = c y_k + r`
+    (`c` is nonzero only for `a < 1`, where the echo falls between `y_{k-1}` and `y_k` itself)."""
+    j, f = int(np.floor(a)), a - np.floor(a)
+    if j == 0:
+        return 1.0 - f, f * y[k - 1]
+    return 0.0, (1.0 - f) * y[k - j] + f * y[k - j - 1]
+
+
+def with_known_echo(seed: int) -> float:
+    """Grey-box: the full plant's echo `zeta v_o(t - tau(t))` taken as known (the plant's zeta and delay
+    schedule, the output interpolated between samples). The polynomial is identified on the undelayed
+    output `w_k = y_k - zeta y(t_k - tau(t_k))` of the record; its free run on the test part gives `w`, and
+    the output is rebuilt sample by sample, `y_k = w_k + zeta y(t_k - tau(t_k))` from the rebuilt outputs
+    (solved for `y_k` where the delay is under one period). Test NRMSE against the measured output."""
+    plant, settings, d = records(seed, [])
+    Ts, zeta, n = plant.Ts, plant.zeta, len(d.y)
+    lag = [plant.tau(k * Ts) / Ts for k in range(n)]
+    start = int(np.ceil(max(lag))) + 1
+    w = d.y.copy()
+    for k in range(start, n):
+        c, r = echo(d.y, k, lag[k])
+        w[k] = d.y[k] - zeta * (c * d.y[k] + r)
+    X, Y, _ = data.regressors(d.u, w, d.lags, settings.model.S_u, settings.model.S_y)  # the rows of d.k
+    keep = d.k >= start + d.lags.max_lag  # rows whose regressors all come from rebuilt samples: all but the first
+    n0 = int((~keep).sum())
+    parts = {p: slice(max(sl.start - n0, 0), sl.stop - n0) for p, sl in d.parts.items()}
+    X, Y, k_all = X[keep], Y[keep], d.k[keep]
+    dw = dataclasses.replace(d, y=w, X=X, Y=Y, k=k_all, parts=parts,
+                             Xs=offline.identification.tensors({p: X[sl] for p, sl in parts.items()}),
+                             Ys=offline.identification.tensors({p: Y[sl] for p, sl in parts.items()}))  # fmt: skip
+    model = fit_polynomial(settings, dw)[0].model
+    k_test = k_all[parts["test"]]
+    a, m = int(k_test[0]), model.max_lag
+    with np.errstate(all="ignore"):
+        w_hat = free_run_poly(model.theta.detach().numpy()[None], model.index, d.u[a - m :], w[a - m : a],
+                              model.u_lags, model.y_lags, model.S_u, model.S_y)[0]  # fmt: skip
+    y_hat = d.y.copy()  # measured before the test part (the initial conditions), rebuilt from it on
+    for i, k in enumerate(range(a, n)):
+        c, r = echo(y_hat, k, lag[k])
+        y_hat[k] = (w_hat[i] + zeta * r) / (1.0 - zeta * c)
+    return validation.nrmse(d.y[a:], y_hat[a:])
 
 
 def test_nrmse(model: PolyNarx, d: offline.IdentificationData) -> float:
@@ -137,6 +191,7 @@ def main() -> None:
             if name == "full":
                 rows.setdefault("echo_windows", []).append(with_echo_windows(model, d, a.windows, a.width))
                 rows.setdefault("sim_error", []).append(refined_by_simulation_error(model, d))
+                rows.setdefault("known_echo", []).append(with_known_echo(seed))
         print(f"seed {seed}: " + ", ".join(f"{k} {v[-1]:.4g}" for k, v in rows.items()), flush=True)
         noisy = [
             *NOMINAL,
