@@ -1,6 +1,6 @@
 """What limits identification on the simulated plants? The polynomial model (unconstrained) over seeds.
 
-    python scripts/identification_floor_study.py [--seeds 5] [--json floor.json]    (about 2 minutes)
+    python scripts/identification_floor_study.py [--seeds 5] [--json floor.json]    (about 3 minutes)
 
 Free-run NRMSE on the test part of the project's identification records, median over seeds, for:
 
