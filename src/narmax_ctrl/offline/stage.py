@@ -423,8 +423,9 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
         figs["fitness"] = plots.fitness_figure({"plant model": fit.rlo.history})
     write_outputs(out_dir, figs, {"model": fit.rlo}, prov, metrics, fit.validation)
     log.info("identified from %d record(s): fit %.1f %% (free run, test part); no controller: a measured record "
-             "gives no reference to track (Case 3 trains its controller on a simulated plant, plant=...)",
-             len(records), fit.validation["fit_percent"])  # fmt: skip
+             "gives no reference to track. Case 3 trains its controller on a simulated plant, whose reference sets "
+             "the target range: plant=... scenario=... (your own plant and reference as plug-ins: README, 'Bring "
+             "your own plant')", len(records), fit.validation["fit_percent"])  # fmt: skip
     return OfflineResult(fit.model, None, metrics, out_dir, prov.config_hash, records[0].Ts)
 
 
