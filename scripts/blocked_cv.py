@@ -7,31 +7,33 @@ The record of `data.path` (of the `train-offline` configuration the overrides co
 model size on the block before it and fits on the others, each block a record of its own (no regressor
 spans a cut). With five folds that is the usual 60 / 20 / 20 split of `data.split`, rotated, so every
 stretch of the record is a test part once. Each fold is the offline stage of the same configuration
-(`offline.train_records`, outputs in `OUT/fold_<i>`), `data.despike` and `model.poly.*` included; the
-fold's split fractions are set so that the parts are exactly its blocks.
+(`offline.train_records`, outputs in `OUT/offset_<o>/fold_<i>`), `data.despike` and `model.poly.*`
+included; the fold's split fractions are set so that the parts are exactly its blocks.
 
 Prints the test free-run NRMSE and fit % of each fold, beside the stage's least-squares ARX, with the
-median, mean and worst, and writes `OUT/cv.json`. The shipped record's figures are in docs/results.md
-("The measured buck record"). A single held-out split of a short record can mislead: on this one the
-test part's free run moves by 0.1 with the model size.
+median, mean and worst; writes them to `OUT/cv.json` and as bars to `OUT/cv.png`. The shipped record's
+figures are in docs/results.md ("The measured buck record"). A single held-out split of a short record
+can mislead: on this one, moving a row or two between the parts moves the test free run by 0.1.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
+import math
 import statistics
 from pathlib import Path
 
+import numpy as np
 from hydra import compose, initialize_config_module
 from hydra.errors import HydraException
+from matplotlib.figure import Figure
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
-from narmax_ctrl import validation
+from narmax_ctrl import artifacts, validation
 from narmax_ctrl.config import TrainOfflineConfig
 from narmax_ctrl.offline.cache import measured_records, settings, validate
 from narmax_ctrl.offline.identification import model_lags
@@ -72,8 +74,34 @@ def run(overrides: list[str], folds: int, out: Path, offsets: list[int]) -> dict
     return {"record": rec.name, "folds": folds, "overrides": overrides, "results": results}
 
 
+def figure(cv: dict) -> Figure:
+    """The test free-run NRMSE of each fold, the model beside the stage's ARX, with the model's median."""
+    res = cv["results"]
+    x = np.arange(len(res))
+    fig = Figure(figsize=(max(6.0, 0.35 * len(res) + 2.0), 3.2), layout="constrained")
+    ax = fig.subplots()
+    for dx, key, label, color in ((-0.2, "free_run_nrmse", "model", "tab:blue"),
+                                  (0.2, "arx_free_run_nrmse", "ARX (the stage's)", "tab:gray")):  # fmt: skip
+        v = np.array([r[key] for r in res], dtype=float)
+        ax.bar(x + dx, np.where(np.isfinite(v), v, np.nan), 0.4, label=label, color=color)
+        for i in np.flatnonzero(~np.isfinite(v)):  # a free run that diverged has no bar
+            ax.text(x[i] + dx, 0.0, "diverged", rotation=90, fontsize=6, ha="center", va="bottom")
+    med = statistics.median(r["free_run_nrmse"] if math.isfinite(r["free_run_nrmse"]) else math.inf for r in res)
+    ax.axhline(med, color="tab:blue", linestyle="--", linewidth=1, label="model median")
+    ax.set_xticks(x, [f"{r['offset']}/{r['fold']}" for r in res], rotation=90, fontsize=7)
+    ax.set_xlabel("offset / fold (test block)")
+    ax.set_ylabel("test free-run NRMSE")
+    ax.set_title(f"{cv['record']}: blocked cross-validation, {len(res)} folds")
+    ax.legend(fontsize=8)
+    return fig
+
+
 def summary(values: list[float]) -> str:
-    return f"median {statistics.median(values):.3f}, mean {statistics.fmean(values):.3f}, worst {max(values):.3f}"
+    """Median, mean and worst of the folds' NRMSE; a fold whose free run diverged counts as infinite."""
+    v = [x if math.isfinite(x) else math.inf for x in values]
+    diverged = sum(math.isinf(x) for x in v)
+    return (f"median {statistics.median(v):.3f}, mean {statistics.fmean(v):.3f}, worst {max(v):.3f}"
+            + (f" ({diverged} diverged)" if diverged else ""))  # fmt: skip
 
 
 def main() -> None:
@@ -97,7 +125,9 @@ def main() -> None:
     print("model:", summary([r["free_run_nrmse"] for r in cv["results"]]))
     print("ARX:  ", summary([r["arx_free_run_nrmse"] for r in cv["results"]]))
     a.out.mkdir(parents=True, exist_ok=True)
-    (a.out / "cv.json").write_text(json.dumps(cv, indent=1))
+    artifacts.write_json(a.out / "cv.json", cv)  # a diverged fold's NRMSE as null
+    figure(cv).savefig(a.out / "cv.png", dpi=120)
+    print(f"wrote {a.out / 'cv.json'} and {a.out / 'cv.png'}")
 
 
 if __name__ == "__main__":

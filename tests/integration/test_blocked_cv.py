@@ -28,6 +28,7 @@ def test_blocked_cv_scores_every_block_of_the_shipped_record(tmp_path):
         assert v["free_run_nrmse"] == pytest.approx(r["free_run_nrmse"]) and 0 < r["free_run_nrmse"] < 2
         assert v["n_samples"] == r["test"][1] - r["test"][0] - 8  # the test block less the largest candidate lag
     assert "model: median" in p.stdout and "| offset | fold |" in p.stdout
+    assert (out / "cv.png").stat().st_size > 5000
 
 
 def test_blocked_cv_refuses_a_bad_fold_count_in_one_line(tmp_path):
