@@ -213,12 +213,7 @@ def frols_and_arx(
 def despiked_before(y: np.ndarray, end: int, threshold: float | None) -> np.ndarray:
     """`y` with the single-sample spikes before sample `end` replaced (`records.despike`, as the package's
     `data.despike` does before the test part); `threshold` None: `y` unchanged."""
-    if threshold is None:
-        return y
-    clean, spikes = despike(y, threshold)
-    y = np.array(y)
-    y[spikes[spikes < end]] = clean[spikes[spikes < end]]
-    return y
+    return y if threshold is None else despike(y, threshold, end)[0]
 
 
 def blocked_cv(u: np.ndarray, y: np.ndarray, folds: int, offsets: Sequence[int], ylag: int, xlag: int,

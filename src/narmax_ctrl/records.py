@@ -134,8 +134,9 @@ def load_records(
     return records
 
 
-def despike(y: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
-    """Single-sample spikes of `y` replaced by the median of the sample and its two neighbours.
+def despike(y: np.ndarray, threshold: float, end: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Single-sample spikes of `y` (before the sample `end`, if given) replaced by the median of the sample
+    and its two neighbours.
 
     A sample is a spike when it lies more than `threshold` (in `y`'s units) from that median, which
     differs from the sample only where the sample is a peak or a trough of one sample: ramps, steps and
@@ -154,7 +155,8 @@ def despike(y: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
     left, right = y[:-2], y[2:]
     median = np.clip(y[1:-1], np.minimum(left, right), np.maximum(left, right))  # median of three
     out, replaced = y.copy(), []
-    for k in np.flatnonzero(np.abs(y[1:-1] - median) > threshold) + 1:  # the candidates, few: a loop
+    candidates = np.flatnonzero(np.abs(y[1:-1] - median) > threshold) + 1
+    for k in candidates[candidates < end] if end is not None else candidates:  # few: a loop
         m = min(max(y[k], min(out[k - 1], y[k + 1])), max(out[k - 1], y[k + 1]))
         if abs(y[k] - m) > threshold:
             out[k] = m

@@ -401,6 +401,13 @@ def test_despike_agrees_with_a_direct_median_of_three_on_random_records() -> Non
     assert despike(clean, 1.5)[1].size == 0
 
 
+def test_despike_before_a_sample_leaves_the_rest_as_measured() -> None:
+    y = np.array([0.0, 5.0, 0.0, 0.0, 5.0, 0.0, 5.0, 0.0])
+    clean, spikes = despike(y, 1.0, end=4)
+    assert spikes.tolist() == [1] and clean.tolist() == [0.0, 0.0, 0.0, 0.0, 5.0, 0.0, 5.0, 0.0]
+    assert despike(y, 1.0, end=0)[1].size == 0 and despike(y, 1.0, end=100)[1].tolist() == [1, 4, 6]
+
+
 def test_despike_removes_alternating_spikes() -> None:
     clean, spikes = despike(np.array([0.0, 5.0, 0.0, 5.0, 0.0, 5.0, 0.0]), 1.0)
     assert spikes.tolist() == [1, 3, 5] and not clean.any()

@@ -185,10 +185,7 @@ def despiked(records: Sequence[Record], starts: np.ndarray, end: int,
     samples (0-based) of each record that had any."""
     ys, replaced = [], {}
     for rec, a in zip(records, starts, strict=False):
-        clean, spikes = despike(rec.y, threshold)
-        spikes = spikes[spikes < end - a]
-        y = np.array(rec.y)
-        y[spikes] = clean[spikes]
+        y, spikes = despike(rec.y, threshold, end - a)
         if spikes.size:
             replaced[rec.name] = [int(i) for i in spikes]
             log.info("data.despike: %d spike(s) of %s replaced (samples %s)", spikes.size, rec.name,
