@@ -34,9 +34,10 @@ from scipy.linalg import expm
 from . import artifacts, build, plots, rlo
 from .config import ConfigError, TsAnalysisConfig, normalize, validate
 from .controllers import DiscretePI
-from .offline import identification_data, model_metrics, narx_problem
+from .offline import identification_data, narx_problem
 from .offline.cache import objects
-from .offline.identification import check_data_size, model_lags
+from .offline.evaluation import test_metrics
+from .offline.identification import check_data_size, model_lags, undelayed
 from .offline.settings import identification_only
 from .offline.stage import fit_polynomial, torch_threads
 from .plants import BuckConverter
@@ -168,13 +169,14 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
         try:
             plant, reference, settings = objects(c)
             settings = identification_only(settings)
-            d = identification_data(plant, reference, settings, np.random.default_rng(c.seed))
+            d = undelayed(identification_data(plant, reference, settings, np.random.default_rng(c.seed)), plant,
+                          settings)  # fmt: skip
             with torch_threads(c.threads):
                 if settings.model.kind == "polynomial":
                     res, d, _ = fit_polynomial(settings, d)
                 else:
                     res = rlo.train(narx_problem(settings, d), build.rlo_settings(c.model.rlo, c.seed, "model.rlo"))
-                m = model_metrics(res.model, d.u, d.y, d.k[d.parts["test"]], d.Xs["test"])
+                m = test_metrics(res.model, d)
             row |= {k: v for k, v in m.items() if not k.startswith("_")}
             row["mean_abs_emod_test"] = m["sum_abs_emod_test"] / d.k[d.parts["test"]].size
         except Exception as exc:  # a period at which identification fails is a result too

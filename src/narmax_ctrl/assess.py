@@ -9,6 +9,7 @@ residuals. Writes `validation.json`, `figures/correlation.png` and `figures/mode
 from __future__ import annotations
 
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
@@ -16,18 +17,40 @@ import numpy as np
 
 from . import artifacts, checkpoint, data, models, plots, validation
 from .config import ConfigError, ValidateModelConfig, offline_folder, validate_data
+from .echo import Echo
 from .models import PlantModel
 from .offline.cache import measured_records
 from .offline.stage import PLANT_MODEL
+from .records import Record
 
 log = logging.getLogger(__name__)
 
 
-def load_model(folder: Path) -> PlantModel:
-    """The plant model of a train-offline folder, built from the structure its checkpoint records."""
+def load_model(folder: Path) -> tuple[PlantModel, Echo | None]:
+    """The plant model of a train-offline folder, built from the structure its checkpoint records, and the
+    echo it carries (`model.echo`), if any."""
     path = Path(folder).expanduser() / f"{PLANT_MODEL}.pt"
     ck = checkpoint.load(path, PLANT_MODEL)
-    return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double()
+    echo = (ck.get("metrics") or {}).get("echo")
+    try:
+        echo = Echo.from_dict(echo) if echo else None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise checkpoint.CheckpointError(f"{path}: its echo is corrupt ({exc})") from exc
+    return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double(), echo
+
+
+def predictions(model: PlantModel, echo: Echo | None, rec: Record, lags: data.Lags) -> tuple[np.ndarray, ...]:
+    """The rows of `rec` the model predicts, their one-step and free-run predictions. With an echo, the model
+    runs on the record's undelayed output, the record taken to start with the plant (`y_k` at `t_{k+1}`),
+    and its first samples, whose echo reaches before the record, are left out."""
+    m, n0 = lags.max_lag, 0 if echo is None else echo.span
+    u, y = rec.u[n0:], rec.y if echo is None else echo.remove(rec.y, (np.arange(len(rec.y)) + 1) * rec.Ts)[n0:]
+    X, _, k = data.regressors(u, y, lags, model.S_u, model.S_y)
+    one, free = models.one_step(model, X, y[k]), model.free_run(u, y[:m])[m:]
+    if echo is None:
+        return k, one, free
+    k, t = k + n0, (np.arange(len(rec.y)) + 1) * rec.Ts
+    return k, echo.outputs(one, rec.y, t, k, free=False), echo.outputs(free, rec.y, t, k, free=True)
 
 
 def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
@@ -39,17 +62,22 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
     if cfg.max_lag < 1:
         raise ConfigError(f"max_lag must be >= 1 (got {cfg.max_lag})")
     artifacts.check_writable(out_dir)
-    model = load_model(folder)
+    model, echo = load_model(folder)
     records = measured_records(cfg.data)
     lags = data.Lags(model.u_lags, model.y_lags)
+    reach = lags.max_lag + (0 if echo is None else echo.span)
     u, y, one, free = [], [], [], []
     for rec in records:
-        if len(rec.u) <= lags.max_lag + cfg.max_lag:
+        if len(rec.u) <= reach + cfg.max_lag:
             raise ConfigError(f"data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
-                              f"lags ({lags.max_lag}) and the correlation tests (max_lag = {cfg.max_lag})")  # fmt: skip
-        X, _, k = data.regressors(rec.u, rec.y, lags, model.S_u, model.S_y)
-        one.append(models.one_step(model, X, rec.y[k]))
-        free.append(model.free_run(rec.u, rec.y[: lags.max_lag])[lags.max_lag :])
+                              f"lags ({reach}, its echo's included) and the correlation tests (max_lag = "
+                              f"{cfg.max_lag})")  # fmt: skip
+        if echo is not None and not math.isclose(rec.Ts, echo.Ts, rel_tol=1e-9):
+            raise ConfigError(f"data: record {rec.name} is sampled at {rec.Ts:g} s; the model's echo was identified "
+                              f"at {echo.Ts:g} s (model.echo)")  # fmt: skip
+        k, one_r, free_r = predictions(model, echo, rec, lags)
+        one.append(one_r)
+        free.append(free_r)
         u.append(rec.u[k])
         y.append(rec.y[k])
     u_all, y_all, one_all, free_all = (np.concatenate(v) for v in (u, y, one, free))

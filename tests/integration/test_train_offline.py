@@ -84,6 +84,9 @@ def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path):
         ("controller.M=0", "controller.p, q, n, M must be"),
         ("model.y_lags=[0]", "model.y_lags must be distinct integers >= 1"),
         ("excitation.kind=noise", "unknown excitation kind"),
+        ("model.echo=on", "model.echo must be one of .'off', 'plant'."),
+        ("model.echo_y_lags=[]", "model.echo_y_lags must be one or more distinct integers >= 1"),
+        ("model.echo_u_lags=[0,0]", "model.echo_u_lags must be distinct integers >= 0"),
     ],
 )
 def test_offline_config_errors_name_the_key(tmp_path, override, message):

@@ -118,6 +118,10 @@ def test_corrupt_metrics_are_refused(tmp_path, trained):
     [('{"model": 5, "controller_structure": {"b0": 1}}', "metrics.json is corrupt: model is 5, not an object"),
      ("[1, 2]", "metrics.json is corrupt: a JSON array, not an object"),  # (it said: an interrupted stage)
      ("null", "metrics.json is corrupt: a JSON null, not an object"),
+     ('{"model": {"one_step_rmse": 0.1, "echo": {"zeta": 2}}, "controller_structure": {"b0": 1}}',
+      "metrics.json is corrupt: model.echo is"),
+     ('{"model": {"one_step_rmse": 0.1, "echo": "yes"}, "controller_structure": {"b0": 1}}',
+      "metrics.json is corrupt: model.echo is"),
      (None, "metrics.json is not a file")],  # a folder (it was taken for bare checkpoints)
 )  # fmt: skip
 def test_metrics_of_another_shape_are_refused(tmp_path, trained, text, message):

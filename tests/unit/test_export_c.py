@@ -147,3 +147,42 @@ def test_library_is_self_contained_and_static(tmp_path, case3):
     lib = ctypes.CDLL(str(export_c.compile_shared(tmp_path)))  # -Wall -Wextra -Werror
     lib.narmax_ctrl_state_size.restype = ctypes.c_size_t
     assert 1000 < lib.narmax_ctrl_state_size() < 20_000
+
+
+@pytest.fixture(scope="module")
+def echo_case3(tmp_path_factory):
+    """Case 3 on an offline stage whose model carries the plant's echo (`model.echo=plant`, about 30 s)."""
+    root = tmp_path_factory.mktemp("offline_echo")
+    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
+        cfg = OmegaConf.to_object(compose("train_offline", overrides=[f"cache_dir={root}", "model.echo=plant"]))
+    off = offline.train_configured(cfg, root / "run")
+    assert off.echo is not None
+
+    def make(**settings):
+        return AdaptivePredictive.from_offline(off, Case3Settings(**settings), (-1.0, 1.0), Ts)
+
+    return make
+
+
+@pytest.mark.parametrize("settings", [{}, {"adapt": False}, PAPER()], ids=_name)
+def test_echo_matches_step_by_step(tmp_path, echo_case3, settings):
+    """The echo's history, schedule and maps in C: u_k within 1e-9 over 1,000 steps (the delay sweeps
+    from 10 ms through its maximum: every tap of the history is used)."""
+    kw = settings if isinstance(settings, dict) else settings.__dict__
+    py, c = echo_case3(**kw), export_c.CStep(echo_case3(**kw), "double", build_dir=tmp_path)
+    assert lockstep(py, c, 1000) < 1e-9
+    assert np.max(np.abs(py.signals() - c.signals())) < 1e-6 * max(1.0, np.max(np.abs(py.signals())))
+
+
+def test_echo_in_closed_loop_double_and_float(tmp_path, echo_case3):
+    py = loop(echo_case3())
+    cd = loop(export_c.CStep(echo_case3(), "double", build_dir=tmp_path))
+    cf = loop(export_c.CStep(echo_case3(), "float", build_dir=tmp_path))
+    assert np.max(np.abs(py.u - cd.u)) < 1e-9
+    assert np.max(np.abs(py.signals - cd.signals)) < 1e-6 * max(1.0, np.max(np.abs(py.signals)))
+    assert np.max(np.abs(py.u - cf.u)) < 5e-3
+    e_py, e_f = np.sum(np.abs(py.r - py.y)), np.sum(np.abs(cf.r - cf.y))
+    assert e_f == pytest.approx(e_py, rel=0.01)
+    # the yhat signal is the prediction of the output (the echo added back), not of the undelayed part
+    yhat = py.signals[500:, list(py.signal_names).index("yhat")]
+    assert np.sqrt(np.mean((yhat - py.y[500:]) ** 2)) < 0.01 * np.std(py.y)

@@ -145,6 +145,7 @@ EXCITATION_KEYS: dict[str, tuple[str, ...]] = {
 MAX_SEED = 2**32 - 1
 MAX_THREADS = 1024  # torch threads of the offline stage
 MAX_HOLD_PERIODS = 2**31 - 1  # case.jump_hold in periods: the C step counts them in a long (32 bits on a MCU)
+ECHO_MODES = ("off", "plant")  # model.echo
 
 
 def validate_data(d: DataCfg) -> None:
@@ -264,6 +265,12 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     fallback = cfg.controller.fallback
     _require(fallback in ("direct", "specialized", None), "controller.fallback",
              "one of ('direct', 'specialized') or null", fallback)  # fmt: skip
+    _require(cfg.model.echo in ECHO_MODES, "model.echo", f"one of {ECHO_MODES}", cfg.model.echo)
+    eu, ey = cfg.model.echo_u_lags, cfg.model.echo_y_lags
+    _require(len(set(eu)) == len(eu) and all(isinstance(i, int) and i >= 0 for i in eu), "model.echo_u_lags",
+             "distinct integers >= 0", eu)  # fmt: skip
+    _require(ey and len(set(ey)) == len(ey) and all(isinstance(j, int) and j >= 1 for j in ey), "model.echo_y_lags",
+             "one or more distinct integers >= 1", ey)  # fmt: skip
     if cfg.model.kind == "polynomial":
         try:
             check_poly(cfg.model.poly)
@@ -352,6 +359,7 @@ def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]
     if cfg.data.path:
         why = "data.path identifies the plant model from the record: no excitation, no controller"
         out |= {"excitation": why, "controller": why}
+        out["model.echo"] = "a measured record has no plant to give the delay schedule"
     else:
         why = "data.path is null: the plant is simulated"
         out |= {f"data.{k}": why for k in ("columns", "Ts", "min_samples", "despike")}

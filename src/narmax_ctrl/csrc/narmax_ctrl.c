@@ -187,6 +187,44 @@ void narmax_ctrl_set(narmax_ctrl_state *s, int index, real value) {
 }
 real *narmax_ctrl_signals(narmax_ctrl_state *s) { return s->sig; }
 
+#if NC_ECHO
+/* the echo zeta y(t - tau(t)) the model carries (narmax_ctrl/echo.py, online/echo.py): the loop runs on the
+ * undelayed output w = y - zeta y(t - tau(t)), the output between samples interpolated linearly */
+static void echo_taps(real t, int *j, real *f) {
+    real a = (NC_TAU0 + NC_TAU1 * NC_SIN(NC_OMEGA * t)) / NC_TS;
+    if (a < 0) a = 0;  /* tau0 >= |tau1|: only rounding */
+    *j = (int)a;
+    *f = a - (real)*j;
+}
+
+static real echo_observe(narmax_ctrl_state *s, real t, real y) {  /* w of the output measured at t = t_k */
+    int j;
+    real f, *h = s->echo_h;
+    for (int i = NC_ECHO_N - 1; i >= 1; i--) h[i] = h[i - 1];
+    h[0] = y;
+    echo_taps(t, &j, &f);
+    return y - NC_ZETA * ((1 - f) * h[j] + f * h[j + 1]);
+}
+
+static real echo_target(const narmax_ctrl_state *s, real t, real r) {  /* w* that gives r at t = t_{k+1} */
+    int j;
+    real f;
+    const real *h = s->echo_h;
+    echo_taps(t, &j, &f);
+    if (j == 0) return r - NC_ZETA * ((1 - f) * r + f * h[0]);
+    return r - NC_ZETA * ((1 - f) * h[j - 1] + f * h[j]);
+}
+
+static real echo_output(const narmax_ctrl_state *s, real t, real w) {  /* the output at t = t_{k+1} of w */
+    int j;
+    real f;
+    const real *h = s->echo_h;
+    echo_taps(t, &j, &f);
+    if (j == 0) return (w + NC_ZETA * f * h[0]) / (1 - NC_ZETA * (1 - f));
+    return w + NC_ZETA * ((1 - f) * h[j - 1] + f * h[j]);
+}
+#endif
+
 void narmax_ctrl_init(narmax_ctrl_state *s) {
     unsigned char *p = (unsigned char *)s;
     for (size_t i = 0; i < sizeof(*s); i++) p[i] = 0;
@@ -253,6 +291,12 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     }
     s->shift *= NC_SOFT_START > 0 ? NC_EXP(-NC_TS / NC_SOFT_START) : (real)0;
     r_k -= s->shift;
+#if NC_ECHO
+    real t_k = (real)s->k * NC_TS;
+    s->k++;
+    y1 = echo_observe(s, t_k, y1);
+    r_k = echo_target(s, t_k + NC_TS, r_k);
+#endif
     s->hist[1][Y] = y1;
     s->hist[0][R] = r_k;
     real yh1 = s->hist[1][YH];
@@ -401,6 +445,9 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     s->counts[NC_COUNT_S_TOGGLES] += sw != s->s_prev;
     s->counts[NC_COUNT_SATURATED] += saturated;
     s->s_prev = sw;
+#if NC_ECHO
+    yh = echo_output(s, t_k + NC_TS, yh);
+#endif
     sig[NC_SIG_U_F] = u_f; sig[NC_SIG_U_X] = u_x; sig[NC_SIG_S] = sw; sig[NC_SIG_YHAT] = yh; sig[NC_SIG_E_MOD] = started ? e_p : 0;
     sig[NC_SIG_B0] = gx[NC_IU0] * NC_S_U;
     sig[NC_SIG_SWITCHED] = s->switched;

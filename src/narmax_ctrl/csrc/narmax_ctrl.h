@@ -46,6 +46,10 @@ typedef struct {
     int s_prev;
     real sig[NC_NSIG];                       /* the signals of the last step, as in the Python loop */
     real set[NC_NSET];                   /* the numeric online settings (see the defines above) */
+#if NC_ECHO
+    real echo_h[NC_ECHO_N];              /* the plant's echo (model.echo): the outputs measured at t_k - i Ts */
+    long k;                              /* periods since init: t_k = k Ts, the delay schedule's time */
+#endif
 } narmax_ctrl_state;
 
 void narmax_ctrl_init(narmax_ctrl_state *s);

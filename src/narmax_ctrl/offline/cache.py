@@ -19,6 +19,7 @@ from filelock import FileLock
 
 from .. import artifacts, build, checkpoint
 from ..config import ConfigError, DataCfg, TrainOfflineConfig, normalize, validate
+from ..echo import Echo
 from ..plants import Plant
 from ..records import Record, RecordError, load_records
 from ..signals import Reference
@@ -121,6 +122,11 @@ def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
         value = section.get(key)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
             raise checkpoint.CheckpointError(f"{folder}: the metrics lack a positive {part}.{key} (got {value!r})")
+    echo = metrics["model"].get("echo")
+    try:
+        _ = Echo.from_dict(echo) if echo is not None else None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise checkpoint.CheckpointError(f"{mfile} is corrupt: model.echo is {echo!r} ({exc})") from exc
     model = checkpoint.restore(model, ck_m, str(files[PLANT_MODEL]))
     ctrl = checkpoint.restore(ctrl, ck_c, str(files[CONTROLLER]))
     return OfflineResult(model, ctrl, metrics, folder, h, plant.Ts)

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 
 from .. import models
+from ..echo import Echo
 from ..models import FuzzyController, PlantModel
 from ..models.narx import simulate_parallel
 
@@ -39,11 +40,31 @@ def one_step_rows(model: PlantModel, X: np.ndarray, y: np.ndarray, k: np.ndarray
 def model_metrics(model: PlantModel, u: np.ndarray, y: np.ndarray, k_test: np.ndarray, X_test: torch.Tensor,
                   predict=None) -> dict[str, Any]:  # fmt: skip
     """One-step and free-run errors on the test part. NRMSE = RMSE / std(y_test)."""
-    y_test = y[k_test]
-    sd = float(np.std(y_test))
     X = X_test.double().numpy()
     one = one_step_rows(model, X, y, k_test) if predict is None else predict(X)
-    free = free_run_rows(model, u, y, k_test)
+    return error_metrics(one, free_run_rows(model, u, y, k_test), y[k_test])
+
+
+def test_metrics(model: Any, d: Any, predict=None) -> dict[str, Any]:
+    """`model_metrics` on the test part of `d` (`IdentificationData`); on the measured output, the echo
+    added back, where the model describes the undelayed one (`model.echo`)."""
+    test = d.k[d.parts["test"]]
+    m = model_metrics(model, d.u, d.y, test, d.Xs["test"], predict)
+    if d.echo is None:
+        return m
+    return echoed_metrics(m, d.echo, d.measured(), d.t, test) | {"echo": d.echo.as_dict()}
+
+
+def echoed_metrics(mm: dict[str, Any], echo: Echo, y: np.ndarray, t: np.ndarray, k_test: np.ndarray) -> dict[str, Any]:
+    """`model_metrics` of a core fitted to the undelayed output, on the output `y` (at times `t`): its
+    predictions with the echo added, from the measured outputs (one-step) or its own (free run)."""
+    one = echo.outputs(mm["_one_step"], y, t, k_test, free=False)
+    return error_metrics(one, echo.outputs(mm["_free_run"], y, t, k_test, free=True), y[k_test])
+
+
+def error_metrics(one: np.ndarray, free: np.ndarray, y_test: np.ndarray) -> dict[str, Any]:
+    """One-step and free-run errors of predictions against `y_test`. NRMSE = RMSE / std(y_test)."""
+    sd = float(np.std(y_test))
     e1, ef = one - y_test, free - y_test
     return {
         "one_step_rmse": float(np.sqrt(np.mean(e1**2))),

@@ -13,6 +13,7 @@ import torch
 
 from .. import data, excitation, limits, validation
 from ..config import ConfigError, ExcitationCfg, ModelCfg
+from ..echo import Echo, estimate_zeta
 from ..plants import Plant
 from ..records import Record, despike
 from ..signals import Reference
@@ -109,6 +110,18 @@ class IdentificationData:
     Ys: dict[str, torch.Tensor]
     #: the output samples `data.despike` replaced, by record (0-based; measured records only)
     despiked: dict[str, list[int]] = dataclasses.field(default_factory=dict)
+    #: with `model.echo`: the echo, the measured output (`y` is then the undelayed one) and the samples' times
+    echo: Echo | None = None
+    output: np.ndarray | None = None
+    t: np.ndarray | None = None
+
+    def measured(self) -> np.ndarray:
+        """The measured output (`y`, unless it holds the undelayed output of `model.echo`)."""
+        return self.y if self.output is None else self.output
+
+    def times(self, Ts: float) -> np.ndarray:
+        """The time of every sample: `y_k` at `t_{k+1}` of a record from rest, unless given."""
+        return (np.arange(len(self.y)) + 1) * Ts if self.t is None else self.t
 
 
 def levels(s: OfflineSettings, u_needed: np.ndarray | None, sc: scales.Scales) -> tuple[float, float]:
@@ -151,6 +164,38 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     check_test_part(parts)
     Xs, Ys = tensors({p: X[sl] for p, sl in parts.items()}), tensors({p: Y[sl] for p, sl in parts.items()})
     return IdentificationData(u, y, r, u_needed, (lo, hi), report, lags, X, Y, k, parts, Xs, Ys)
+
+
+def undelayed(d: IdentificationData, plant: Plant, s: OfflineSettings) -> IdentificationData:
+    """With `model.echo: plant` and a plant with a delayed output term (`Plant.output_delay`): the data of
+    the undelayed output `w = y - zeta y(t - tau(t))` (`narmax_ctrl.echo`), `zeta` estimated on the training
+    part, the samples whose echo reaches before the record left out (the parts lose them from the front, the
+    test part stays). `d` unchanged otherwise."""
+    schedule = plant.output_delay() if s.model.echo == "plant" else None
+    if schedule is None:
+        if s.model.echo == "plant":
+            log.info("model.echo: %s has no delayed output term; the model describes y", type(plant).__name__)
+        return d
+    t, m = d.times(plant.Ts), d.lags.max_lag
+    try:
+        zeta = estimate_zeta(d.u, d.y, t, schedule, plant.Ts, tuple(s.model.echo_u_lags),
+                             tuple(s.model.echo_y_lags), d.k[d.parts["train"]])  # fmt: skip
+        echo = Echo(zeta, schedule, plant.Ts)
+    except ValueError as exc:
+        raise ConfigError(f"model.{exc}") from exc
+    n0 = echo.span  # the first sample whose echo the record holds
+    dropped = int(np.sum(d.k < n0 + m))
+    if dropped >= d.parts["train"].stop - d.parts["train"].start:
+        raise ConfigError(f"model.echo: the delay reaches {n0} samples back, more than the training part holds: "
+                          "raise excitation.n_samples")  # fmt: skip
+    u, w = d.u[n0:], echo.remove(d.y, t)[n0:]
+    X, Y, k = data.regressors(u, w, d.lags, s.model.S_u, s.model.S_y)
+    parts = {p: slice(max(sl.start - dropped, 0), sl.stop - dropped) for p, sl in d.parts.items()}
+    log.info("model.echo: zeta %.4f estimated; the model describes the undelayed output (delay up to %.3g s)",
+             zeta, schedule.max)  # fmt: skip
+    return dataclasses.replace(d, u=u, y=w, X=X, Y=Y, k=k, parts=parts, echo=echo, output=d.y[n0:], t=t[n0:],
+                               Xs=tensors({p: X[sl] for p, sl in parts.items()}),
+                               Ys=tensors({p: Y[sl] for p, sl in parts.items()}))  # fmt: skip
 
 
 def record_data(records: Sequence[Record], s: OfflineSettings) -> IdentificationData:

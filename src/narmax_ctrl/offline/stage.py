@@ -32,12 +32,13 @@ from torch import nn
 
 from .. import artifacts, build, checkpoint, data, limits, plots, rlo, tb, validation
 from ..config import ConfigError, check_poly
+from ..echo import Echo
 from ..models import FuzzyController, NarxPlant
 from ..plants import Plant
 from ..records import Record
 from ..signals import Reference
 from . import scales, structure
-from .evaluation import LinearARX, inverse_structure, model_metrics, segments
+from .evaluation import LinearARX, inverse_structure, segments, test_metrics
 from .identification import (
     IdentificationData,
     identification_data,
@@ -45,6 +46,7 @@ from .identification import (
     reference_period,
     split_parts,
     tensors,
+    undelayed,
 )
 from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
 from .settings import OfflineSettings, check_model_kind, identification_only
@@ -63,6 +65,12 @@ class OfflineResult:
     cache_dir: Path  # the folder its checkpoints are in
     config_hash: str
     Ts: float  # the period it was identified at
+
+    @property
+    def echo(self) -> Echo | None:
+        """The echo the model carries (`model.echo`), from the model's metrics."""
+        e = self.metrics.get("model", {}).get("echo")
+        return Echo.from_dict(e) if e else None
 
 
 @dataclass(frozen=True)
@@ -190,12 +198,12 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
     else:
         res = fit_network(s, d, model_rlo, prov, out_dir)
     test = d.k[d.parts["test"]]
-    mm = model_metrics(res.model, d.u, d.y, test, d.Xs["test"])
+    mm = test_metrics(res.model, d)
     arx = LinearARX(d.X[d.parts["train"]], d.Y[d.parts["train"]], res.model)
-    am = model_metrics(arx, d.u, d.y, test, d.Xs["test"], predict=arx)
+    am = test_metrics(arx, d, predict=arx)
     log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
              am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res.fit_s)  # fmt: skip
-    report = validation.validation_report(d.u[test], d.y[test], mm["_free_run"], mm["_one_step"])
+    report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"])
     return ModelFit(res.model, res, mm, am, report, selection), d
 
 
@@ -328,7 +336,7 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     rng = np.random.default_rng(s.seed)
 
     # Step 1: excitation and data
-    d = identification_data(plant, reference, s, rng)
+    d = undelayed(identification_data(plant, reference, s, rng), plant, s)
     test = d.k[d.parts["test"]]
 
     # Step 2: plant model
@@ -377,10 +385,10 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     metrics["fit_s"] = time.perf_counter() - t_start
     result = OfflineResult(model, ctrl, metrics, out_dir, prov.config_hash, plant.Ts)
     save(out_dir, result, prov)
-    mm, t_test = fit.metrics, (test + 1) * plant.Ts
+    mm, t = fit.metrics, d.times(plant.Ts)
     figs = {
-        "model_fit": plots.model_fit_figure(t_test, d.y[test], mm["_one_step"], mm["_free_run"]),
-        "controller_fit": plots.inverse_fit_figure((k_ctrl + 1) * plant.Ts, u_test, u_fit, training),
+        "model_fit": plots.model_fit_figure(t[test], d.measured()[test], mm["_one_step"], mm["_free_run"]),
+        "controller_fit": plots.inverse_fit_figure(t[k_ctrl], u_test, u_fit, training),
         "fitness": plots.fitness_figure({"plant model": fit.rlo.history, "controller": res_c.history}),
     }
     write_outputs(out_dir, figs, {"model": fit.rlo, "controller": res_c}, prov, metrics, fit.validation)

@@ -38,7 +38,9 @@ from typing import Any
 import numpy as np
 
 from ..controllers.base import Controller, Observation
+from ..echo import Echo
 from ..models import FuzzyController, PlantModel
+from .echo import EchoFilter
 from .jacobians import FuzzyJacobian, plant_jacobian
 from .settings import Case3Settings
 
@@ -66,6 +68,7 @@ class AdaptivePredictive(Controller):
         u_bounds: tuple[float, float],
         rmse_one_step: float,
         b0_offline: float,
+        echo: Echo | None = None,
     ) -> None:
         super().__init__(Ts)
         settings.check()
@@ -77,6 +80,8 @@ class AdaptivePredictive(Controller):
         self.model0, self.ctrl0 = model, controller
         self.u_lo, self.u_hi = u_bounds
         self.rmse, self.b0_offline = float(rmse_one_step), float(b0_offline)
+        #: the plant's echo the model carries (`model.echo`): the loop then runs on the undelayed output
+        self.echo = echo
         #: the offline controller's structure check (`offline.inverse_structure`), when built from an offline stage
         self.structure_check: dict[str, Any] = {}
         self.reset()
@@ -94,13 +99,14 @@ class AdaptivePredictive(Controller):
         m = offline.metrics
         period = Ts if Ts is not None else offline.Ts
         ctrl = cls(period, offline.model, offline.controller, settings or Case3Settings(), u_bounds,
-                   m["model"]["one_step_rmse"], m["controller_structure"]["b0"])  # fmt: skip
+                   m["model"]["one_step_rmse"], m["controller_structure"]["b0"], offline.echo)  # fmt: skip
         ctrl.structure_check = dict(m["controller_structure"])
         return ctrl
 
     # -- state ---------------------------------------------------------------------------------------
     def reset(self) -> None:
         self.P = plant_jacobian(self.model0)
+        self.echo_filter = EchoFilter(self.echo) if self.echo is not None else None
         self.C = FuzzyJacobian(self.ctrl0)
         P, C = self.P, self.C
         self.Lu = max(C.q, max(P.u_lags))  # applied-input history u_{k-1..k-Lu}
@@ -147,6 +153,8 @@ class AdaptivePredictive(Controller):
     def step(self, obs: Observation) -> float:
         s, P, C = self.s, self.P, self.C
         y1, r_k = obs.y_prev, self._shape(obs.r)
+        if self.echo_filter is not None:  # the undelayed output and the target of it
+            y1, r_k = self.echo_filter.observe(obs.t, y1), self.echo_filter.target(obs.t + self.Ts, r_k)
         # histories and sensitivities: row 1 becomes "k-1"
         self.hist[1:] = self.hist[:-1]
         self.sens[1:] = self.sens[:-1]
@@ -285,6 +293,8 @@ class AdaptivePredictive(Controller):
         self.x_prev, self.d_prev = x, d
         self._sX_prev = sw * u_X
         self._bookkeeping(sw, saturated)
+        if self.echo_filter is not None:
+            yh = self.echo_filter.output(obs.t + self.Ts, yh)
         sig[SIG_U_F], sig[SIG_U_X], sig[SIG_S], sig[SIG_YHAT] = u_F, u_X, sw, yh
         sig[SIG_E_MOD] = e_P if started else 0.0
         sig[SIG_B0] = gx[self.i_u0] * P.S_u  # b0 at the new regressor

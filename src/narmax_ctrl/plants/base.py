@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..echo import DelaySchedule
+
 
 @dataclass(frozen=True)
 class SimResult:
@@ -96,6 +98,11 @@ class Plant(ABC):
     @abstractmethod
     def state(self) -> tuple[float, ...]:
         """Current state `x(t)`."""
+
+    def output_delay(self) -> DelaySchedule | None:
+        """The delay schedule of a delayed self-term `zeta y(t - tau(t))` in the output, where the plant has
+        one and knows it (`model.echo: plant` gives it to the model, `models.echo`); None otherwise."""
+        return None
 
     def steady_input(self, y: np.ndarray | float) -> np.ndarray | float:
         """Constant input that holds output `y` at steady state (optional)."""

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..echo import DelaySchedule
 from .base import Plant, history_points, history_size
 from .delay import DelayedOutput, unrolled_terms
 
@@ -178,6 +179,10 @@ class BuckConverter(Plant):
     def tau(self, t: float) -> float:
         """Output delay `tau(t)` [s]."""
         return self.p.tau0 * (1.0 + math.sin(self.p.tau_omega * t))
+
+    def output_delay(self) -> DelaySchedule | None:
+        """`tau(t)` as a schedule, where the delayed term is on."""
+        return DelaySchedule(self.p.tau0, self.p.tau0, self.p.tau_omega) if self.zeta != 0 else None
 
     # -- model pieces --------------------------------------------------------------
     def system(self, R: float, u: float, V_in: float | None = None) -> tuple[np.ndarray, np.ndarray]:
