@@ -360,9 +360,10 @@ class ModelCfg:
     poly: PolyCfg = field(default_factory=PolyCfg)
     #: the plant's delayed output term `zeta y(t - tau(t))` (eq. (1b)) in the model: `plant` takes the delay
     #: schedule from the plant (`Plant.output_delay`; nothing where it has none), estimates `zeta` and fits the
-    #: model to the undelayed output (`narmax_ctrl.echo`); `off`: a black-box model of `y`. It takes the full
-    #: buck converter's free run from 0.057 to 0.006 (docs/results.md)
-    echo: str = "off"
+    #: model to the undelayed output, on which Case 3 then runs (`narmax_ctrl.echo`); `off`: a black-box model
+    #: of `y`. On the full buck converter it takes the free run from 0.057 to 0.0056 and Case 3's sum|e| from
+    #: 7.1 to 1.6 (median of five seeds, docs/results.md, "The echo in the model")
+    echo: str = "plant"
     #: the lags of the least-squares fit that estimates `zeta` (the output's own echo beside them)
     echo_u_lags: list[int] = field(default_factory=lambda: [0, 1, 2, 3])
     echo_y_lags: list[int] = field(default_factory=lambda: [1, 2])
