@@ -1,9 +1,10 @@
 """Robust online learning on the trained offline stage: each protection against the failure it prevents.
 
 The failures are real ones of the unprotected feedback-error learning (Theorem 4), found on the
-network offline stage of seed 1 (paper scenario): without leakage the learned feed-forward bursts
-within 1.5 s; the leakage or the trust region keeps it bounded. The other checks run on the default
-(polynomial) stage: the 30 s run does not drift, learning beats frozen, the start-up handling helps.
+black-box network offline stage of seed 1 (paper scenario, `model.echo=off`): without leakage the
+learned feed-forward bursts within 1.5 s; the leakage or the trust region keeps it bounded. The other
+checks run on the default stage (the polynomial with the plant's echo): the 30 s run does not drift,
+learning beats frozen, the start-up handling helps.
 """
 
 from pathlib import Path
@@ -36,9 +37,10 @@ def run(tmp_path: Path, cache: Path, *overrides: str) -> tuple[dict, np.ndarray]
 
 
 def test_leakage_and_trust_region_stop_the_burst(tmp_path, cache):
-    """On the network stage (`model.kind=network`), where the burst was found. Without leakage the polynomial
+    """On the black-box network stage (`model.kind=network model.echo=off`), where the burst was found: the
+    learning there teaches the feed-forward the echo the model lacks. Without leakage the black-box polynomial
     stage of seed 1 creeps instead (half-second sums 5.1, 3.5, 5.1, 6.5, 8.1, 9.2: 37.4 over 3 s, 7.5 with it)."""
-    net = ("model.kind=network", "seed=1", "duration=1.5")
+    net = ("model.kind=network", "model.echo=off", "seed=1", "duration=1.5")
     _, bare = run(tmp_path, cache, *net, "case.leak=0")
     assert bare[2] > 20 * bare[0]  # the failure: the unprotected learning bursts (2.8, 34, 178 measured)
     for protection in ("case.leak=1e-3", "case.trust_radius=0.01"):
@@ -60,8 +62,9 @@ def test_learning_beats_the_frozen_controller_and_the_paper_preset(tmp_path, cac
     on, _ = run(tmp_path, cache, "seed=1", "duration=1")
     off, _ = run(tmp_path, cache, "seed=1", "duration=1", "case.adapt=false")
     paper, _ = run(tmp_path, cache, "seed=1", "duration=1", "case=case3_paper")
-    assert on["sum_abs_e"] < 0.2 * off["sum_abs_e"] and on["max_abs_e_after_first_period"] < 0.005
-    assert on["sum_abs_e"] < 0.1 * paper["sum_abs_e"]
+    # measured: 0.893, 9.98 and 5.36 (with the echo in the model the paper's online stage is stable too)
+    assert on["sum_abs_e"] < 0.2 * off["sum_abs_e"] and on["max_abs_e_after_first_period"] < 0.001
+    assert on["sum_abs_e"] < 0.3 * paper["sum_abs_e"]
     assert on["controller"]["theorem4_updates"] > 0 and off["controller"]["theorem4_updates"] == 0
 
 
@@ -84,12 +87,15 @@ def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
 
 
 def test_jump_hold_keeps_the_start_up_out_of_the_feed_forward(tmp_path, cache):
-    """The start onto 12 V: learning then teaches the feed-forward the missing delayed echo, which it must
-    unlearn when the echo arrives 10 ms later. Held for 20 ms, the loop is the frozen one until then."""
+    """The start onto 12 V on a black-box model (`model.echo=off`): learning then teaches the feed-forward the
+    missing delayed echo, which it must unlearn when the echo arrives 10 ms later. Held for 20 ms, the loop is
+    the frozen one until then. (With the echo in the model there is nothing to unlearn: over the echo's
+    window the sums are 0.79 learning, 0.81 held.)"""
     first_50ms, echo = slice(0, 500), slice(100, 200)
-    learning = start_up(tmp_path, cache, "case.soft_start=0", "case.jump_hold=0")
-    frozen = start_up(tmp_path, cache, "case.soft_start=0", "case.adapt=false")
-    held = start_up(tmp_path, cache, "case.soft_start=0")  # the default hold, 20 ms
+    bb = ("model.echo=off", "case.soft_start=0")
+    learning = start_up(tmp_path, cache, *bb, "case.jump_hold=0")
+    frozen = start_up(tmp_path, cache, *bb, "case.adapt=false")
+    held = start_up(tmp_path, cache, *bb)  # the default hold, 20 ms
     assert np.array_equal(held[:200], frozen[:200])  # nothing learned during the hold
     assert learning[echo].sum() > 1.2 * held[echo].sum()  # the failure: 12.8 against 9.7 measured
     assert held[first_50ms].sum() < 0.9 * learning[first_50ms].sum()  # 39.4 against 47.6
