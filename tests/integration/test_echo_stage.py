@@ -61,3 +61,12 @@ def test_run_online_tracks_with_the_echo(trained):
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((run / "metrics.json").read_text())
     assert not m["diverged"] and m["max_abs_e_after_first_period"] < 0.01
+
+
+def test_a_record_too_short_for_the_echo_is_refused_in_one_line(tmp_path):
+    """300 samples: the echo reaches 202 back, none of the training part is left to estimate `zeta` on."""
+    p = cli("train-offline", "excitation.n_samples=300", "data.y_tol_frac=10", "data.u_tol=10",
+            f"hydra.run.dir={tmp_path / 'off'}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)  # fmt: skip
+    out = p.stdout + p.stderr
+    assert p.returncode != 0 and "the delay reaches 202 samples back" in out and "model.echo=off" in out
+    assert "Traceback" not in out
