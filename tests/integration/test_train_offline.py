@@ -68,7 +68,7 @@ def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path):
     trained = offline.load_or_train(cfg, tmp_path / "run")
     again = offline.load_or_train(cfg, tmp_path / "run2")
     assert again.config_hash == trained.config_hash and not (tmp_path / "run2").exists()
-    x = torch.randn(5, 5)
+    x = torch.randn(5, len(trained.model.u_lags) + len(trained.model.y_lags))  # the lags the selection kept
     with torch.no_grad():
         assert torch.allclose(again.model(x), trained.model(x).to(again.model(x).dtype))
     assert isinstance(again.controller, FuzzyController)
