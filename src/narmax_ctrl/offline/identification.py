@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -183,7 +182,7 @@ def undelayed(d: IdentificationData, plant: Plant, s: OfflineSettings) -> Identi
                              tuple(s.model.echo_y_lags), d.k[d.parts["train"]])  # fmt: skip
         echo = Echo(zeta, schedule, plant.Ts)
     except ValueError as exc:
-        raise ConfigError(f"model.{exc}: the delay reaches {math.floor(schedule.max / plant.Ts) + 2} samples back; "
+        raise ConfigError(f"model.{exc}: the delay reaches {Echo(0.0, schedule, plant.Ts).span} samples back; "
                           "raise excitation.n_samples, or set model.echo=off") from exc  # fmt: skip
     n0 = echo.span  # the first sample whose echo the record holds
     dropped = int(np.sum(d.k < n0 + m))
