@@ -322,6 +322,8 @@ class RLOCfg:
 class PolyCfg:
     """The polynomial NARMAX model's search space and estimation (`offline.structure`)."""
 
+    #: 3: the nominal plant's free run 0.00017 -> 0.00003 and the full plant's 0.0056 -> 0.0053, but the measured
+    #: record's cross-validation 0.240 -> 0.320 and Case 3 level (docs/results.md, "Degree 3")
     degree: int = 2
     max_u_lag: int = 3
     max_y_lag: int = 8
