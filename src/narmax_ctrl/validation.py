@@ -30,17 +30,20 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from scipy.linalg import toeplitz
 
 __all__ = [
     "BAND_Z",
     "CHANCE_LEVEL",
     "DEFAULT_MAX_LAG",
     "MIN_FRACTION_INSIDE",
+    "NULL_DRAWS",
     "P_OUTSIDE",
     "SPIKE_LEVEL",
     "TESTS",
     "blocked_folds",
     "chance_limit",
+    "correlated_limits",
     "correlation_figure",
     "correlation_tests",
     "fit_percent",
@@ -58,10 +61,18 @@ DEFAULT_MAX_LAG = 20
 #: Probability that one value of white residuals falls outside the band.
 P_OUTSIDE = 0.05
 #: `chance_limit`: the most values outside the band that white residuals reach with this probability.
-CHANCE_LEVEL = 0.95
+#: With SPIKE_LEVEL, each test fails white residuals at most 1 % of the time (0.5 % per criterion), so
+#: that the five together do at most 5 %: the verdict `passed` is one test at the 5 % level (Bonferroni
+#: over the five). At 0.95 / 0.01 a valid model failed one test or more 19 % of the time on the
+#: project's identification input and 11 % on a white one.
+CHANCE_LEVEL = 0.995
 #: False-alarm probability, per test, of the spike band: the band that none of a test's m values of white
 #: residuals crosses with probability 1 - SPIKE_LEVEL (two-sided, Bonferroni over the m values).
-SPIKE_LEVEL = 0.01
+SPIKE_LEVEL = 0.005
+#: Draws of the Gaussian null that sets the limits of the tests with the input (`correlated_limits`); its
+#: generator is seeded (`NULL_SEED`), so a verdict is reproducible.
+NULL_DRAWS = 4000
+NULL_SEED = 0
 #: The fraction rule reported as `passed_fraction_rule`: at least this fraction of the values inside the band.
 MIN_FRACTION_INSIDE = 0.95
 #: The tests, in report and figure order, with a label for the figure.
@@ -144,6 +155,29 @@ def spike_band(m: int, n: int, level: float = SPIKE_LEVEL) -> float:
     return NormalDist().inv_cdf(1.0 - level / (2.0 * m)) / math.sqrt(n)
 
 
+def correlated_limits(
+    x: np.ndarray, lags: np.ndarray, n: int, draws: int = NULL_DRAWS, seed: int = NULL_SEED
+) -> tuple[int, float]:
+    """`(count limit, spike limit)` of a test that correlates white residuals with the centred signal `x`.
+
+    Under the null (residuals white and independent of `x`) the normalised correlations at the
+    contiguous `lags` are, for large `n`, Gaussian with covariance `rho_x(tau_i - tau_j) / n` (Bartlett's
+    formula with one white series), `rho_x` being the autocorrelation of `x`. The limits are the
+    `CHANCE_LEVEL` quantile of how many values fall outside the band and the `1 - SPIKE_LEVEL` quantile
+    of the largest |value|, over `draws` seeded draws of that Gaussian. For a white `x` (`rho_x` the
+    identity) they tend to `chance_limit` and `spike_band`; for a slow input, whose correlations at
+    neighbouring lags move together, more values may be outside at once (a valid model of a record with
+    held input levels would otherwise fail about one test in ten).
+    """
+    m = int(lags.max() - lags.min()) + 1
+    cov = toeplitz(_xcorr(x, x, np.arange(m))) / n  # a biased autocorrelation: positive semi-definite
+    w, q = np.linalg.eigh(cov)
+    z = np.random.default_rng(seed).standard_normal((draws, m)) @ (q * np.sqrt(np.clip(w, 0.0, None))).T
+    a = np.abs(z[:, lags - lags.min()])
+    count = int(np.quantile((a > BAND_Z / math.sqrt(n)).sum(1), CHANCE_LEVEL, method="higher"))
+    return count, float(np.quantile(a.max(1), 1.0 - SPIKE_LEVEL))
+
+
 def correlation_tests(
     u: np.ndarray,
     e: np.ndarray,
@@ -166,16 +200,27 @@ def correlation_tests(
         - `inside`: every value inside the band (`phi_ee` at lag 0 excepted, as in all that follows);
         - `fraction_inside`, `n_outside`: how many of the m values are inside / outside the band;
         - `max_abs`: the largest |value|;
-        - `passed`: `n_outside <= chance_limit(m)` and `max_abs <= spike_band(m, N)`;
+        - `count_limit`, `spike_limit`: how many values white residuals may have outside the band, and
+          how large the largest may be, by chance: `chance_limit(m)` and `spike_band(m, N)` for the
+          tests on the residuals alone (`phi_ee`, `phi_e_eu`: their second signal is white too under the
+          null), `correlated_limits` for the tests with the input (`phi_ue`, `phi_u2e`, `phi_u2e2`);
+        - `passed`: `n_outside <= count_limit` and `max_abs <= spike_limit`;
         - `passed_fraction_rule`: `fraction_inside >= min_fraction_inside`.
 
     Why `passed` is not the fraction rule: with a 95 % band, one value in twenty of white residuals lies
-    outside on average, so "at least 95 % inside" fails a valid model about one test in three (all five
-    tests pass together for about one seed in eight, N = 5000, 300 seeds); and it passes a model that
-    misses one term, whose residuals show a single large value (one value in 41 outside is 97.6 %
-    inside). `passed` therefore allows as many values outside as chance makes likely (binomial, at
-    `CHANCE_LEVEL`) and no value beyond the spike band (`SPIKE_LEVEL`). White residuals then pass each
-    test about 97 % of the time and all five about 88 % of the time (same seeds).
+    outside on average, so "at least 95 % inside" fails a valid model about one test in three; and it
+    passes a model that misses one term, whose residuals show a single large value (one value in 41
+    outside is 97.6 % inside). `passed` therefore allows as many values outside as chance makes likely
+    (at `CHANCE_LEVEL`) and no value beyond what chance reaches (at `SPIKE_LEVEL`).
+
+    Why the input tests have limits of their own: a value outside the band is a 5 % event at each lag,
+    but for a slow input the values at neighbouring lags are nearly the same number, so white
+    residuals put many of them outside at once. Binomial limits, which take the values as
+    independent, then fail valid models: on the test parts of the project's identification records
+    (held input levels), white residuals passed each input test 84-94 % of the time and all five
+    69-74 % (89 % on a white input). With these limits and levels: all five 97-98 % there and 97 % on
+    a white input (300 draws each). On a short record with a slow input, the input tests have little
+    power: their limits approach a single value at the spike limit.
     """
     u = np.asarray(u, dtype=np.float64).ravel()
     e = np.asarray(e, dtype=np.float64).ravel()
@@ -204,10 +249,15 @@ def correlation_tests(
         "phi_u2e": (both, _xcorr(ec, u2, both)),
         "phi_u2e2": (both, _xcorr(e2, u2, both)),
     }
+    input_signal = {"phi_ue": uc, "phi_u2e": u2, "phi_u2e2": u2}
     tests: dict[str, dict[str, Any]] = {}
     for key, (lags, values) in raw.items():
         judged = np.abs(values[lags != 0] if key == "phi_ee" else values)
         m = int(judged.size)
+        if key in input_signal:
+            count_limit, spike_limit = correlated_limits(input_signal[key], lags, n)
+        else:
+            count_limit, spike_limit = chance_limit(m), spike_band(m, n)
         n_outside = int(np.sum(judged > band))
         fraction = 1.0 - n_outside / m
         max_abs = float(judged.max())
@@ -219,7 +269,9 @@ def correlation_tests(
             "fraction_inside": fraction,
             "n_outside": n_outside,
             "max_abs": max_abs,
-            "passed": n_outside <= chance_limit(m) and max_abs <= spike_band(m, n),
+            "count_limit": count_limit,
+            "spike_limit": spike_limit,
+            "passed": n_outside <= count_limit and max_abs <= spike_limit,
             "passed_fraction_rule": fraction >= min_fraction_inside,
         }
     passed = all(t["passed"] for t in tests.values())
@@ -304,7 +356,8 @@ def report_to_json(report: dict[str, Any]) -> dict[str, Any]:
 
 
 def correlation_figure(report: dict[str, Any]) -> Figure:
-    """One panel per correlation test: the values as stems, the 95 % band as dashed lines, pass/fail in the title.
+    """One panel per correlation test: the values as stems, the 95 % band as dashed lines, the spike limit as
+    dotted ones, pass/fail in the title.
 
     `report` is a `validation_report` result or a `correlation_tests` result. The figure is built
     without pyplot (no backend needed); save it with `fig.savefig(path)`.
@@ -318,6 +371,9 @@ def correlation_figure(report: dict[str, Any]) -> Figure:
         ax.stem(lags, values, basefmt=" ")
         ax.axhline(band, linestyle="--", color="tab:red", linewidth=1)
         ax.axhline(-band, linestyle="--", color="tab:red", linewidth=1)
+        if "spike_limit" in result:  # the largest |value| chance reaches (`correlation_tests`)
+            for sign in (1.0, -1.0):
+                ax.axhline(sign * float(result["spike_limit"]), linestyle=":", color="tab:gray", linewidth=1)
         ax.axhline(0.0, color="black", linewidth=0.5)
         verdict = "passed" if result["passed"] else "failed"
         ax.set_title(f"{TESTS.get(key, key)}: {verdict} ({100 * result['fraction_inside']:.0f} % inside)")

@@ -13,6 +13,7 @@ from narmax_ctrl.validation import (
     TESTS,
     blocked_folds,
     chance_limit,
+    correlated_limits,
     correlation_figure,
     correlation_tests,
     fit_percent,
@@ -126,7 +127,7 @@ def test_white_residuals_are_95_percent_inside_on_average() -> None:
             fractions[key].append(t["fraction_inside"])
     for key, f in fractions.items():
         assert 0.92 <= np.mean(f) <= 0.98, key
-    assert all_passed >= 15  # about 88 % of white records pass all five tests
+    assert all_passed >= 17  # about 96 % of white records pass all five tests (the verdict's level is 5 %)
 
 
 def test_passed_and_the_fraction_rule() -> None:
@@ -136,16 +137,57 @@ def test_passed_and_the_fraction_rule() -> None:
         m = 20 if key == "phi_ee" else t["values"].size
         assert t["passed_fraction_rule"] == (t["fraction_inside"] >= 0.95)
         assert t["n_outside"] == round((1 - t["fraction_inside"]) * m)
-        assert t["passed"] == (t["n_outside"] <= chance_limit(m) and t["max_abs"] <= spike_band(m, N))
+        if key in ("phi_ee", "phi_e_eu"):  # white under the null: the binomial limits
+            assert (t["count_limit"], t["spike_limit"]) == (chance_limit(m), spike_band(m, N))
+        assert t["passed"] == (t["n_outside"] <= t["count_limit"] and t["max_abs"] <= t["spike_limit"])
     assert correlation_tests(u, e, min_fraction_inside=0.0)["tests"]["phi_ee"]["passed_fraction_rule"]
 
 
 def test_chance_limit_and_spike_band() -> None:
-    assert chance_limit(20) == 3  # P(X <= 2) = 0.925, P(X <= 3) = 0.984 for Binomial(20, 0.05)
-    assert chance_limit(41) == 5
-    assert chance_limit(1) == 0
+    # Binomial(20, 0.05): P(X <= 2) = 0.925, P(X <= 3) = 0.984, P(X <= 4) = 0.9974
+    assert chance_limit(20, level=0.95) == 3 and chance_limit(20) == 4  # the default level is 0.995
+    assert chance_limit(41, level=0.95) == 5 and chance_limit(41) == 6  # P(X <= 5) = 0.984, P(X <= 6) = 0.9961
+    assert chance_limit(1, level=0.95) == 0 and chance_limit(1) == 1
     assert spike_band(1, 100, level=0.05) == pytest.approx(1.959964 / 10, rel=1e-6)
     assert spike_band(41, N) > 1.96 / np.sqrt(N)
+
+
+def _held_levels(seed: int, n: int = N, hold: int = 50) -> np.ndarray:
+    """A slow input: uniform levels held for `hold` samples (as the identification input's slow blocks)."""
+    return np.repeat(np.random.default_rng(seed).uniform(-1.0, 1.0, n // hold + 1), hold)[:n]
+
+
+def test_correlated_limits_of_a_white_signal_are_the_binomial_ones() -> None:
+    x = np.random.default_rng(11).normal(size=N)
+    count, spike = correlated_limits(x - x.mean(), np.arange(-20, 21), N)
+    assert abs(count - chance_limit(41)) <= 1
+    assert spike == pytest.approx(spike_band(41, N), rel=0.03)
+
+
+def test_input_tests_keep_their_false_alarm_rate_on_a_slow_input() -> None:
+    """With held input levels the values at neighbouring lags move together. White residuals must still
+    pass each input test about 99 % of the time; limits that take the values as independent fail them
+    far more often."""
+    keys = ("phi_ue", "phi_u2e", "phi_u2e2")
+    failed, failed_independent = dict.fromkeys(keys, 0), dict.fromkeys(keys, 0)
+    for seed in range(100):
+        c = correlation_tests(_held_levels(seed), np.random.default_rng(1000 + seed).normal(size=N))
+        for key in keys:
+            t = c["tests"][key]
+            m = t["values"].size
+            failed[key] += not t["passed"]
+            failed_independent[key] += not (t["n_outside"] <= chance_limit(m) and t["max_abs"] <= spike_band(m, N))
+            assert t["count_limit"] > chance_limit(m), key  # more values may be outside at once
+    assert max(failed.values()) <= 5, failed  # expected: 1 in 100 per test
+    assert sum(failed_independent.values()) >= 3 * max(sum(failed.values()), 3), failed_independent
+
+
+def test_a_small_input_term_still_fails_phi_ue_on_a_slow_input() -> None:
+    u = _held_levels(3)
+    e = np.random.default_rng(4).normal(size=N)
+    e[1:] += 0.15 * u[:-1]  # correlation about 0.15 * 0.58 / 1.01 = 0.086 at every lag of the slow input
+    ue = correlation_tests(u, e)["tests"]["phi_ue"]
+    assert not ue["passed"] and _at(ue, 1) == pytest.approx(0.086, abs=TOL)
 
 
 def test_ar1_residuals_fail_phi_ee() -> None:
