@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from narmax_ctrl import Controller, Observation, Plant, Reference
+from narmax_ctrl.plants import measurement_rng
 
 
 class DCMotor(Plant):
@@ -33,7 +34,7 @@ class DCMotor(Plant):
             raise ValueError("J, Kt, Ke, R, V must be > 0; b, c, noise_std >= 0; n_sub >= 1")
         self.J, self.Kt, self.Ke, self.R, self.V, self.b, self.c = J, Kt, Ke, R, V, b, c
         self.n_sub, self.noise_std = n_sub, noise_std
-        self.rng = np.random.default_rng(seed)
+        self.rng = measurement_rng(seed)  # not default_rng(seed): the excitation draws from that one
         self.reset()
 
     def _dw(self, w: float, u: float) -> float:

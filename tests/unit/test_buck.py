@@ -157,6 +157,18 @@ def test_measurement_noise_is_seeded_and_additive():
     assert abs(np.mean(a - clean)) < 0.005
 
 
+def test_measurement_noise_is_not_the_stream_the_excitation_draws_from():
+    """The offline stage draws its excitation from `default_rng(seed)`: the noise of the same seed must
+    not be that stream (it was: `noise_k` equalled its `(k+1)`-th normal), whatever the offset."""
+    n, seed = 4000, 2
+    u = rich_input(n, 1e-4)
+    noise = BuckConverter(noise_std=1.0, seed=seed).simulate(u).y - BuckConverter().simulate(u).y
+    stream = np.random.default_rng(seed).standard_normal(n + 8)
+    for shift in range(8):
+        r = np.corrcoef(noise, stream[shift : shift + n])[0, 1]
+        assert abs(r) < 4 / np.sqrt(n), shift
+
+
 def test_uncertainty_changes_the_load():
     plant = BuckConverter()
     assert plant.load(0.75) == pytest.approx(6.0 + 0.52)  # sin(2 pi 0.75 / 3) = 1

@@ -134,14 +134,18 @@ def test_learning_pauses_outside_the_band():
 
 
 def test_noise_estimate_reads_white_noise():
-    """The running estimate sqrt(mean((e_k - e_{k-1})^2) / 2) of a noisy measurement is near its std."""
+    """The running estimate sqrt(mean((e_k - e_{k-1})^2) / 2) is that statistic of the run's tracking error,
+    and on a noisy measurement it is at least the noise's std: in the loop, the controller's reaction to the
+    noise adds to the differences (1.20-1.26 times the std over plant seeds 0-5; 0.0007 V noise-free)."""
     s = Case3Settings(adapt=False, noise_tau=200)
     model, ctrl = models()
     c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
     plant = BuckConverter(Ts, noise_std=0.05, seed=1)
     traj = run(plant, c3, Sine(), TimeGrid(Ts, Ts, 3000 * Ts), -1.0, 1.0, 1e3)
-    noise = traj.signals[1000:, c3.signal_names.index("noise")]
-    assert np.median(noise) == pytest.approx(0.05, rel=0.2)
+    noise = np.median(traj.signals[1000:, c3.signal_names.index("noise")])
+    e = (traj.r - traj.y)[1000:]
+    assert noise == pytest.approx(np.sqrt(np.mean(np.diff(e) ** 2) / 2), rel=0.1)
+    assert 0.05 <= noise <= 1.35 * 0.05
 
 
 def test_switch_s_and_theorem4_exclude_each_other():

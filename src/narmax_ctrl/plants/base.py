@@ -26,6 +26,21 @@ class SimResult:
     x: np.ndarray  # (N, n_states)
 
 
+#: the tag of a plant's measurement-noise stream (`measurement_rng`)
+MEASUREMENT_STREAM = 0x6E6F697365  # "noise"
+
+
+def measurement_rng(seed: int | None) -> np.random.Generator:
+    """The generator of a plant's measurement noise for the run seed `seed` (None: unseeded).
+
+    The offline stage draws its excitation from `default_rng(seed)`; noise drawn from that same stream
+    would be a function of the bits that chose the input's levels, so the record's noise would not be
+    independent of its input (it failed the input-residual correlation tests on two seeds of five). The
+    noise gets a stream of its own, `SeedSequence([seed, MEASUREMENT_STREAM])`.
+    """
+    return np.random.default_rng(None if seed is None else [int(seed), MEASUREMENT_STREAM])
+
+
 #: a plant's internal history may have at most this many points per period (finer only costs time)
 MAX_HISTORY_PER_PERIOD = 10_000
 

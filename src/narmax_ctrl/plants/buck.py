@@ -36,7 +36,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..echo import DelaySchedule
-from .base import Plant, history_points, history_size
+from .base import Plant, history_points, history_size, measurement_rng
 from .delay import DelayedOutput, unrolled_terms
 
 INTEGRATORS = ("zoh", "solve_ivp")
@@ -239,7 +239,7 @@ class BuckConverter(Plant):
         c1, c2 = self.output_map(self.load(0.0))
         self._w = float(c1 * self._x1 + c2 * self._x2)
         self._hist.reset(self._w)
-        self._rng = np.random.default_rng(self.seed)
+        self._rng = measurement_rng(self.seed)
         return self._measure(self._w)
 
     def step(self, u: float) -> float:

@@ -20,7 +20,7 @@ from collections import deque
 
 import numpy as np
 
-from .base import Plant, history_points, history_size
+from .base import Plant, history_points, history_size, measurement_rng
 
 
 class HeatedTank(Plant):
@@ -79,7 +79,7 @@ class HeatedTank(Plant):
         self._k, self._T = 0, self.T_a
         size = self._size
         self._hist: deque[float] = deque([self.T_a] * size, maxlen=size)  # T every h, newest last
-        self._rng = np.random.default_rng(self.seed)
+        self._rng = measurement_rng(self.seed)
         return self._measure(self.T_a)
 
     def step(self, u: float) -> float:
