@@ -15,7 +15,10 @@ Free-run NRMSE on the test part of the project's identification records, median 
 
 - `residuals`: the correlation tests on the nominal plant's test part when the record has measurement
   noise (`--noise` V), with the moving-average noise terms of `--noise-lags` and any other
-  `--residual-overrides` (the number of values outside the band and the largest, per test).
+  `--residual-overrides` (the number of values outside the band and the largest, per test). With
+  `--output-error` (a prototype, not a package option) the chosen coefficients are then refined by the
+  training part's free-run error, as `sim_error` does, and the tests run on the free-run residuals, which
+  are the prediction errors of an output-error model; also on the record's own noise, for reference.
 
 Longer records need no code: `excitation.n_samples` (see docs/results.md).
 """
@@ -162,13 +165,22 @@ def with_echo_windows(model: PolyNarx, d: offline.IdentificationData, windows: i
     return float(np.sqrt(sq / count) / np.std(d.y[k_test]))
 
 
-def residual_tests(model: PolyNarx, d: offline.IdentificationData) -> str:
-    """The correlation tests on the one-step residuals of the test part: `name outside/max|value|`."""
-    k = d.k[d.parts["test"]]
-    m = offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])
-    c = validation.correlation_tests(d.u[k], d.y[k] - m["_one_step"])
+def verdict(u: np.ndarray, e: np.ndarray) -> str:
+    """The correlation tests of residuals `e`: `passed|failed (band): name outside/max|value| ...`."""
+    c = validation.correlation_tests(u, e)
     tests = " ".join(f"{name} {t['n_outside']}/{t['max_abs']:.3f}" for name, t in c["tests"].items())
     return f"{'passed' if c['passed'] else 'failed'} (band {c['band']:.3f}): {tests}"
+
+
+def residual_tests(model: PolyNarx, d: offline.IdentificationData, output_error: bool = False) -> str:
+    """The correlation tests on the one-step residuals of the test part; with `output_error`, on the free-run
+    residuals of the coefficients refined by simulation error (`refined_by_simulation_error`)."""
+    k = d.k[d.parts["test"]]
+    if not output_error:
+        m = offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])
+        return verdict(d.u[k], d.y[k] - m["_one_step"])
+    refined_by_simulation_error(model, d)
+    return verdict(d.u[k], d.y[k] - offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])["_free_run"])
 
 
 def main() -> None:
@@ -179,28 +191,36 @@ def main() -> None:
     ap.add_argument("--noise", type=float, default=0.01, help="measurement noise of the residual tests' record [V]")
     ap.add_argument("--noise-lags", default="1,2,3,4", help="the noise terms' lags there (empty: none)")
     ap.add_argument("--residual-overrides", nargs="*", default=[], help="more overrides there (model.poly.*)")
+    ap.add_argument("--output-error", action="store_true", help="there: refine by simulation error, test the free run")
+    ap.add_argument("--residuals-only", action="store_true", help="only the residual tests")
     ap.add_argument("--json", help="write the per-seed figures here")
     a = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(1)
     rows: dict[str, list[float]] = {}
     for seed in range(a.seeds):
-        for name, overrides in PLANTS.items():
+        for name, overrides in ({} if a.residuals_only else PLANTS).items():
             model, d = identified(seed, overrides)
             rows.setdefault(name, []).append(test_nrmse(model, d))
             if name == "full":
                 rows.setdefault("echo_windows", []).append(with_echo_windows(model, d, a.windows, a.width))
                 rows.setdefault("sim_error", []).append(refined_by_simulation_error(model, d))
                 rows.setdefault("known_echo", []).append(with_known_echo(seed))
-        print(f"seed {seed}: " + ", ".join(f"{k} {v[-1]:.4g}" for k, v in rows.items()), flush=True)
+        if rows:
+            print(f"seed {seed}: " + ", ".join(f"{k} {v[-1]:.4g}" for k, v in rows.items()), flush=True)
         noisy = [
             *NOMINAL,
             f"plant.noise_std={a.noise}",
             f"model.poly.noise_lags=[{a.noise_lags}]",
             *a.residual_overrides,
         ]
-        tests = residual_tests(*identified(seed, noisy))
+        model, d = identified(seed, noisy)
+        tests = residual_tests(model, d, a.output_error)
         print(f"seed {seed}: residual tests, nominal plant, noise {a.noise} V: {tests}", flush=True)
+        if a.output_error:  # the record's own noise: the same record without it, the same input
+            clean = records(seed, NOMINAL)[2]
+            k = d.k[d.parts["test"]]
+            print(f"seed {seed}: the record's noise itself: {verdict(d.u[k], d.y[k] - clean.y[k])}", flush=True)
     print("\n| case | per seed | median |\n|---|---|---|")
     for name, v in rows.items():
         print(f"| {name} | {' / '.join(f'{x:.4g}' for x in v)} | {statistics.median(v):.4g} |")
