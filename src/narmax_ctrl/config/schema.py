@@ -333,9 +333,9 @@ class PolyCfg:
     #: lags j of the moving-average noise terms c_j e_{k-j}, estimated by extended least squares
     #: (empty: no noise model). 1-4: the measured buck record's held-out free run 0.40 -> 0.27
     noise_lags: list[int] = field(default_factory=lambda: [1, 2, 3, 4])
-    #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0] with
-    #: noise_passes 2: 2 of 5 noisy nominal records pass every residual test; the measured one (single split,
-    #: not despiked) 0.253 -> 0.295
+    #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0, 1] with
+    #: degree 3 and noise_passes 2: 2 of 5 noisy nominal records pass every residual test (1 of 5 without;
+    #: docs/results.md, "Residual tests"); the measured one (single split, not despiked) 0.253 -> 0.295 with [0]
     noise_u_lags: list[int] = field(default_factory=list)
     #: forward selections repeated with the noise part projected out (offline.structure; 0: one selection).
     #: On the measured record's blocked cross-validation (20 folds, data.despike 0.5) 1 and 2 passes are worse
