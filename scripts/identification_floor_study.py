@@ -15,10 +15,10 @@ Free-run NRMSE on the test part of the project's identification records, median 
 
 - `residuals`: the correlation tests on the nominal plant's test part when the record has measurement
   noise (`--noise` V), with the moving-average noise terms of `--noise-lags` and any other
-  `--residual-overrides` (the number of values outside the band and the largest, per test). With
-  `--output-error` (a prototype, not a package option) the chosen coefficients are then refined by the
-  training part's free-run error, as `sim_error` does, and the tests run on the free-run residuals, which
-  are the prediction errors of an output-error model; also on the record's own noise, for reference.
+  `--residual-overrides` (the number of values outside the band and the largest, per test).
+  `--output-error` sets `model.poly.output_error=true` (the chosen coefficients refined by the training
+  part's free-run error); the tests then take the free-run residuals, the prediction errors of an
+  output-error model, and also run on the record's own noise, for reference.
 
 Longer records need no code: `excitation.n_samples` (see docs/results.md).
 """
@@ -35,12 +35,11 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
-from scipy.optimize import least_squares
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
-from narmax_ctrl import data, offline, validation
+from narmax_ctrl import data, models, offline, validation
 from narmax_ctrl.models.polynomial import PolyNarx, features, free_run_poly
-from narmax_ctrl.offline import OfflineSettings
+from narmax_ctrl.offline import OfflineSettings, structure
 from narmax_ctrl.offline.cache import objects
 from narmax_ctrl.offline.evaluation import segments
 from narmax_ctrl.offline.stage import fit_polynomial
@@ -48,6 +47,7 @@ from narmax_ctrl.plants import BuckConverter
 
 PLANTS = {"full": [], "delay_only": ["plant.uncertainty=false"], "drift_only": ["plant.delay=false"]}
 NOMINAL = ["plant.uncertainty=false", "plant.delay=false"]
+SIM_ERROR_EVALUATIONS = 30  # the most free runs of the `sim_error` refinement
 
 
 def records(seed: int, plant_overrides: list[str]) -> tuple[BuckConverter, OfflineSettings, offline.IdentificationData]:
@@ -115,31 +115,13 @@ def test_nrmse(model: PolyNarx, d: offline.IdentificationData) -> float:
     return offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])["free_run_nrmse"]
 
 
-def free_run_errors(model: PolyNarx, theta: np.ndarray, d: offline.IdentificationData, part: str) -> np.ndarray:
-    """Free-run errors of `model` with coefficients `theta` (rows: several at once) over one part."""
-    m, out = model.max_lag, []
-    for a, b in segments(d.k[d.parts[part]], m):
-        with np.errstate(all="ignore"):
-            yh = free_run_poly(theta, model.index, d.u[a:b], d.y[a : a + m], model.u_lags, model.y_lags, model.S_u,
-                               model.S_y)  # fmt: skip
-        out.append(yh - d.y[a + m : b])
-    return np.nan_to_num(np.concatenate(out, -1), nan=1e3)
-
-
 def refined_by_simulation_error(model: PolyNarx, d: offline.IdentificationData) -> float:
-    """Test NRMSE after fitting the coefficients to the training part's free run (Jacobian by differences,
-    every perturbed model simulated at once)."""
-    theta = model.theta.detach().numpy().copy()
-
-    def jac(th: np.ndarray) -> np.ndarray:
-        h = 1e-7 * np.maximum(np.abs(th), 1e-3)
-        R = free_run_errors(model, np.vstack([th, th + np.diag(h)]), d, "train")
-        return ((R[1:] - R[0]) / h[:, None]).T
-
-    fit = least_squares(lambda th: free_run_errors(model, th[None], d, "train")[0], theta, jac=jac,
-                        x_scale="jac", max_nfev=30)  # fmt: skip
+    """Test NRMSE after fitting the coefficients to the training part's free run (`structure.output_error`)."""
+    lags = data.Lags(model.u_lags, model.y_lags)
+    theta = structure.output_error(model.theta.detach().numpy(), model.index, d.u, d.y, d.k[d.parts["train"]], lags,
+                                   model.S_u, model.S_y, SIM_ERROR_EVALUATIONS)  # fmt: skip
     with torch.no_grad():
-        model.theta.copy_(torch.as_tensor(fit.x))
+        model.theta.copy_(torch.as_tensor(theta))
     return test_nrmse(model, d)
 
 
@@ -172,15 +154,12 @@ def verdict(u: np.ndarray, e: np.ndarray) -> str:
     return f"{'passed' if c['passed'] else 'failed'} (band {c['band']:.3f}): {tests}"
 
 
-def residual_tests(model: PolyNarx, d: offline.IdentificationData, output_error: bool = False) -> str:
-    """The correlation tests on the one-step residuals of the test part; with `output_error`, on the free-run
-    residuals of the coefficients refined by simulation error (`refined_by_simulation_error`)."""
+def residual_tests(model: PolyNarx, d: offline.IdentificationData) -> str:
+    """The correlation tests on the test part's residuals: one step, or the free run's for an output-error
+    model (`model.poly.output_error`)."""
     k = d.k[d.parts["test"]]
-    if not output_error:
-        m = offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])
-        return verdict(d.u[k], d.y[k] - m["_one_step"])
-    refined_by_simulation_error(model, d)
-    return verdict(d.u[k], d.y[k] - offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])["_free_run"])
+    m = offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])
+    return verdict(d.u[k], d.y[k] - m["_free_run" if models.residuals(model) == "free_run" else "_one_step"])
 
 
 def main() -> None:
@@ -191,7 +170,7 @@ def main() -> None:
     ap.add_argument("--noise", type=float, default=0.01, help="measurement noise of the residual tests' record [V]")
     ap.add_argument("--noise-lags", default="1,2,3,4", help="the noise terms' lags there (empty: none)")
     ap.add_argument("--residual-overrides", nargs="*", default=[], help="more overrides there (model.poly.*)")
-    ap.add_argument("--output-error", action="store_true", help="there: refine by simulation error, test the free run")
+    ap.add_argument("--output-error", action="store_true", help="there: model.poly.output_error=true")
     ap.add_argument("--residuals-only", action="store_true", help="only the residual tests")
     ap.add_argument("--json", help="write the per-seed figures here")
     a = ap.parse_args()
@@ -214,8 +193,8 @@ def main() -> None:
             f"model.poly.noise_lags=[{a.noise_lags}]",
             *a.residual_overrides,
         ]
-        model, d = identified(seed, noisy)
-        tests = residual_tests(model, d, a.output_error)
+        model, d = identified(seed, noisy + (["model.poly.output_error=true"] if a.output_error else []))
+        tests = residual_tests(model, d)
         print(f"seed {seed}: residual tests, nominal plant, noise {a.noise} V: {tests}", flush=True)
         if a.output_error:  # the record's own noise: the same record without it, the same input
             clean = records(seed, NOMINAL)[2]

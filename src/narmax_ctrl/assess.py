@@ -81,7 +81,7 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
         u.append(rec.u[k])
         y.append(rec.y[k])
     u_all, y_all, one_all, free_all = (np.concatenate(v) for v in (u, y, one, free))
-    report = validation.validation_report(u_all, y_all, free_all, one_all, cfg.max_lag)
+    report = validation.validation_report(u_all, y_all, free_all, one_all, cfg.max_lag, models.residuals(model))
     report["records"] = [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts} for r in records]
     report["offline_dir"] = str(Path(cfg.offline_dir).expanduser().resolve())
     (out_dir / "figures").mkdir(parents=True, exist_ok=True)

@@ -303,6 +303,7 @@ def validation_report(
     yhat_free: np.ndarray,
     yhat_one_step: np.ndarray,
     max_lag: int = DEFAULT_MAX_LAG,
+    residuals: str = "one_step",
 ) -> dict[str, Any]:
     """Validation statistics of a model on one record.
 
@@ -311,6 +312,8 @@ def validation_report(
         yhat_free: the free-run (simulation) prediction: the model fed its own past outputs.
         yhat_one_step: the one-step-ahead prediction: the model fed the measured past outputs.
         max_lag: the largest lag of the correlation tests.
+        residuals: which errors the correlation tests take: `one_step` (`y - yhat_one_step`) or `free_run`
+            (`y - yhat_free`), the prediction errors of an output-error model.
 
     All four arrays are aligned sample by sample and have the same length; the caller drops the
     samples that only serve as initial conditions (the first `max_lag` of the model) beforehand.
@@ -318,11 +321,14 @@ def validation_report(
 
     Returns:
         `free_run_nrmse`, `one_step_nrmse`, `fit_percent` (of the free run), `one_step_fit_percent`,
-        `n_samples`, and `correlation`: `correlation_tests` on the one-step residuals `y - yhat_one_step`.
-        The one-step residuals are the standard choice for the tests: they estimate the model's noise
-        sequence, which a valid model leaves white and unrelated to the input; free-run errors are
-        coloured by the model's own dynamics even when the model is right.
+        `n_samples`, `residuals`, and `correlation`: `correlation_tests` on those residuals. The one-step
+        residuals are the standard choice for an equation-error (NARX / NARMAX) model: they estimate its
+        noise sequence, which a valid model leaves white and unrelated to the input, while its free-run
+        errors are coloured by the model's own dynamics even when the model is right. An output-error
+        model predicts by simulation, so its free-run errors are its noise estimate.
     """
+    if residuals not in ("one_step", "free_run"):
+        raise ValueError(f"residuals must be 'one_step' or 'free_run' (got {residuals!r})")
     u = np.asarray(u, dtype=np.float64).ravel()
     y, yhat_free = _pair(y, yhat_free)
     _, yhat_one_step = _pair(y, yhat_one_step)
@@ -336,7 +342,8 @@ def validation_report(
         "fit_percent": 100.0 * (1.0 - free),
         "one_step_fit_percent": 100.0 * (1.0 - one),
         "n_samples": int(y.size),
-        "correlation": correlation_tests(u, y - yhat_one_step, max_lag=max_lag),
+        "residuals": residuals,
+        "correlation": correlation_tests(u, y - (yhat_free if residuals == "free_run" else yhat_one_step), max_lag),
     }
 
 

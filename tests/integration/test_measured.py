@@ -44,6 +44,23 @@ def test_train_offline_identifies_the_shipped_record_and_validates_on_its_test_p
     assert m["despiked"] == {"threshold": 0.5, "samples": {"buck_id": expect}} and len(expect) == 6
 
 
+def test_an_output_error_model_is_validated_on_its_free_run(tmp_path):
+    """`model.poly.output_error`: the coefficients refined by the free-run error, the noise model dropped;
+    validation.json (train-offline's and validate-model's, through the checkpoint) tests the free-run
+    residuals. On the shipped record the refinement is kept: validation free run 0.193 -> 0.168 measured."""
+    p = cli("train-offline", "experiment=buck_measured", "model.poly.output_error=true",
+            f"hydra.run.dir={tmp_path / 'oe'}", "progress=false", cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    sel = json.loads((tmp_path / "oe" / "metrics.json").read_text())["model_selection"]
+    assert sel["output_error"] and sel["noise_lags"] == []
+    assert sel["val_free_run_nrmse_output_error"] < sel["val_free_run_nrmse_els"]
+    assert json.loads((tmp_path / "oe" / "validation.json").read_text())["residuals"] == "free_run"
+    p = cli("validate-model", f"offline_dir={tmp_path / 'oe'}", "experiment=buck_measured",
+            f"hydra.run.dir={tmp_path / 'val'}", cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert json.loads((tmp_path / "val" / "validation.json").read_text())["residuals"] == "free_run"
+
+
 def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(trained, tmp_path):
     """The test part written out as its own file (with the model's leading samples): validate-model must give
     the free-run and one-step errors train-offline reported on it (the same predictions, an independent path;

@@ -342,6 +342,8 @@ THIRD_PASS = [
     ("train-offline", ["model.poly.noise_u_lags=[4]"],
      "model.poly.noise_u_lags must be distinct input lags in 0..poly.max_u_lag = 3 (got [4])"),  # (KeyError)
     ("train-offline", ["model.poly.noise_passes=-1"], "model.poly.noise_passes must be an integer >= 0 (got -1)"),
+    ("train-offline", ["model.poly.output_error_evaluations=0"],
+     "model.poly.output_error_evaluations must be an integer >= 1 (got 0)"),
     ("train-offline", ["controller.fallback=pairs"],
      "controller.fallback must be one of ('direct', 'specialized') or null (got 'pairs')"),  # (never used)
     ("train-offline", ["experiment=buck_measured", "data.despike=0"],

@@ -88,6 +88,37 @@ def test_selection_with_the_noise_part_out_keeps_the_true_terms():
     assert report["noise"][0] == pytest.approx(0.8, abs=0.05)
 
 
+def output_noise_record(n: int, seed: int, noise: float) -> tuple[np.ndarray, np.ndarray]:
+    """The known system without equation noise, white sensor noise of std `noise` on its output."""
+    u, w = simulate(n, np.random.default_rng(seed))
+    return u, w + noise * np.random.default_rng(seed + 1).standard_normal(n)
+
+
+def test_output_error_removes_the_bias_of_sensor_noise():
+    """Sensor noise enters the lagged outputs: equation-error least squares on the true terms is biased,
+    the free-run (output-error) estimate is not."""
+    u, y = output_noise_record(6000, 2, 0.2)  # the noise-free output's std is 0.56
+    k = np.arange(2, len(y))
+    true = np.array([0.5, -0.2, 0.8, 0.4])
+    ls = np.linalg.lstsq(np.column_stack([y[k - 1], y[k - 2], u[k], u[k - 1] * y[k - 1]]), y[k], rcond=None)[0]
+    index = term_index([[2], [3], [0], [1, 2]], 4)  # the same terms over the columns u_k, u_{k-1}, y_{k-1}, y_{k-2}
+    theta = structure.output_error(ls, index, u, y, k, data.Lags((0, 1), (1, 2)), 1.0, 1.0, 30)
+    assert np.max(np.abs(ls - true)) > 0.05  # measured: 0.076 on y(k-1)
+    assert np.max(np.abs(theta - true)) < 0.01
+
+
+def test_selection_with_output_error_gives_an_output_error_model():
+    u, y = output_noise_record(3000, 2, 0.2)
+    cfg = PolyCfg(degree=2, max_u_lag=1, max_y_lag=2, max_terms=6, max_zero=None, noise_lags=[], output_error=True)
+    model, report, _ = select(u, y, cfg)
+    assert model.output_error and report["output_error"] and not model.noise_lags
+    assert report["val_free_run_nrmse_output_error"] <= report["val_free_run_nrmse_ls"]
+    assert from_structure(model.structure()).output_error  # the checkpoint keeps it
+    assert "output_error" not in small_model().structure()  # absent otherwise: older checkpoints still match
+    with pytest.raises(ValueError, match="no noise terms"):
+        PolyNarx((0,), (1,), [[0], [1]], noise_lags=(1,), output_error=True)
+
+
 def test_noise_columns_follow_the_model_order_and_stop_at_breaks():
     k = np.array([0, 1, 2, 10, 11])  # a record break between samples 2 and 10
     e, f = np.array([1.0, 2.0, 3.0, 4.0, 5.0]), np.array([[10.0], [20.0], [30.0], [40.0], [50.0]])

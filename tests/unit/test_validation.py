@@ -271,6 +271,7 @@ def test_validation_report() -> None:
         "fit_percent",
         "one_step_fit_percent",
         "n_samples",
+        "residuals",
         "correlation",
     }
     assert rep["n_samples"] == 2000
@@ -283,6 +284,19 @@ def test_validation_report() -> None:
     ref = correlation_tests(np.random.default_rng(11).normal(size=2000), y - one, max_lag=10)
     np.testing.assert_allclose(rep["correlation"]["tests"]["phi_ue"]["values"], ref["tests"]["phi_ue"]["values"])
     json.dumps(report_to_json(rep))
+
+
+def test_validation_report_tests_the_residuals_it_is_told() -> None:
+    rng = np.random.default_rng(12)
+    u, y = rng.normal(size=500), rng.normal(size=500)
+    free, one = y + 0.5 * rng.normal(size=500), y + 0.1 * rng.normal(size=500)
+    for residuals, yhat in (("one_step", one), ("free_run", free)):
+        r = validation_report(u, y, free, one, residuals=residuals)
+        want = correlation_tests(u, y - yhat)["tests"]["phi_ee"]["values"]
+        assert r["residuals"] == residuals
+        np.testing.assert_array_equal(r["correlation"]["tests"]["phi_ee"]["values"], want)
+    with pytest.raises(ValueError, match="residuals"):
+        validation_report(u, y, free, one, residuals="both")
 
 
 def test_correlation_figure() -> None:

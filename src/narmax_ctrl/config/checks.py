@@ -227,7 +227,15 @@ def _validate_reference(ref: Any) -> None:
 
 def check_poly(cfg: PolyCfg) -> None:
     """`model.poly` in range (a ValueError naming the key)."""
-    minima = {"degree": 1, "max_u_lag": 0, "max_y_lag": 1, "max_terms": 1, "els_iterations": 1, "noise_passes": 0}
+    minima = {
+        "degree": 1,
+        "max_u_lag": 0,
+        "max_y_lag": 1,
+        "max_terms": 1,
+        "els_iterations": 1,
+        "noise_passes": 0,
+        "output_error_evaluations": 1,
+    }
     for name, lo in minima.items():
         v = getattr(cfg, name)
         if not (isinstance(v, int) and not isinstance(v, bool) and v >= lo):
@@ -236,6 +244,8 @@ def check_poly(cfg: PolyCfg) -> None:
         raise ValueError(f"poly.degree must be 1, 2 or 3 (got {cfg.degree})")
     if not 0 <= cfg.parsimony < 1:
         raise ValueError(f"poly.parsimony must lie in [0, 1) (got {cfg.parsimony})")
+    if not isinstance(cfg.output_error, bool):
+        raise ValueError(f"poly.output_error must be true or false (got {cfg.output_error!r})")
     mz = cfg.max_zero
     if mz is not None and not (isinstance(mz, int | float) and not isinstance(mz, bool) and 0 < mz < math.inf):
         raise ValueError(f"poly.max_zero must be a number > 0 or null (got {mz!r})")

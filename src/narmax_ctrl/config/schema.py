@@ -342,6 +342,13 @@ class PolyCfg:
     #: (median free run 0.240 / 0.289 for 0 / 1; docs/results.md, "The measured buck record")
     noise_passes: int = 0
     els_iterations: int = 10
+    #: output error: refine the chosen process coefficients by the training part's free-run error (the noise
+    #: model dropped; kept unless the validation free run gets worse by more than `parsimony`, and only within
+    #: `max_zero` where it applies). For sensor noise this is the right noise structure; `validation.json` then
+    #: tests the free-run residuals
+    output_error: bool = False
+    #: the most model evaluations (free runs of the training part) of that refinement
+    output_error_evaluations: int = 30
     #: the largest |zero| of the input polynomial sum_i (d yhat_k / d u_{k-i}) z^-i at every training row
     #: (the inverse controller's poles); a term that breaks it is not selected. Only where a controller is
     #: trained on the model (not for a measured record or in ts-analysis); null: unconstrained. 0.7: Case 3

@@ -13,7 +13,7 @@ from .polynomial import PolyNarx
 
 PlantModel = NarxPlant | PolyNarx
 
-__all__ = ["FuzzyController", "NarxPlant", "PlantModel", "PolyNarx", "from_structure", "one_step"]
+__all__ = ["FuzzyController", "NarxPlant", "PlantModel", "PolyNarx", "from_structure", "one_step", "residuals"]
 
 
 def from_structure(structure: dict[str, Any]) -> PlantModel:
@@ -34,3 +34,9 @@ def one_step(model: PlantModel, X: np.ndarray, y: np.ndarray) -> np.ndarray:
         return model.one_step(np.asarray(X, dtype=float), y)
     with torch.no_grad():
         return model(torch.as_tensor(X, dtype=next(model.parameters()).dtype)).double().numpy()
+
+
+def residuals(model: PlantModel) -> str:
+    """Which errors are the model's prediction errors, for `validation.validation_report`: `free_run` for an
+    output-error model (`PolyNarx.output_error`), `one_step` otherwise."""
+    return "free_run" if getattr(model, "output_error", False) else "one_step"

@@ -55,6 +55,7 @@ class PolyNarx(nn.Module):
         S_y: float = 1.0,
         noise_lags: Sequence[int] = (),
         noise_u_lags: Sequence[int] = (),
+        output_error: bool = False,
     ) -> None:
         super().__init__()
         check_regressors(u_lags, y_lags, S_u, S_y)
@@ -69,6 +70,11 @@ class PolyNarx(nn.Module):
         if noise_u_lags and not (noise_lags and set(noise_u_lags) <= set(u_lags) and distinct):
             raise ValueError(f"noise_u_lags must be distinct lags of u_lags {list(u_lags)} and need noise_lags "
                              f"(got {list(noise_u_lags)} with noise_lags {list(noise_lags)})")  # fmt: skip
+        if output_error and noise_lags:
+            raise ValueError("an output-error model has no noise terms (noise_lags must be empty)")
+        #: the coefficients minimise the free-run error (`offline.structure.output_error`): the model's
+        #: prediction errors, which validation tests, are its free-run residuals
+        self.output_error = bool(output_error)
         self.noise_lags = tuple(int(j) for j in noise_lags)
         self.noise_u_lags = tuple(int(i) for i in noise_u_lags)
         self.index = term_index(self.terms, len(self.u_lags) + len(self.y_lags))
@@ -88,9 +94,10 @@ class PolyNarx(nn.Module):
 
     def structure(self) -> dict:
         """What a checkpoint must match to be loaded into this model (and what rebuilds it)."""
+        flag = {"output_error": True} if self.output_error else {}  # absent otherwise: older checkpoints match
         return {"kind": self.kind, "u_lags": list(self.u_lags), "y_lags": list(self.y_lags), "terms": self.terms,
                 "S_u": self.S_u, "S_y": self.S_y, "noise_lags": list(self.noise_lags),
-                "noise_u_lags": list(self.noise_u_lags)}  # fmt: skip
+                "noise_u_lags": list(self.noise_u_lags)} | flag  # fmt: skip
 
     def describe(self) -> list[str]:
         """The terms in words, `u(k-1)*y(k-2)`, in the order of `theta`."""

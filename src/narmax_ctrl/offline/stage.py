@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .. import artifacts, build, checkpoint, data, limits, plots, rlo, tb, validation
+from .. import artifacts, build, checkpoint, data, limits, models, plots, rlo, tb, validation
 from ..config import ConfigError, check_poly
 from ..echo import Echo
 from ..models import FuzzyController, NarxPlant
@@ -203,7 +203,8 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
     am = test_metrics(arx, d, predict=arx)
     log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
              am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res.fit_s)  # fmt: skip
-    report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"])
+    report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"],
+                                          residuals=models.residuals(res.model))  # fmt: skip
     return ModelFit(res.model, res, mm, am, report, selection), d
 
 

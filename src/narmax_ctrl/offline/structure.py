@@ -15,6 +15,10 @@
    passes. The noise model is kept only when the de-biased process part simulates the validation
    part at least as well as plain least squares.
 
+Output error (`output_error`): the chosen process coefficients are then refined by the training
+part's free-run error and the noise model dropped (`output_error`, below), kept unless the validation
+free run gets worse by more than `parsimony`, and only if the model stays invertible.
+
 With noise terms, step 2 is repeated `noise_passes` times on the data with the noise part taken out:
 the residuals of extended least squares on the terms chosen so far give the noise columns, and the
 candidates and `y` are projected orthogonally to them before the next forward selection. On a noisy
@@ -41,6 +45,7 @@ from itertools import combinations_with_replacement
 
 import numpy as np
 import torch
+from scipy.optimize import least_squares
 
 from .. import data
 from ..config import PolyCfg, check_poly
@@ -48,6 +53,9 @@ from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
 from .evaluation import segments
 
 log = logging.getLogger(__name__)
+
+#: forward-difference step of the output-error Jacobian, relative to |theta| (at least the floor)
+FD_STEP, FD_FLOOR = 1e-7, 1e-3
 
 
 def candidates(n_in: int, degree: int) -> list[tuple[int, ...]]:
@@ -170,6 +178,34 @@ def els(Phi: np.ndarray, Y: np.ndarray, k: np.ndarray, noise_lags: Sequence[int]
     return theta, c, e
 
 
+def output_error(theta: np.ndarray, index: np.ndarray, u: np.ndarray, y: np.ndarray, k: np.ndarray,
+                 lags: data.Lags, S_u: float, S_y: float, max_evaluations: int) -> np.ndarray:  # fmt: skip
+    """The coefficients of the terms `index` (over the regressors of `lags`) that minimise the free-run
+    error on the rows `k` (one simulation per contiguous run, from its measured first outputs), from
+    `theta`: trust-region least squares (scipy's `least_squares`), the Jacobian by forward differences
+    with every perturbed model simulated at once. For output (sensor) noise the free-run error of an
+    exact model is the noise itself, so this estimate is consistent where equation-error least squares
+    is biased by the noise in the lagged outputs."""
+    m = lags.max_lag
+    runs = segments(k, m)
+
+    def errors(thetas: np.ndarray) -> np.ndarray:
+        out = []
+        for a, b in runs:
+            with np.errstate(all="ignore"):
+                out.append(free_run_poly(thetas, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y) - y[a + m : b])
+        return np.concatenate(out, -1)  # a diverging model saturates (free_run_poly's bound): finite
+
+    def jacobian(th: np.ndarray) -> np.ndarray:
+        h = FD_STEP * np.maximum(np.abs(th), FD_FLOOR)
+        r = errors(np.vstack([th, th + np.diag(h)]))
+        return ((r[1:] - r[0]) / h[:, None]).T
+
+    fit = least_squares(lambda th: errors(th[None])[0], np.asarray(theta, dtype=float), jac=jacobian,
+                        x_scale="jac", max_nfev=max_evaluations)  # fmt: skip
+    return fit.x
+
+
 def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice], u: np.ndarray, y: np.ndarray,
            lags: data.Lags, cfg: PolyCfg, S_u: float, S_y: float) -> tuple[PolyNarx, dict, list[int]]:  # fmt: skip
     """Steps 1-4 on the candidate regressors `X` of every lag in `lags` (rows `k` of the samples `u`,
@@ -231,6 +267,21 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
         val_els = float(validation_nrmse(th)[0])
         if not (val_els <= val[n - 1] and invertible(order[:n], theta)):
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
+    val_oe = None
+    if cfg.output_error:  # from the chosen estimate (extended least squares' where it stayed)
+        th_oe = output_error(theta, index[order[:n]], u, y, k[tr], lags, S_u, S_y, cfg.output_error_evaluations)
+        full = np.zeros((1, len(cands)))
+        full[0, order[:n]] = th_oe
+        val_oe = float(validation_nrmse(full)[0])
+        chosen = val_els if c.size else float(val[n - 1])
+        kept = invertible(order[:n], th_oe)
+        if val_oe <= chosen * (1 + cfg.parsimony) and kept:  # asked for: kept unless clearly worse
+            theta, c = th_oe, np.zeros(0)
+        else:
+            why = "" if kept else "; its input zeros lie beyond poly.max_zero"
+            log.info("polynomial model: output error not kept (validation free run %.4g against %.4g%s)", val_oe,
+                     chosen, why)  # fmt: skip
+            val_oe = None
     noise_lags, noise_u_lags = (cfg.noise_lags, cfg.noise_u_lags) if c.size else ([], [])
     # keep only the columns (lags) the terms and the noise model use, renumbered
     used = sorted({i for t in terms for i in t} | {0} | set(noise_u_lags))  # u_k stays: the gain b0 is d yhat/d u_k
@@ -242,7 +293,8 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     radius = float(zero_radius(input_polynomial(P, grads, order[:n], theta, n_u)).max())
     if constrained and not radius < cfg.max_zero:  # the selection tested the normal equations' solution
         log.warning("polynomial model: an input zero of %.4g lies beyond poly.max_zero = %g", radius, cfg.max_zero)
-    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags, noise_u_lags)
+    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags, noise_u_lags,
+                     output_error=val_oe is not None)  # fmt: skip
     with torch.no_grad():
         model.theta.copy_(torch.as_tensor(theta))
         model.noise.copy_(torch.as_tensor(c))
@@ -250,6 +302,7 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
               "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise_lags": list(noise_lags),
               "noise_u_lags": list(noise_u_lags), "noise": c.tolist(),
               "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els,
+              "output_error": val_oe is not None, "val_free_run_nrmse_output_error": val_oe,
               "max_zero": cfg.max_zero, "input_zero_max": radius if math.isfinite(radius) else None}  # fmt: skip
     log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d; largest input zero %.3g):"
              " %s", n, val[n - 1], best, int(np.argmin(val)) + 1, radius, " + ".join(model.describe()))  # fmt: skip
