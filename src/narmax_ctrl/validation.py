@@ -249,13 +249,15 @@ def correlation_tests(
         "phi_u2e": (both, _xcorr(ec, u2, both)),
         "phi_u2e2": (both, _xcorr(e2, u2, both)),
     }
-    input_signal = {"phi_ue": uc, "phi_u2e": u2, "phi_u2e2": u2}
+    # the input tests' limits, one per signal: phi_u2e and phi_u2e2 share (u^2)' and their lags
+    input_limits = {"u": correlated_limits(uc, both, n), "u2": correlated_limits(u2, both, n)}
+    input_signal = {"phi_ue": "u", "phi_u2e": "u2", "phi_u2e2": "u2"}
     tests: dict[str, dict[str, Any]] = {}
     for key, (lags, values) in raw.items():
         judged = np.abs(values[lags != 0] if key == "phi_ee" else values)
         m = int(judged.size)
         if key in input_signal:
-            count_limit, spike_limit = correlated_limits(input_signal[key], lags, n)
+            count_limit, spike_limit = input_limits[input_signal[key]]
         else:
             count_limit, spike_limit = chance_limit(m), spike_band(m, n)
         n_outside = int(np.sum(judged > band))
