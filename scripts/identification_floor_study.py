@@ -159,7 +159,7 @@ def residual_tests(model: PolyNarx, d: offline.IdentificationData) -> str:
     model (`model.poly.output_error`)."""
     k = d.k[d.parts["test"]]
     m = offline.model_metrics(model, d.u, d.y, k, d.Xs["test"])
-    return verdict(d.u[k], d.y[k] - m["_free_run" if models.residuals(model) == "free_run" else "_one_step"])
+    return verdict(d.u[k], d.y[k] - m["_" + models.residuals(model)])  # "_one_step" or "_free_run"
 
 
 def main() -> None:
