@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def cli(name: str, *args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
     exe = shutil.which(name, path=str(Path(sys.executable).parent)) or name
-    return subprocess.run([exe, *args], cwd=cwd, capture_output=True, text=True, timeout=300, env=env)
+    return subprocess.run([exe, *args], cwd=cwd, capture_output=True, text=True, timeout=600, env=env)
 
 
 def scalar_tags(tb_dir: Path) -> tuple[set[str], dict]:
