@@ -19,6 +19,8 @@ Free-run NRMSE on the test part of the project's identification records, median 
   `--output-error` sets `model.poly.output_error=true` (the chosen coefficients refined by the training
   part's free-run error); the tests then take the free-run residuals, the prediction errors of an
   output-error model, and also run on the record's own noise, for reference.
+  `--residual-overrides model.poly.max_zero=0.7` selects within the controller's invertibility bound, as
+  `train-offline` does on a simulated plant (here it is unconstrained, as for a measured record).
 
 Longer records need no code: `excitation.n_samples` (see docs/results.md).
 """
@@ -52,7 +54,7 @@ SIM_ERROR_EVALUATIONS = 30  # the most free runs of the `sim_error` refinement
 
 def records(seed: int, plant_overrides: list[str]) -> tuple[BuckConverter, OfflineSettings, offline.IdentificationData]:
     """One seed's plant, offline settings (unconstrained polynomial) and identification records."""
-    overrides = [*plant_overrides, f"seed={seed}", "model.kind=polynomial", "model.poly.max_zero=null"]
+    overrides = [f"seed={seed}", "model.kind=polynomial", "model.poly.max_zero=null", *plant_overrides]  # theirs win
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("train_offline", overrides=overrides))
     plant, reference, settings = objects(cfg)
@@ -165,6 +167,7 @@ def residual_tests(model: PolyNarx, d: offline.IdentificationData) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--windows", type=int, default=8)
     ap.add_argument("--width", type=int, default=25)
     ap.add_argument("--noise", type=float, default=0.01, help="measurement noise of the residual tests' record [V]")
@@ -177,7 +180,7 @@ def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(1)
     rows: dict[str, list[float]] = {}
-    for seed in range(a.seeds):
+    for seed in range(a.first_seed, a.first_seed + a.seeds):
         for name, overrides in ({} if a.residuals_only else PLANTS).items():
             model, d = identified(seed, overrides)
             rows.setdefault(name, []).append(test_nrmse(model, d))
