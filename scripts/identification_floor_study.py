@@ -52,18 +52,19 @@ NOMINAL = ["plant.uncertainty=false", "plant.delay=false"]
 SIM_ERROR_EVALUATIONS = 30  # the most free runs of the `sim_error` refinement
 
 
-def records(seed: int, plant_overrides: list[str]) -> tuple[BuckConverter, OfflineSettings, offline.IdentificationData]:
-    """One seed's plant, offline settings (unconstrained polynomial) and identification records."""
-    overrides = [f"seed={seed}", "model.kind=polynomial", "model.poly.max_zero=null", *plant_overrides]  # theirs win
+def records(seed: int, overrides: list[str]) -> tuple[BuckConverter, OfflineSettings, offline.IdentificationData]:
+    """One seed's plant, offline settings (the polynomial, unconstrained unless `overrides` set `max_zero`:
+    they come last, so they win) and identification records."""
+    base = [f"seed={seed}", "model.kind=polynomial", "model.poly.max_zero=null"]
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("train_offline", overrides=overrides))
+        cfg = OmegaConf.to_object(compose("train_offline", overrides=[*base, *overrides]))
     plant, reference, settings = objects(cfg)
     return plant, settings, offline.identification_data(plant, reference, settings, np.random.default_rng(seed))
 
 
-def identified(seed: int, plant_overrides: list[str]) -> tuple[PolyNarx, offline.IdentificationData]:
-    """The unconstrained polynomial model of one seed's records, and the records."""
-    _, settings, d = records(seed, plant_overrides)
+def identified(seed: int, overrides: list[str]) -> tuple[PolyNarx, offline.IdentificationData]:
+    """The polynomial model of one seed's records (as `records`), and the records."""
+    _, settings, d = records(seed, overrides)
     res, d, _ = fit_polynomial(settings, d)
     return res.model, d
 
