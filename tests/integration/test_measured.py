@@ -47,7 +47,8 @@ def test_train_offline_identifies_the_shipped_record_and_validates_on_its_test_p
 def test_an_output_error_model_is_validated_on_its_free_run(tmp_path):
     """`model.poly.output_error`: the coefficients refined by the free-run error, the noise model dropped;
     validation.json (train-offline's and validate-model's, through the checkpoint) tests the free-run
-    residuals. On the shipped record the refinement is kept: validation free run 0.193 -> 0.168 measured."""
+    residuals. On the shipped record a refined prefix of 15 terms is kept: validation free run 0.193 -> 0.139
+    measured (the test part 0.300, against the preset's 0.265)."""
     p = cli("train-offline", "experiment=buck_measured", "model.poly.output_error=true",
             f"hydra.run.dir={tmp_path / 'oe'}", "progress=false", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr

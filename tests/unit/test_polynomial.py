@@ -119,6 +119,45 @@ def test_selection_with_output_error_gives_an_output_error_model():
         PolyNarx((0,), (1,), [[0], [1]], noise_lags=(1,), output_error=True)
 
 
+def test_output_error_keeps_the_model_within_max_zero_where_the_plant_is_not():
+    """A linear plant whose input zero, 0.8, lies beyond the bound 0.7, with sensor noise: the unconstrained
+    refinement finds it (so the denoised selection runs), and the chosen model's zeros, the roots of
+    b0 z^2 + b1 z + b2 from its coefficients, are within the bound."""
+    rng = np.random.default_rng(3)
+    u = rng.uniform(-1, 1, 4000)
+    w = np.zeros_like(u)
+    for k in range(2, len(u)):
+        w[k] = 1.2 * w[k - 1] - 0.5 * w[k - 2] + u[k] - 0.8 * u[k - 1]
+    y = w + 0.05 * np.std(w) * rng.standard_normal(len(u))
+    cfg = PolyCfg(degree=1, max_u_lag=2, max_y_lag=3, max_terms=6, noise_lags=[], output_error=True, max_zero=0.7,
+                  output_error_step=2)  # fmt: skip
+    model, report, _ = select(u, y, cfg)
+    by_size = report["val_free_run_nrmse_output_error_by_size"]
+    assert not by_size["unconstrained 6"]["within_max_zero"]  # the plant's own zero
+    assert any(name.startswith("denoised") for name in by_size)
+    coef = dict(zip(report["terms"], model.theta.detach().numpy(), strict=True))
+    b = [coef.get(t, 0.0) for t in ("u(k)", "u(k-1)", "u(k-2)")]
+    assert report["output_error"] and np.abs(np.roots(b)).max() < 0.7
+    assert np.abs(np.roots(b)).max() == pytest.approx(report["input_zero_max"], abs=1e-9)
+
+
+def test_output_error_is_on_where_the_plant_adds_measurement_noise():
+    """`model.poly.output_error: null` (the default) resolves by the plant's `noise_std`; a value stays."""
+    from narmax_ctrl.build import reference
+    from narmax_ctrl.config import ReferenceCfg
+    from narmax_ctrl.offline import OfflineSettings
+    from narmax_ctrl.offline.stage import resolved
+
+    def flag(noise: float, value: bool | None) -> bool:
+        s = OfflineSettings()
+        s = dataclasses.replace(s, model=dataclasses.replace(s.model, poly=PolyCfg(output_error=value)))
+        return resolved(s, BuckConverter(noise_std=noise), reference(ReferenceCfg())).model.poly.output_error
+
+    assert PolyCfg().output_error is None
+    assert flag(0.02, None) is True and flag(0.0, None) is False
+    assert flag(0.02, False) is False and flag(0.0, True) is True
+
+
 def test_noise_columns_follow_the_model_order_and_stop_at_breaks():
     k = np.array([0, 1, 2, 10, 11])  # a record break between samples 2 and 10
     e, f = np.array([1.0, 2.0, 3.0, 4.0, 5.0]), np.array([[10.0], [20.0], [30.0], [40.0], [50.0]])

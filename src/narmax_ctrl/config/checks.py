@@ -235,6 +235,7 @@ def check_poly(cfg: PolyCfg) -> None:
         "els_iterations": 1,
         "noise_passes": 0,
         "output_error_evaluations": 1,
+        "output_error_step": 1,
     }
     for name, lo in minima.items():
         v = getattr(cfg, name)
@@ -244,8 +245,8 @@ def check_poly(cfg: PolyCfg) -> None:
         raise ValueError(f"poly.degree must be 1, 2 or 3 (got {cfg.degree})")
     if not 0 <= cfg.parsimony < 1:
         raise ValueError(f"poly.parsimony must lie in [0, 1) (got {cfg.parsimony})")
-    if not isinstance(cfg.output_error, bool):
-        raise ValueError(f"poly.output_error must be true or false (got {cfg.output_error!r})")
+    if cfg.output_error is not None and not isinstance(cfg.output_error, bool):
+        raise ValueError(f"poly.output_error must be true, false or null (got {cfg.output_error!r})")
     mz = cfg.max_zero
     if mz is not None and not (isinstance(mz, int | float) and not isinstance(mz, bool) and 0 < mz < math.inf):
         raise ValueError(f"poly.max_zero must be a number > 0 or null (got {mz!r})")

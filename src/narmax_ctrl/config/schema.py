@@ -342,13 +342,17 @@ class PolyCfg:
     #: (median free run 0.240 / 0.289 for 0 / 1; docs/results.md, "The measured buck record")
     noise_passes: int = 0
     els_iterations: int = 10
-    #: output error: refine the chosen process coefficients by the training part's free-run error (the noise
-    #: model dropped; kept unless the validation free run gets worse by more than `parsimony`, and only within
-    #: `max_zero` where it applies). For sensor noise this is the right noise structure; `validation.json` then
-    #: tests the free-run residuals
-    output_error: bool = False
+    #: output error: the process coefficients by the training part's free-run error (`offline.structure`: the
+    #: chosen model and prefixes of the order selected without `max_zero` refined, the bound tested on each; the
+    #: noise model dropped). The right estimate for sensor noise; `validation.json` then tests the free-run
+    #: residuals. null: on where the plant declares measurement noise (`Plant.noise_std` > 0: the nominal buck
+    #: with 0.02 V passes every residual test on 1 -> N of 10 seeds; docs/results.md), off for a measured record
+    output_error: bool | None = None
     #: the most model evaluations (free runs of the training part) of that refinement
     output_error_evaluations: int = 30
+    #: with `output_error`, the refined models: the chosen one and every `output_error_step`-th prefix of the
+    #: order selected without `max_zero` (the bound then tested on each refined model; offline.structure)
+    output_error_step: int = 5
     #: the largest |zero| of the input polynomial sum_i (d yhat_k / d u_{k-i}) z^-i at every training row
     #: (the inverse controller's poles); a term that breaks it is not selected. Only where a controller is
     #: trained on the model (not for a measured record or in ts-analysis); null: unconstrained. 0.7: Case 3

@@ -15,9 +15,17 @@
    passes. The noise model is kept only when the de-biased process part simulates the validation
    part at least as well as plain least squares.
 
-Output error (`output_error`): the chosen process coefficients are then refined by the training
-part's free-run error and the noise model dropped (`output_error`, below), kept unless the validation
-free run gets worse by more than `parsimony`, and only if the model stays invertible.
+Output error (`output_error`, for sensor noise): process coefficients by the training part's free-run
+error (`output_error`, below), the noise model dropped. Output noise biases the equation-error
+estimates that steps 2-3 rest on, and with them the invertibility test, which then turns away terms
+the noise-free model keeps. So the candidates refined are the chosen model and every
+`output_error_step`-th prefix of the order selected without the bound; a refinement that leaves the
+bound goes back along its way to the last point within it (`BISECTIONS`). Where the best refinement
+lies beyond the bound, its free run, a record as the plant would give it without the noise, is
+selected on again within the bound (`denoised`), and that model refined too. Of the refined models
+within the bound, and no worse than the chosen one by more than `parsimony`, those whose free-run
+residuals on the validation part pass the correlation tests (`validation.correlation_tests`) come
+first, then the best validation free run (mostly noise there, so no margin).
 
 With noise terms, step 2 is repeated `noise_passes` times on the data with the noise part taken out:
 the residuals of extended least squares on the terms chosen so far give the noise columns, and the
@@ -38,6 +46,7 @@ nearly cancelling, a zero at 0.99): a slightly better fit whose inverse is nearl
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -47,7 +56,7 @@ import numpy as np
 import torch
 from scipy.optimize import least_squares
 
-from .. import data
+from .. import data, validation
 from ..config import PolyCfg, check_poly
 from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
 from .evaluation import segments
@@ -56,6 +65,8 @@ log = logging.getLogger(__name__)
 
 #: forward-difference step of the output-error Jacobian, relative to |theta| (at least the floor)
 FD_STEP, FD_FLOOR = 1e-7, 1e-3
+#: halvings of the way back from an output-error estimate beyond `max_zero` (to 2^-12 of it)
+BISECTIONS = 12
 
 
 def candidates(n_in: int, degree: int) -> list[tuple[int, ...]]:
@@ -206,6 +217,32 @@ def output_error(theta: np.ndarray, index: np.ndarray, u: np.ndarray, y: np.ndar
     return fit.x
 
 
+def denoised(surrogate: tuple, cfg: PolyCfg, n_in: int, lags: data.Lags, u: np.ndarray, y: np.ndarray,
+             k: np.ndarray, parts: dict[str, slice], index: np.ndarray, S_u: float,
+             S_y: float) -> tuple[list[int], list[float], np.ndarray]:  # fmt: skip
+    """The terms (candidate numbers, in order), error-reduction ratios and least-squares coefficients that
+    the selection within `max_zero` chooses on the free run of `surrogate` (an output-error model beyond
+    the bound, as in `select`): a record as the plant would give it without the output noise, on which
+    the invertibility test is no longer misled. Empty where no term is admissible."""
+    order, _, size, theta = surrogate[:4]
+    full = np.zeros((1, len(index)))
+    full[0, order[:size]] = theta
+    m = lags.max_lag
+    y_sim = np.array(y, dtype=float)  # each contiguous run from its measured first outputs
+    for a, b in segments(k, m):
+        with np.errstate(all="ignore"):
+            y_sim[a + m : b] = free_run_poly(full, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y)[0]
+    X_sim = data.regressors(u, y_sim, lags, S_u, S_y)[0][k - m]  # the rows of `k`
+    plain = dataclasses.replace(cfg, output_error=False, noise_lags=[], noise_u_lags=[], noise_passes=0)
+    try:
+        model, report, used = select(X_sim, y_sim[k], k, parts, u, y_sim, lags, plain, S_u, S_y)
+    except ValueError:
+        return [], [], np.zeros(0)
+    pos = {t: j for j, t in enumerate(candidates(n_in, cfg.degree))}
+    order = [pos[tuple(sorted(used[i] for i in t))] for t in model.terms]
+    return order, list(report["err"]), model.theta.detach().numpy().astype(float)
+
+
 def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice], u: np.ndarray, y: np.ndarray,
            lags: data.Lags, cfg: PolyCfg, S_u: float, S_y: float) -> tuple[PolyNarx, dict, list[int]]:  # fmt: skip
     """Steps 1-4 on the candidate regressors `X` of every lag in `lags` (rows `k` of the samples `u`,
@@ -232,32 +269,51 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
         return bool(zeros_within(input_polynomial(P, grads, cols, theta, n_u), cfg.max_zero).all())
 
     F = X[tr][:, list(cfg.noise_u_lags)]  # the candidate u columns are lags 0..max_u_lag, in order
-    order, errs = frols(P, Y[tr], cfg.max_terms, invertible)
-    for _ in range(cfg.noise_passes if cfg.noise_lags and order else 0):  # select again, the noise part out
-        e = els(P[:, order], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations, F)[2]
-        Q = np.linalg.qr(noise_columns(e, k[tr], cfg.noise_lags, F))[0]
-        order, errs = frols(P - Q @ (Q.T @ P), Y[tr] - Q @ (Q.T @ Y[tr]), cfg.max_terms, invertible)
+
+    def forward(admit: Callable[[list[int]], bool] | None) -> tuple[list[int], list[float]]:
+        """Step 2, with the `noise_passes` repeats: the candidates in their order of selection."""
+        order, errs = frols(P, Y[tr], cfg.max_terms, admit)
+        for _ in range(cfg.noise_passes if cfg.noise_lags and order else 0):  # select again, the noise part out
+            e = els(P[:, order], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations, F)[2]
+            Q = np.linalg.qr(noise_columns(e, k[tr], cfg.noise_lags, F))[0]
+            order, errs = frols(P - Q @ (Q.T @ P), Y[tr] - Q @ (Q.T @ Y[tr]), cfg.max_terms, admit)
+        return order, errs
+
+    order, errs = forward(invertible)
     if not order:
         raise ValueError(f"poly.max_zero: no term keeps the model's input zeros within {cfg.max_zero}")
-    thetas = np.zeros((len(order), len(cands)))
-    for n in range(1, len(order) + 1):
-        thetas[n - 1, order[:n]] = np.linalg.lstsq(P[:, order[:n]], Y[tr], rcond=None)[0]
     m = lags.max_lag
 
-    def validation_nrmse(th: np.ndarray) -> np.ndarray:
-        """The validation free-run NRMSE of each row of `th` (coefficients over all candidates)."""
-        sq, count = np.zeros(len(th)), 0
+    def prefixes(order: list[int]) -> np.ndarray:
+        """Least-squares coefficients (over all candidates) of each prefix of `order`, one row per size."""
+        th = np.zeros((len(order), len(cands)))
+        for n in range(1, len(order) + 1):
+            th[n - 1, order[:n]] = np.linalg.lstsq(P[:, order[:n]], Y[tr], rcond=None)[0]
+        return th
+
+    def validation_nrmse(th: np.ndarray, tests: bool = False):  # an array, or with `tests` a pair
+        """The validation free-run NRMSE of each row of `th` (coefficients over all candidates); with `tests`,
+        also whether the first row's free-run residuals pass the correlation tests (`validation`)."""
+        sq, count, us, es = np.zeros(len(th)), 0, [], []
         for a, b in segments(k_val, m):
             with np.errstate(all="ignore"):
                 yh = free_run_poly(th, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y)
             sq += np.nan_to_num(((yh - y[a + m : b]) ** 2).sum(-1), nan=np.inf)
             count += b - a - m
-        return np.sqrt(sq / max(count, 1)) / float(np.std(y[k_val]))
+            us.append(u[a + m : b])
+            es.append(y[a + m : b] - yh[0])
+        v = np.sqrt(sq / max(count, 1)) / float(np.std(y[k_val]))
+        if not tests:
+            return v
+        e = np.concatenate(es)
+        if not (np.isfinite(e).all() and e.size > 2 * validation.DEFAULT_MAX_LAG):
+            return v, False
+        return v, bool(validation.correlation_tests(np.concatenate(us), e)["passed"])
 
+    thetas = prefixes(order)
     val = validation_nrmse(thetas)
     best = float(val.min())
     n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
-    terms = [cands[j] for j in order[:n]]
     # the noise model stays only if its (de-biased) process part also simulates the validation part better
     theta, c, _ = els(P[:, order[:n]], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations, F)
     val_els = float(val[n - 1])
@@ -267,21 +323,62 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
         val_els = float(validation_nrmse(th)[0])
         if not (val_els <= val[n - 1] and invertible(order[:n], theta)):
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
-    val_oe = None
-    if cfg.output_error:  # from the chosen estimate (extended least squares' where it stayed)
-        th_oe = output_error(theta, index[order[:n]], u, y, k[tr], lags, S_u, S_y, cfg.output_error_evaluations)
-        full = np.zeros((1, len(cands)))
-        full[0, order[:n]] = th_oe
-        val_oe = float(validation_nrmse(full)[0])
-        chosen = val_els if c.size else float(val[n - 1])
-        kept = invertible(order[:n], th_oe)
-        if val_oe <= chosen * (1 + cfg.parsimony) and kept:  # asked for: kept unless clearly worse
-            theta, c = th_oe, np.zeros(0)
+    chosen_val = val_els if c.size else float(val[n - 1])
+    val_oe, oe_sizes = None, {}
+    if cfg.output_error:
+        # Under output noise the equation-error estimates that steer the selection are biased (the noise
+        # in the lagged outputs), so the invertibility test on them rejects terms the noise-free model
+        # keeps: the unconstrained order's prefixes are refined too, and the bound tested on the result.
+        free = forward(None) if constrained else (order, errs)
+        th_free = prefixes(free[0])
+        refined: dict[str, tuple[list[int], list[float], int, np.ndarray, float, bool, bool]] = {}
+        unbounded: list[tuple[float, tuple]] = []  # (validation free run, (order, errs, size, theta)) as refined
+
+        def refine(name: str, o: list[int], er: list[float], size: int, th0: np.ndarray) -> None:
+            """Output error from `th0`; beyond the bound, back along the way to the last point within it."""
+            th_oe = output_error(th0, index[o[:size]], u, y, k[tr], lags, S_u, S_y, cfg.output_error_evaluations)
+            full = np.zeros((1, len(cands)))
+            full[0, o[:size]] = th_oe
+            unbounded.append((float(validation_nrmse(full)[0]), (o, er, size, th_oe)))
+            if not invertible(o[:size], th_oe) and invertible(o[:size], th0):
+                lo, hi = 0.0, 1.0  # th0 + t (th_oe - th0) is within the bound at t = lo, beyond it at hi
+                for _ in range(BISECTIONS):
+                    mid = 0.5 * (lo + hi)
+                    lo, hi = (mid, hi) if invertible(o[:size], th0 + mid * (th_oe - th0)) else (lo, mid)
+                th_oe = th0 + lo * (th_oe - th0)
+            consider(name, o, er, size, th_oe)
+
+        def consider(name: str, o: list[int], er: list[float], size: int, th: np.ndarray) -> None:
+            full = np.zeros((1, len(cands)))
+            full[0, o[:size]] = th
+            v, white = validation_nrmse(full, tests=True)
+            refined[name] = o, er, size, th, float(v[0]), invertible(o[:size], th), white
+
+        refine(f"chosen {n}", order, errs, n, theta)
+        for size in range(cfg.output_error_step, len(free[0]) + 1, cfg.output_error_step):
+            if constrained or size != n:
+                refine(f"unconstrained {size}", *free, size, th_free[size - 1, free[0][:size]])
+        surrogate = min(unbounded, key=lambda r: r[0])[1]
+        if not invertible(surrogate[0][: surrogate[2]], surrogate[3]):
+            # beyond the bound: its free run is the record with the noise out, on which to select within it
+            o, er, th0 = denoised(surrogate, cfg, X.shape[1], lags, u, y, k, parts, index, S_u, S_y)
+            if o:
+                consider(f"denoised {len(o)}", o, er, len(o), th0)
+                refine(f"denoised {len(o)}, refined", o, er, len(o), th0)
+        # first those whose validation residuals pass the correlation tests, then the best validation free
+        # run (under output noise that is mostly the noise: a margin would hide model errors of its size)
+        picked = min((r for r in refined.values() if r[5] and r[4] <= chosen_val * (1 + cfg.parsimony)),
+                     key=lambda r: (not r[6], r[4]), default=None)  # fmt: skip
+        oe_sizes = {name: {"val_free_run_nrmse": r[4], "within_max_zero": r[5], "validation_tests_passed": r[6]}
+                    for name, r in refined.items()}  # fmt: skip
+        if picked is None:
+            log.info("polynomial model: output error not kept (no refined model within poly.max_zero simulates "
+                     "the validation part within parsimony of %.4g)", chosen_val)  # fmt: skip
         else:
-            why = "" if kept else "; its input zeros lie beyond poly.max_zero"
-            log.info("polynomial model: output error not kept (validation free run %.4g against %.4g%s)", val_oe,
-                     chosen, why)  # fmt: skip
-            val_oe = None
+            val = validation_nrmse(prefixes(picked[0])) if picked[0] is not order else val
+            order, errs, n, theta, val_oe = picked[:5]
+            best, c = float(val.min()), np.zeros(0)
+    terms = [cands[j] for j in order[:n]]
     noise_lags, noise_u_lags = (cfg.noise_lags, cfg.noise_u_lags) if c.size else ([], [])
     # keep only the columns (lags) the terms and the noise model use, renumbered
     used = sorted({i for t in terms for i in t} | {0} | set(noise_u_lags))  # u_k stays: the gain b0 is d yhat/d u_k
@@ -303,6 +400,7 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
               "noise_u_lags": list(noise_u_lags), "noise": c.tolist(),
               "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els,
               "output_error": val_oe is not None, "val_free_run_nrmse_output_error": val_oe,
+              "val_free_run_nrmse_output_error_by_size": oe_sizes,
               "max_zero": cfg.max_zero, "input_zero_max": radius if math.isfinite(radius) else None}  # fmt: skip
     log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d; largest input zero %.3g):"
              " %s", n, val[n - 1], best, int(np.argmin(val)) + 1, radius, " + ".join(model.describe()))  # fmt: skip

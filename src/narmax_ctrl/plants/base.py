@@ -90,6 +90,9 @@ class Plant(ABC):
     input_scale: float | None = None
     output_scale: float | None = None
     time_scale: float | None = None
+    #: the standard deviation of the measurement noise on the output, where the plant adds it (the offline
+    #: stage then estimates by output error: `model.poly.output_error: null`)
+    noise_std: float = 0.0
 
     def __init__(self, Ts: float) -> None:
         if not Ts > 0:
