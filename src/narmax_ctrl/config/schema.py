@@ -346,7 +346,9 @@ class PolyCfg:
     #: chosen model and prefixes of the order selected without `max_zero` refined, the bound tested on each; the
     #: noise model dropped). The right estimate for sensor noise; `validation.json` then tests the free-run
     #: residuals. null: on where the plant declares measurement noise (`Plant.noise_std` > 0: the nominal buck
-    #: with 0.02 V passes every residual test on 1 -> N of 10 seeds; docs/results.md), off for a measured record
+    #: with 0.02 V passes every residual test on 1 -> 7 of 10 seeds, Case 3 in 0.05 V level on median, the
+    #: offline stage about 150 s instead of 40; docs/results.md), off for a measured record (true there: the
+    #: held-out free run 0.265 -> 0.300)
     output_error: bool | None = None
     #: the most model evaluations (free runs of the training part) of that refinement
     output_error_evaluations: int = 30
