@@ -345,11 +345,12 @@ class PolyCfg:
     #: output error: the process coefficients by the training part's free-run error (`offline.structure`: the
     #: chosen model and prefixes of the order selected without `max_zero` refined, the bound tested on each; the
     #: noise model dropped). The right estimate for sensor noise; `validation.json` then tests the free-run
-    #: residuals. null: on where the plant declares measurement noise (`Plant.noise_std` > 0: the nominal buck
-    #: with 0.02 V passes every residual test on 1 -> 7 of 10 seeds, Case 3 in 0.05 V level on median, the
-    #: offline stage about 150 s instead of 40; docs/results.md), off for a measured record (true there: the
-    #: held-out free run 0.265 -> 0.300)
-    output_error: bool | None = None
+    #: residuals. null: on where the plant declares measurement noise (`Plant.noise_std` > 0). With 0.02 V on the
+    #: nominal buck it passes every residual test on 7 of 10 seeds (1 of 10 off); off by default because Case 3
+    #: on its offline stage in 0.05 V noise is level on median but 2 % worse on seed 0 at one torch thread, and
+    #: at two the frozen controller doubled its sum|e| (docs/results.md); the measured record's held-out free
+    #: run 0.265 -> 0.300 with it
+    output_error: bool | None = False
     #: the most model evaluations (free runs of the training part) of that refinement
     output_error_evaluations: int = 30
     #: with `output_error`, the refined models: the chosen one and every `output_error_step`-th prefix of the
