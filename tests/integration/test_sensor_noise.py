@@ -8,7 +8,7 @@ from test_cli import cli
 
 
 @pytest.mark.slow
-def test_the_default_model_of_a_noisy_plant_passes_the_residual_tests_within_max_zero(tmp_path):
+def test_output_error_left_to_a_noisy_plant_passes_the_residual_tests_within_max_zero(tmp_path):
     """`model.poly.output_error=null` turns output error on for a plant with `noise_std` > 0. The model is
     then refined by its free-run error, within the controller's bound, and its free-run residuals on the
     test part pass all five correlation tests (seed 0; 7 of 10 seeds pass, docs/results.md)."""
