@@ -217,28 +217,168 @@ def output_error(theta: np.ndarray, index: np.ndarray, u: np.ndarray, y: np.ndar
     return fit.x
 
 
-def denoised(surrogate: tuple, cfg: PolyCfg, n_in: int, lags: data.Lags, u: np.ndarray, y: np.ndarray,
-             k: np.ndarray, parts: dict[str, slice], index: np.ndarray, S_u: float,
-             S_y: float) -> tuple[list[int], list[float], np.ndarray]:  # fmt: skip
+@dataclasses.dataclass
+class Search:
+    """What steps 2-4 share: the candidate features of the training rows and the records they come from."""
+
+    X: np.ndarray  # the candidate regressors of the training rows
+    Y: np.ndarray  # the training targets in model units (S_y y_k)
+    k: np.ndarray  # every row's sample number
+    parts: dict[str, slice]
+    u: np.ndarray
+    y: np.ndarray
+    lags: data.Lags
+    cfg: PolyCfg
+    S_u: float
+    S_y: float
+
+    def __post_init__(self) -> None:
+        self.cands = candidates(self.X.shape[1], self.cfg.degree)
+        self.index = term_index(self.cands, self.X.shape[1])
+        self.P = features(self.X, self.index)  # the candidates' values at the training rows
+        self.F = self.X[:, list(self.cfg.noise_u_lags)]  # the candidate u columns are lags 0..max_u_lag, in order
+        self.n_u = len(self.lags.u)  # the candidate lags are u_{k-0..max_u_lag}, in order
+        self.constrained = self.cfg.max_zero is not None and self.n_u > 1
+        self.grads = gradient_map(self.cands, self.n_u)
+        self.G, self.Py = (self.P.T @ self.P, self.P.T @ self.Y) if self.constrained else (None, None)
+        self.k_train, self.k_val = self.k[self.parts["train"]], self.k[self.parts["val"]]
+
+    def full(self, order: Sequence[int], theta: np.ndarray) -> np.ndarray:
+        """`theta` of the terms `order` as one row of coefficients over all candidates."""
+        th = np.zeros((1, len(self.cands)))
+        th[0, list(order)] = theta
+        return th
+
+    def invertible(self, cols: list[int], theta: np.ndarray | None = None) -> bool:
+        """`max_zero` holds for the model on `cols` (least squares unless `theta`) at every training row."""
+        if not self.constrained:
+            return True
+        if theta is None:  # the normal equations: a test of the zeros, not the final estimate
+            theta = np.linalg.lstsq(self.G[np.ix_(cols, cols)], self.Py[cols], rcond=None)[0]
+        B = input_polynomial(self.P, self.grads, cols, theta, self.n_u)
+        return bool(zeros_within(B, self.cfg.max_zero).all())
+
+    def forward(self, constrained: bool) -> tuple[list[int], list[float]]:
+        """Step 2 (within `max_zero` if `constrained`), with the `noise_passes` repeats: the candidates in
+        their order of selection and their error-reduction ratios."""
+        cfg, P, Y = self.cfg, self.P, self.Y
+        admit = self.invertible if constrained else None
+        F = self.F
+        order, errs = frols(P, Y, cfg.max_terms, admit)
+        for _ in range(cfg.noise_passes if cfg.noise_lags and order else 0):  # select again, the noise part out
+            e = els(P[:, order], Y, self.k_train, cfg.noise_lags, cfg.els_iterations, F)[2]
+            Q = np.linalg.qr(noise_columns(e, self.k_train, cfg.noise_lags, F))[0]
+            order, errs = frols(P - Q @ (Q.T @ P), Y - Q @ (Q.T @ Y), cfg.max_terms, admit)
+        return order, errs
+
+    def prefixes(self, order: list[int]) -> np.ndarray:
+        """Least-squares coefficients (over all candidates) of each prefix of `order`, one row per size."""
+        th = np.zeros((len(order), len(self.cands)))
+        for n in range(1, len(order) + 1):
+            th[n - 1, order[:n]] = np.linalg.lstsq(self.P[:, order[:n]], self.Y, rcond=None)[0]
+        return th
+
+    def validation_nrmse(self, th: np.ndarray) -> np.ndarray:
+        """The validation free-run NRMSE of each row of `th` (coefficients over all candidates)."""
+        return self._validation(th)[0]
+
+    def validation_tests(self, th: np.ndarray) -> tuple[float, bool]:
+        """The validation free-run NRMSE of the single model `th`, and whether its free-run residuals pass
+        the correlation tests (`validation.correlation_tests`)."""
+        v, us, es = self._validation(th)
+        e = np.concatenate(es)
+        if not (np.isfinite(e).all() and e.size > 2 * validation.DEFAULT_MAX_LAG):
+            return float(v[0]), False
+        return float(v[0]), bool(validation.correlation_tests(np.concatenate(us), e)["passed"])
+
+    def _validation(self, th: np.ndarray) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+        u, y, lags, m = self.u, self.y, self.lags, self.lags.max_lag
+        sq, count, us, es = np.zeros(len(th)), 0, [], []
+        for a, b in segments(self.k_val, m):
+            with np.errstate(all="ignore"):
+                yh = free_run_poly(th, self.index, u[a:b], y[a : a + m], lags.u, lags.y, self.S_u, self.S_y)
+            sq += np.nan_to_num(((yh - y[a + m : b]) ** 2).sum(-1), nan=np.inf)
+            count += b - a - m
+            us.append(u[a + m : b])
+            es.append(y[a + m : b] - yh[0])
+        return np.sqrt(sq / max(count, 1)) / float(np.std(y[self.k_val])), us, es
+
+
+#: a model the output-error step considered: (order, errs, size, theta, validation free run, within
+#: max_zero, validation residual tests passed)
+Refined = tuple[list[int], list[float], int, np.ndarray, float, bool, bool]
+
+
+def output_error_search(sr: Search, order: list[int], errs: list[float], n: int, theta: np.ndarray,
+                        chosen_val: float) -> tuple[Refined | None, dict[str, Refined]]:  # fmt: skip
+    """The output-error step of `select` (module docstring) from the chosen model (`order[:n]`, `theta`,
+    validation free run `chosen_val`): the pick, or None, and every model refined, by name."""
+    cfg = sr.cfg
+    # Under output noise the equation-error estimates that steer the selection are biased (the noise
+    # in the lagged outputs), so the invertibility test on them rejects terms the noise-free model
+    # keeps: the unconstrained order's prefixes are refined too, and the bound tested on the result.
+    free = sr.forward(False) if sr.constrained else (order, errs)
+    th_free = sr.prefixes(free[0])
+    refined: dict[str, Refined] = {}
+    unbounded: list[tuple[float, tuple]] = []  # (validation free run, (order, errs, size, theta)) as refined
+
+    def refine(name: str, o: list[int], er: list[float], size: int, th0: np.ndarray) -> None:
+        """Output error from `th0`; beyond the bound, back along the way to the last point within it."""
+        th_oe = output_error(th0, sr.index[o[:size]], sr.u, sr.y, sr.k_train, sr.lags, sr.S_u, sr.S_y,
+                             cfg.output_error_evaluations)  # fmt: skip
+        v, white = sr.validation_tests(sr.full(o[:size], th_oe))
+        unbounded.append((v, (o, er, size, th_oe)))
+        within = sr.invertible(o[:size], th_oe)
+        if not within and sr.invertible(o[:size], th0):
+            lo, hi = 0.0, 1.0  # th0 + t (th_oe - th0) is within the bound at t = lo, beyond it at hi
+            for _ in range(BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if sr.invertible(o[:size], th0 + mid * (th_oe - th0)) else (lo, mid)
+            consider(name, o, er, size, th0 + lo * (th_oe - th0))
+        else:
+            refined[name] = o, er, size, th_oe, v, within, white
+
+    def consider(name: str, o: list[int], er: list[float], size: int, th: np.ndarray) -> None:
+        v, white = sr.validation_tests(sr.full(o[:size], th))
+        refined[name] = o, er, size, th, v, sr.invertible(o[:size], th), white
+
+    refine(f"chosen {n}", order, errs, n, theta)
+    for size in range(cfg.output_error_step, len(free[0]) + 1, cfg.output_error_step):
+        if sr.constrained or size != n:
+            refine(f"unconstrained {size}", *free, size, th_free[size - 1, free[0][:size]])
+    surrogate = min(unbounded, key=lambda r: r[0])[1]
+    if not sr.invertible(surrogate[0][: surrogate[2]], surrogate[3]):
+        # beyond the bound: its free run is the record with the noise out, on which to select within it
+        o, er, th0 = denoised(surrogate, sr)
+        if o:
+            consider(f"denoised {len(o)}", o, er, len(o), th0)
+            refine(f"denoised {len(o)}, refined", o, er, len(o), th0)
+    # first those whose validation residuals pass the correlation tests, then the best validation free
+    # run (under output noise that is mostly the noise: a margin would hide model errors of its size)
+    picked = min((r for r in refined.values() if r[5] and r[4] <= chosen_val * (1 + cfg.parsimony)),
+                 key=lambda r: (not r[6], r[4]), default=None)  # fmt: skip
+    return picked, refined
+
+
+def denoised(surrogate: tuple, sr: Search) -> tuple[list[int], list[float], np.ndarray]:
     """The terms (candidate numbers, in order), error-reduction ratios and least-squares coefficients that
     the selection within `max_zero` chooses on the free run of `surrogate` (an output-error model beyond
-    the bound, as in `select`): a record as the plant would give it without the output noise, on which
-    the invertibility test is no longer misled. Empty where no term is admissible."""
+    the bound, as in `output_error_search`): a record as the plant would give it without the output noise,
+    on which the invertibility test is no longer misled. Empty where no term is admissible."""
     order, _, size, theta = surrogate[:4]
-    full = np.zeros((1, len(index)))
-    full[0, order[:size]] = theta
-    m = lags.max_lag
+    u, y, k, lags, m = sr.u, sr.y, sr.k, sr.lags, sr.lags.max_lag
     y_sim = np.array(y, dtype=float)  # each contiguous run from its measured first outputs
     for a, b in segments(k, m):
         with np.errstate(all="ignore"):
-            y_sim[a + m : b] = free_run_poly(full, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y)[0]
-    X_sim = data.regressors(u, y_sim, lags, S_u, S_y)[0][k - m]  # the rows of `k`
-    plain = dataclasses.replace(cfg, output_error=False, noise_lags=[], noise_u_lags=[], noise_passes=0)
+            y_sim[a + m : b] = free_run_poly(sr.full(order[:size], theta), sr.index, u[a:b], y[a : a + m], lags.u,
+                                             lags.y, sr.S_u, sr.S_y)[0]  # fmt: skip
+    X_sim = data.regressors(u, y_sim, lags, sr.S_u, sr.S_y)[0][k - m]  # the rows of `k`
+    plain = dataclasses.replace(sr.cfg, output_error=False, noise_lags=[], noise_u_lags=[], noise_passes=0)
     try:
-        model, report, used = select(X_sim, y_sim[k], k, parts, u, y_sim, lags, plain, S_u, S_y)
+        model, report, used = select(X_sim, y_sim[k], k, sr.parts, u, y_sim, lags, plain, sr.S_u, sr.S_y)
     except ValueError:
         return [], [], np.zeros(0)
-    pos = {t: j for j, t in enumerate(candidates(n_in, cfg.degree))}
+    pos = {t: j for j, t in enumerate(sr.cands)}
     order = [pos[tuple(sorted(used[i] for i in t))] for t in model.terms]
     return order, list(report["err"]), model.theta.detach().numpy().astype(float)
 
@@ -250,132 +390,35 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     model, a report (terms in words, error-reduction ratios, validation free-run NRMSE per size) and
     the columns of `X` it keeps."""
     check_poly(cfg)
-    tr, k_val = parts["train"], k[parts["val"]]
+    tr = parts["train"]
     Y = S_y * np.asarray(Y, dtype=float)  # the model predicts S_y y_k
-    cands = candidates(X.shape[1], cfg.degree)
-    index = term_index(cands, X.shape[1])
-    P = features(X[tr], index)
-    n_u = len(lags.u)  # the candidate lags are u_{k-0..max_u_lag}, in order
-    constrained = cfg.max_zero is not None and n_u > 1
-    grads = gradient_map(cands, n_u)
-    G, Py = (P.T @ P, P.T @ Y[tr]) if constrained else (None, None)
-
-    def invertible(cols: list[int], theta: np.ndarray | None = None) -> bool:
-        """`max_zero` holds for the model on `cols` (least squares unless `theta`) at every training row."""
-        if not constrained:
-            return True
-        if theta is None:  # the normal equations: a test of the zeros, not the final estimate
-            theta = np.linalg.lstsq(G[np.ix_(cols, cols)], Py[cols], rcond=None)[0]
-        return bool(zeros_within(input_polynomial(P, grads, cols, theta, n_u), cfg.max_zero).all())
-
-    F = X[tr][:, list(cfg.noise_u_lags)]  # the candidate u columns are lags 0..max_u_lag, in order
-
-    def forward(admit: Callable[[list[int]], bool] | None) -> tuple[list[int], list[float]]:
-        """Step 2, with the `noise_passes` repeats: the candidates in their order of selection."""
-        order, errs = frols(P, Y[tr], cfg.max_terms, admit)
-        for _ in range(cfg.noise_passes if cfg.noise_lags and order else 0):  # select again, the noise part out
-            e = els(P[:, order], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations, F)[2]
-            Q = np.linalg.qr(noise_columns(e, k[tr], cfg.noise_lags, F))[0]
-            order, errs = frols(P - Q @ (Q.T @ P), Y[tr] - Q @ (Q.T @ Y[tr]), cfg.max_terms, admit)
-        return order, errs
-
-    order, errs = forward(invertible)
+    sr = Search(X[tr], Y[tr], k, parts, u, y, lags, cfg, S_u, S_y)
+    cands, n_u = sr.cands, sr.n_u
+    order, errs = sr.forward(sr.constrained)
     if not order:
         raise ValueError(f"poly.max_zero: no term keeps the model's input zeros within {cfg.max_zero}")
-    m = lags.max_lag
-
-    def prefixes(order: list[int]) -> np.ndarray:
-        """Least-squares coefficients (over all candidates) of each prefix of `order`, one row per size."""
-        th = np.zeros((len(order), len(cands)))
-        for n in range(1, len(order) + 1):
-            th[n - 1, order[:n]] = np.linalg.lstsq(P[:, order[:n]], Y[tr], rcond=None)[0]
-        return th
-
-    def validation_nrmse(th: np.ndarray, tests: bool = False):  # an array, or with `tests` a pair
-        """The validation free-run NRMSE of each row of `th` (coefficients over all candidates); with `tests`,
-        also whether the first row's free-run residuals pass the correlation tests (`validation`)."""
-        sq, count, us, es = np.zeros(len(th)), 0, [], []
-        for a, b in segments(k_val, m):
-            with np.errstate(all="ignore"):
-                yh = free_run_poly(th, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y)
-            sq += np.nan_to_num(((yh - y[a + m : b]) ** 2).sum(-1), nan=np.inf)
-            count += b - a - m
-            us.append(u[a + m : b])
-            es.append(y[a + m : b] - yh[0])
-        v = np.sqrt(sq / max(count, 1)) / float(np.std(y[k_val]))
-        if not tests:
-            return v
-        e = np.concatenate(es)
-        if not (np.isfinite(e).all() and e.size > 2 * validation.DEFAULT_MAX_LAG):
-            return v, False
-        return v, bool(validation.correlation_tests(np.concatenate(us), e)["passed"])
-
-    thetas = prefixes(order)
-    val = validation_nrmse(thetas)
+    thetas = sr.prefixes(order)
+    val = sr.validation_nrmse(thetas)
     best = float(val.min())
     n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
     # the noise model stays only if its (de-biased) process part also simulates the validation part better
-    theta, c, _ = els(P[:, order[:n]], Y[tr], k[tr], cfg.noise_lags, cfg.els_iterations, F)
+    theta, c, _ = els(sr.P[:, order[:n]], sr.Y, sr.k_train, cfg.noise_lags, cfg.els_iterations, sr.F)
     val_els = float(val[n - 1])
     if cfg.noise_lags:
-        th = np.zeros((1, len(cands)))
-        th[0, order[:n]] = theta
-        val_els = float(validation_nrmse(th)[0])
-        if not (val_els <= val[n - 1] and invertible(order[:n], theta)):
+        val_els = float(sr.validation_nrmse(sr.full(order[:n], theta))[0])
+        if not (val_els <= val[n - 1] and sr.invertible(order[:n], theta)):
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
     chosen_val = val_els if c.size else float(val[n - 1])
     val_oe, oe_sizes = None, {}
     if cfg.output_error:
-        # Under output noise the equation-error estimates that steer the selection are biased (the noise
-        # in the lagged outputs), so the invertibility test on them rejects terms the noise-free model
-        # keeps: the unconstrained order's prefixes are refined too, and the bound tested on the result.
-        free = forward(None) if constrained else (order, errs)
-        th_free = prefixes(free[0])
-        refined: dict[str, tuple[list[int], list[float], int, np.ndarray, float, bool, bool]] = {}
-        unbounded: list[tuple[float, tuple]] = []  # (validation free run, (order, errs, size, theta)) as refined
-
-        def refine(name: str, o: list[int], er: list[float], size: int, th0: np.ndarray) -> None:
-            """Output error from `th0`; beyond the bound, back along the way to the last point within it."""
-            th_oe = output_error(th0, index[o[:size]], u, y, k[tr], lags, S_u, S_y, cfg.output_error_evaluations)
-            full = np.zeros((1, len(cands)))
-            full[0, o[:size]] = th_oe
-            unbounded.append((float(validation_nrmse(full)[0]), (o, er, size, th_oe)))
-            if not invertible(o[:size], th_oe) and invertible(o[:size], th0):
-                lo, hi = 0.0, 1.0  # th0 + t (th_oe - th0) is within the bound at t = lo, beyond it at hi
-                for _ in range(BISECTIONS):
-                    mid = 0.5 * (lo + hi)
-                    lo, hi = (mid, hi) if invertible(o[:size], th0 + mid * (th_oe - th0)) else (lo, mid)
-                th_oe = th0 + lo * (th_oe - th0)
-            consider(name, o, er, size, th_oe)
-
-        def consider(name: str, o: list[int], er: list[float], size: int, th: np.ndarray) -> None:
-            full = np.zeros((1, len(cands)))
-            full[0, o[:size]] = th
-            v, white = validation_nrmse(full, tests=True)
-            refined[name] = o, er, size, th, float(v[0]), invertible(o[:size], th), white
-
-        refine(f"chosen {n}", order, errs, n, theta)
-        for size in range(cfg.output_error_step, len(free[0]) + 1, cfg.output_error_step):
-            if constrained or size != n:
-                refine(f"unconstrained {size}", *free, size, th_free[size - 1, free[0][:size]])
-        surrogate = min(unbounded, key=lambda r: r[0])[1]
-        if not invertible(surrogate[0][: surrogate[2]], surrogate[3]):
-            # beyond the bound: its free run is the record with the noise out, on which to select within it
-            o, er, th0 = denoised(surrogate, cfg, X.shape[1], lags, u, y, k, parts, index, S_u, S_y)
-            if o:
-                consider(f"denoised {len(o)}", o, er, len(o), th0)
-                refine(f"denoised {len(o)}, refined", o, er, len(o), th0)
-        # first those whose validation residuals pass the correlation tests, then the best validation free
-        # run (under output noise that is mostly the noise: a margin would hide model errors of its size)
-        picked = min((r for r in refined.values() if r[5] and r[4] <= chosen_val * (1 + cfg.parsimony)),
-                     key=lambda r: (not r[6], r[4]), default=None)  # fmt: skip
+        picked, refined = output_error_search(sr, order, errs, n, theta, chosen_val)
         oe_sizes = {name: {"val_free_run_nrmse": r[4], "within_max_zero": r[5], "validation_tests_passed": r[6]}
                     for name, r in refined.items()}  # fmt: skip
         if picked is None:
             log.info("polynomial model: output error not kept (no refined model within poly.max_zero simulates "
                      "the validation part within parsimony of %.4g)", chosen_val)  # fmt: skip
         else:
-            val = validation_nrmse(prefixes(picked[0])) if picked[0] is not order else val
+            val = sr.validation_nrmse(sr.prefixes(picked[0])) if picked[0] is not order else val
             order, errs, n, theta, val_oe = picked[:5]
             best, c = float(val.min()), np.zeros(0)
     terms = [cands[j] for j in order[:n]]
@@ -387,8 +430,8 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     col = {old: new for new, old in enumerate(used)}
     u_keep = [lags.u[i] for i in used if i < n_u]
     y_keep = [lags.y[i - n_u] for i in used if i >= n_u]
-    radius = float(zero_radius(input_polynomial(P, grads, order[:n], theta, n_u)).max())
-    if constrained and not radius < cfg.max_zero:  # the selection tested the normal equations' solution
+    radius = float(zero_radius(input_polynomial(sr.P, sr.grads, order[:n], theta, n_u)).max())
+    if sr.constrained and not radius < cfg.max_zero:  # the selection tested the normal equations' solution
         log.warning("polynomial model: an input zero of %.4g lies beyond poly.max_zero = %g", radius, cfg.max_zero)
     model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags, noise_u_lags,
                      output_error=val_oe is not None)  # fmt: skip
