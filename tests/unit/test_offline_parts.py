@@ -94,19 +94,24 @@ def test_despike_cleans_the_fitted_parts_and_leaves_the_test_part_as_measured():
 
 
 @pytest.mark.parametrize(
-    ("ratios", "kept", "n_trained"),
+    ("ratios", "radii", "kept", "n_trained"),
     [
-        ([1.0], 0, 1),  # accepted at once: one training
-        ([0.2, 0.9, 1.0], 1, 2),  # the first accepted ends the retries
-        ([0.2, 0.3, 4.0], 1, 3),  # none accepted: the nearest (|log 0.3| < |log 4| < |log 0.2|)
-        ([-0.1, 0.05, 0.0], 1, 3),  # a wrong sign is never nearer than a right one
+        ([1.0], None, 0, 1),  # accepted at once: one training
+        ([0.2, 0.9, 1.0], None, 1, 2),  # the first accepted ends the retries
+        ([0.2, 0.3, 4.0], None, 1, 3),  # none accepted: the nearest (|log 0.3| < |log 4| < |log 0.2|)
+        ([-0.1, 0.05, 0.0], None, 1, 3),  # a wrong sign is never nearer than a right one
+        ([1.0, 0.6, 1.0], [0.99, 0.95, 0.9], 1, 2),  # a poorly damped loop fails the check
+        ([1.0, 0.9, 1.0], [0.99, 0.98, 0.975], 2, 3),  # none damped: the nearest to the bound
+        ([1.0, 0.3, 1.0], [0.98, 0.9, 0.99], 0, 3),  # the gain within its band weighs before the loop
     ],
 )
-def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, ratios, kept, n_trained):
+def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, ratios, radii, kept, n_trained):
     """`train_controller` with scripted trainings: each attempt a new seed (the first the configured one),
-    every attempt's check recorded, the kept controller the one the rule names."""
+    every attempt's check recorded, the kept controller the one the rule names (with `radii`, the loop
+    check on at a bound of 0.97)."""
     from narmax_ctrl import rlo
     from narmax_ctrl.offline import stage
+    from narmax_ctrl.offline.loop import LoopCheck
 
     seeds: list[int] = []
     trained: list[rlo.RLOResult] = []
@@ -116,14 +121,17 @@ def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, 
         trained.append(rlo.RLOResult(torch.nn.Linear(1, 1), 1.0, [], [], 0.5))
         return trained[-1]
 
-    def structure(ctrl, model, D, X):
-        ratio = ratios[len(seeds) - 1]
+    def structure(ctrl, model, D, X, loop):
+        ratio, radius = ratios[len(seeds) - 1], radii[len(seeds) - 1] if radii else None
+        damped = radius is None or radius < loop.max_radius
         return {"sum_past_u_sensitivity": 0.1, "du_dy": ratio, "b0": 1.0, "inverse_gain_ratio": ratio,
-                "accepted": 0.5 <= ratio <= 2.0}  # fmt: skip
+                "loop_radius": radius, "accepted": 0.5 <= ratio <= 2.0 and damped}  # fmt: skip
 
     monkeypatch.setattr(stage.rlo, "train", train)
     monkeypatch.setattr(stage, "inverse_structure", structure)
-    res, chosen, attempts = stage.train_controller(None, rlo.RLOSettings(seed=7), 2, False, None, None, None, None)
+    loop = LoopCheck(torch.zeros(0), torch.zeros(0), 1.0, 0.97) if radii else None
+    res, chosen, attempts = stage.train_controller(None, rlo.RLOSettings(seed=7), 2, False, None, None, None, None,
+                                                   loop)  # fmt: skip
     assert len(attempts) == n_trained and seeds[0] == 7 and len(set(seeds)) == n_trained
     assert [a["inverse_gain_ratio"] for a in attempts] == ratios[:n_trained]
     assert res is trained[kept] and chosen["seed"] == seeds[kept]

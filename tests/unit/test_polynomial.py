@@ -142,7 +142,7 @@ def test_output_error_keeps_the_model_within_max_zero_where_the_plant_is_not():
 
 
 def test_output_error_is_on_where_the_plant_adds_measurement_noise():
-    """`model.poly.output_error: null` resolves by the plant's `noise_std`; a value stays (default false)."""
+    """`model.poly.output_error: null` (the default) resolves by the plant's `noise_std`; a value stays."""
     from narmax_ctrl.build import reference
     from narmax_ctrl.config import ReferenceCfg
     from narmax_ctrl.offline import OfflineSettings
@@ -153,7 +153,7 @@ def test_output_error_is_on_where_the_plant_adds_measurement_noise():
         s = dataclasses.replace(s, model=dataclasses.replace(s.model, poly=PolyCfg(output_error=value)))
         return resolved(s, BuckConverter(noise_std=noise), reference(ReferenceCfg())).model.poly.output_error
 
-    assert PolyCfg().output_error is False
+    assert PolyCfg().output_error is None
     assert flag(0.02, None) is True and flag(0.0, None) is False
     assert flag(0.02, False) is False and flag(0.0, True) is True
 

@@ -276,6 +276,9 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     fallback = cfg.controller.fallback
     _require(fallback in ("direct", "specialized", None), "controller.fallback",
              "one of ('direct', 'specialized') or null", fallback)  # fmt: skip
+    radius = cfg.controller.max_loop_radius
+    _require(radius is None or (not isinstance(radius, bool) and 0 < radius < math.inf), "controller.max_loop_radius",
+             "a positive number or null", radius)  # fmt: skip
     _require(cfg.model.echo in ECHO_MODES, "model.echo", f"one of {ECHO_MODES}", cfg.model.echo)
     eu, ey = cfg.model.echo_u_lags, cfg.model.echo_y_lags
     _require(len(set(eu)) == len(eu) and all(isinstance(i, int) and i >= 0 for i in eu), "model.echo_u_lags",

@@ -345,12 +345,12 @@ class PolyCfg:
     #: output error: the process coefficients by the training part's free-run error (`offline.structure`: the
     #: chosen model and prefixes of the order selected without `max_zero` refined, the bound tested on each; the
     #: noise model dropped). The right estimate for sensor noise; `validation.json` then tests the free-run
-    #: residuals. null: on where the plant declares measurement noise (`Plant.noise_std` > 0). With 0.02 V on the
-    #: nominal buck it passes every residual test on 7 of 10 seeds (1 of 10 off); off by default because Case 3
-    #: on its offline stage in 0.05 V noise is level on median but 2 % worse on seed 0 at one torch thread, and
-    #: at two the frozen controller doubled its sum|e| (docs/results.md); the measured record's held-out free
-    #: run 0.265 -> 0.300 with it
-    output_error: bool | None = False
+    #: residuals. null (default): on where the plant declares measurement noise (`Plant.noise_std` > 0), off
+    #: on a noise-free plant and a measured record. With 0.02 V on the nominal buck it passes every residual
+    #: test on 7 of 10 seeds (least squares 1 of 10); on the full plant in 0.05 V noise Case 3's sum|e| is
+    #: 0.1-0.9 % higher than on least squares (seeds 0-2) and the stage takes about 150 s instead of 40 s; on
+    #: the measured record the held-out free run goes 0.265 -> 0.300 with it (docs/results.md)
+    output_error: bool | None = None
     #: the most model evaluations (free runs of the training part) of that refinement
     output_error_evaluations: int = 30
     #: with `output_error`, the refined models: the chosen one and every `output_error_step`-th prefix of the
@@ -412,6 +412,11 @@ class ControllerCfg:
     #: when every training by `training` fails the check, train by this method too (as many times) and keep its
     #: first accepted controller; if none passes, the nearest of `training` stays. null (or = training): none
     fallback: str | None = "direct"
+    #: also part of the check: the frozen Case 3 loop (the controller, Case 3's default PI correction and the
+    #: model, linearised at each test row: offline.loop) has its oscillatory modes' radius below this at the
+    #: 99th percentile of the rows. A controller passing the medians can leave a mode near 1 over part of the
+    #: range (0.991 on one stage, whose loop then oscillated; at most 0.962 on eight good ones). null: not checked
+    max_loop_radius: float | None = 0.97
     rlo: RLOCfg = field(default_factory=RLOCfg)
 
 

@@ -12,6 +12,7 @@ from .. import models
 from ..echo import Echo
 from ..models import FuzzyController, PlantModel
 from ..models.narx import simulate_parallel
+from .loop import LoopCheck
 
 
 def segments(k: np.ndarray, m: int) -> list[tuple[int, int]]:
@@ -95,13 +96,15 @@ class LinearARX:
         return simulate_parallel(lambda x: float(w @ x) + b, u, y_init, self.u_lags, self.y_lags, self.S_u, self.S_y)
 
 
-def inverse_structure(ctrl: FuzzyController, model: PlantModel, D: torch.Tensor, X: torch.Tensor) -> dict[str, Any]:
+def inverse_structure(ctrl: FuzzyController, model: PlantModel, D: torch.Tensor, X: torch.Tensor,
+                      loop: LoopCheck | None = None) -> dict[str, Any]:  # fmt: skip
     """Acceptance of a controller on its structure, not its fit.
 
     `S` = sum of `du_k/du_{k-i}` (a true inverse has `S < 1`; "repeat the last
     u" has `S ~ 1`); `du/dy_k` against `1/b0`, `b0 = d yhat_k / d u_k` of the
     model; medians over the test data. Accepted: `S < 1` and
-    `b0 * du/dy_k` in `[0.5, 2]`.
+    `b0 * du/dy_k` in `[0.5, 2]`; with `loop`, also the frozen Case 3 loop's
+    oscillatory radius (`offline.loop`) below `loop.max_radius`.
     """
     D = D.detach().clone().requires_grad_(True)
     (gd,) = torch.autograd.grad(ctrl(D).sum(), D)
@@ -112,5 +115,7 @@ def inverse_structure(ctrl: FuzzyController, model: PlantModel, D: torch.Tensor,
     b0 = gx[:, model.u_lags.index(0)] * model.S_u if 0 in model.u_lags else torch.full_like(du_dy, math.nan)
     s_med, dy_med, b0_med = float(S.median()), float(du_dy.median()), float(b0.median())
     ratio = dy_med * b0_med
+    radius = loop.radius(ctrl, model) if loop is not None else None
+    damped = radius is None or radius < loop.max_radius
     return {"sum_past_u_sensitivity": s_med, "du_dy": dy_med, "b0": b0_med, "inverse_gain_ratio": ratio,
-            "accepted": bool(s_med < 1.0 and 0.5 <= ratio <= 2.0)}  # fmt: skip
+            "loop_radius": radius, "accepted": bool(s_med < 1.0 and 0.5 <= ratio <= 2.0 and damped)}  # fmt: skip

@@ -48,6 +48,7 @@ from .identification import (
     tensors,
     undelayed,
 )
+from .loop import LoopCheck
 from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
 from .settings import OfflineSettings, check_model_kind, identification_only
 
@@ -142,7 +143,8 @@ def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
 def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant,
                     training: str | None = None) -> tuple[rlo.Problem, Any]:  # fmt: skip
     """Step 3 as an RLO problem (by `training`, default `controller.training`); also the test part's data
-    vectors, targets and sample indices."""
+    vectors, targets and sample indices; and the test part's model regressors and data vectors on the same
+    rows (`loop.LoopCheck`)."""
     c, S_u, S_y = s.controller, s.model.S_u, s.model.S_y
     training = training or c.training
 
@@ -153,20 +155,21 @@ def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant,
     D, Uk, kd = data.inverse_pairs(d.u, d.y, c.p, c.q, S_u, S_y)
     dparts = split_parts(len(kd), s.data.split)
     Ds, Us = tensors({p: D[sl] for p, sl in dparts.items()}), tensors({p: Uk[sl] for p, sl in dparts.items()})
+    # the controller's data vectors aligned with the model's regressors on the same k
+    k_common = np.intersect1d(d.k, kd)
+    Dc, Xc, Yc = D[np.searchsorted(kd, k_common)], d.X[np.searchsorted(d.k, k_common)], d.y[k_common]
+    cparts = split_parts(len(k_common), s.data.split)
+    Dt, Xt, Yt = (tensors({p: A[sl] for p, sl in cparts.items()}) for A in (Dc, Xc, Yc))
     if training == "direct":
         loader = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
         problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
-    else:  # align the controller's data vectors with the model's regressors on the same k
-        k_common = np.intersect1d(d.k, kd)
-        Dc, Xc, Yc = D[np.searchsorted(kd, k_common)], d.X[np.searchsorted(d.k, k_common)], d.y[k_common]
-        cparts = split_parts(len(k_common), s.data.split)
-        Dt, Xt, Yt = (tensors({p: A[sl] for p, sl in cparts.items()}) for A in (Dc, Xc, Yc))
+    else:
         loader = torch.utils.data.DataLoader(
             torch.utils.data.TensorDataset(Dt["train"], Xt["train"], Yt["train"]), batch_size=s.data.batch_size,
             shuffle=True, generator=torch.Generator().manual_seed(s.seed),
         )  # fmt: skip
         problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, Dt, Xt, Yt, loader)
-    return problem, (Ds["test"], Uk[dparts["test"]], kd[dparts["test"]])
+    return problem, (Ds["test"], Uk[dparts["test"]], kd[dparts["test"]]), (Xt["test"], Dt["test"])
 
 
 @dataclass
@@ -250,6 +253,7 @@ def fit_polynomial(s: OfflineSettings, d: IdentificationData) -> tuple[rlo.RLORe
 
 def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: int, progress: bool, model: nn.Module,
                      D_test: torch.Tensor, X_test: torch.Tensor, interrupted: Callable[[rlo.RLOResult], None],
+                     loop: LoopCheck | None = None,
                      ) -> tuple[rlo.RLOResult, dict[str, Any], list[dict[str, Any]]]:  # fmt: skip
     """Step 3: the inverse controller by RLO and its structure check (`inverse_structure`, on the test part);
     while the check fails, again from a seed derived from the configured one and the attempt, at most `retries`
@@ -267,27 +271,37 @@ def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: i
         res = rlo.train(problem, dataclasses.replace(ctrl_rlo, seed=seed), progress, "controller")
         if res.interrupted:
             interrupted(res)
-        structure = inverse_structure(res.model, model, D_test, X_test) | {"seed": seed}
+        structure = inverse_structure(res.model, model, D_test, X_test, loop) | {"seed": seed}
         attempts.append(structure | {"fit_s": res.fit_s})
         accepted = structure["accepted"]
-        log.info("controller: S = %.3f, du/dy = %.4g /V, 1/b0 = %.4g /V -> %s", structure["sum_past_u_sensitivity"],
-                 structure["du_dy"], 1 / structure["b0"], "accepted" if accepted else "NOT accepted")  # fmt: skip
-        if kept is None or _rejection(structure) < _rejection(kept[1]):
+        log.info("controller: S = %.3f, du/dy = %.4g /V, 1/b0 = %.4g /V%s -> %s", structure["sum_past_u_sensitivity"],
+                 structure["du_dy"], 1 / structure["b0"], _loop_text(structure),
+                 "accepted" if accepted else "NOT accepted")  # fmt: skip
+        if kept is None or _rejection(structure, loop) < _rejection(kept[1], loop):
             kept = res, structure
         if accepted:
             break
         if attempt < retries:
-            log.warning("controller: the structure check failed (b0 du/dy = %.3g, S = %.3g); training it again from "
-                        "another seed (%d of controller.retries = %d)", structure["inverse_gain_ratio"],
-                        structure["sum_past_u_sensitivity"], attempt + 1, retries)  # fmt: skip
+            log.warning("controller: the structure check failed (b0 du/dy = %.3g, S = %.3g%s); training it again "
+                        "from another seed (%d of controller.retries = %d)", structure["inverse_gain_ratio"],
+                        structure["sum_past_u_sensitivity"], _loop_text(structure), attempt + 1, retries)  # fmt: skip
     assert kept is not None
     return kept[0], kept[1], attempts
 
 
-def _rejection(structure: dict[str, Any]) -> tuple[bool, float]:
-    """How far a controller is from accepted (smaller is nearer): `S >= 1` first, then `|log(b0 du/dy)|`."""
-    ratio = structure["inverse_gain_ratio"]
-    return structure["sum_past_u_sensitivity"] >= 1.0, abs(math.log(ratio)) if ratio > 0 else math.inf
+def _rejection(structure: dict[str, Any], loop: LoopCheck | None) -> tuple[bool, float, float, float]:
+    """How far a controller is from accepted (smaller is nearer): `S >= 1` first, then how far `b0 du/dy`
+    lies outside [0.5, 2], then how far the loop's radius lies beyond its bound, then `|log(b0 du/dy)|`.
+    (Without a loop failure the order is the medians' alone, as before the loop check.)"""
+    ratio, radius = structure["inverse_gain_ratio"], structure["loop_radius"]
+    off = abs(math.log(ratio)) if ratio > 0 else math.inf
+    beyond = max(0.0, radius - loop.max_radius) if loop is not None and radius is not None else 0.0
+    return structure["sum_past_u_sensitivity"] >= 1.0, max(0.0, off - math.log(2.0)), beyond, off
+
+
+def _loop_text(structure: dict[str, Any]) -> str:
+    radius = structure["loop_radius"]
+    return "" if radius is None else f", loop radius = {radius:.3f}"
 
 
 def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult], prov: Provenance,
@@ -350,21 +364,22 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
 
     # Step 3: inverse controller
     c = s.controller
-    problem, (D_test, u_test, k_ctrl) = inverse_problem(s, d, model)
+    problem, (D_test, u_test, k_ctrl), (X_loop, D_loop) = inverse_problem(s, d, model)
+    loop = None if c.max_loop_radius is None else LoopCheck(X_loop, D_loop, plant.Ts, c.max_loop_radius)
 
     def interrupted(res: rlo.RLOResult) -> None:
         _save_partial(out_dir, prov, {"model": fit.rlo, "controller": res}, {PLANT_MODEL: model, CONTROLLER: res.model},
                       {"model": fit.metrics, "arx": fit.arx})  # fmt: skip
 
     res_c, structure, attempts = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
-                                                  d.Xs["test"], interrupted)  # fmt: skip
+                                                  d.Xs["test"], interrupted, loop)  # fmt: skip
     attempts, training = [a | {"training": c.training} for a in attempts], c.training
     if not structure["accepted"] and c.fallback not in (None, c.training):
         log.warning("controller: no %s training passed the structure check; training it %s (controller.fallback)",
                     c.training, c.fallback)  # fmt: skip
-        problem, _ = inverse_problem(s, d, model, c.fallback)
+        problem = inverse_problem(s, d, model, c.fallback)[0]
         res_f, structure_f, more = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
-                                                    d.Xs["test"], interrupted)  # fmt: skip
+                                                    d.Xs["test"], interrupted, loop)  # fmt: skip
         attempts += [a | {"training": c.fallback} for a in more]
         if structure_f["accepted"]:  # else the nearest of the first method stays
             res_c, structure, training = res_f, structure_f, c.fallback
