@@ -141,7 +141,8 @@ def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
 
 
 def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant,
-                    training: str | None = None) -> tuple[rlo.Problem, Any]:  # fmt: skip
+                    training: str | None = None,
+                    ) -> tuple[rlo.Problem, Any, tuple[torch.Tensor, torch.Tensor]]:  # fmt: skip
     """Step 3 as an RLO problem (by `training`, default `controller.training`); also the test part's data
     vectors, targets and sample indices; and the test part's model regressors and data vectors on the same
     rows (`loop.LoopCheck`)."""
