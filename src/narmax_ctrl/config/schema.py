@@ -348,7 +348,7 @@ class PolyCfg:
     #: residuals. null (default): on where the plant declares measurement noise (`Plant.noise_std` > 0), off
     #: on a noise-free plant and a measured record. With 0.02 V on the nominal buck it passes every residual
     #: test on 7 of 10 seeds (least squares 1 of 10); on the full plant in 0.05 V noise Case 3's sum|e| is
-    #: 0.1-0.9 % higher than on least squares (seeds 0-2) and the stage takes about 150 s instead of 40 s; on
+    #: 0.1-0.9 % higher than on least squares (seeds 0-2) and the stage takes 95-150 s instead of 40 s; on
     #: the measured record the held-out free run goes 0.265 -> 0.300 with it (docs/results.md)
     output_error: bool | None = None
     #: the most model evaluations (free runs of the training part) of that refinement
