@@ -14,24 +14,55 @@ The Python API, without Hydra (a notebook's view of the pipeline)::
 
 __version__ = "0.1.0"
 
-from .closed_loop import TimeGrid, Trajectory
-from .closed_loop import simulate as run_closed_loop
-from .config import ConfigError
-from .controllers import (
-    Controller,
-    DiscretePI,
-    Observation,
-    QuasiStaticInverse,
-    SingleNeuron,
-    TSFuzzyIntegral,
-)
-from .metrics import tracking_metrics
-from .models import FuzzyController, NarxPlant
-from .offline import OfflineResult, OfflineSettings
-from .offline import train as train_offline
-from .online import AdaptivePredictive, Case3Settings
-from .plants import BuckConverter, HeatedTank, Plant, SimResult
-from .signals import Reference, Sine, Step, Tabulated
+from typing import TYPE_CHECKING
+
+from ._lazy import exports
+
+#: the public names and the submodule each comes from ("module:attribute" where it is named otherwise there);
+#: imported on first use, so `import narmax_ctrl` (and the configuration check of a console command) stays light
+_EXPORTS = {
+    "AdaptivePredictive": "online",
+    "BuckConverter": "plants",
+    "Case3Settings": "online",
+    "ConfigError": "config",
+    "Controller": "controllers",
+    "DiscretePI": "controllers",
+    "FuzzyController": "models",
+    "HeatedTank": "plants",
+    "NarxPlant": "models",
+    "Observation": "controllers",
+    "OfflineResult": "offline",
+    "OfflineSettings": "offline",
+    "Plant": "plants",
+    "QuasiStaticInverse": "controllers",
+    "Reference": "signals",
+    "SimResult": "plants",
+    "Sine": "signals",
+    "SingleNeuron": "controllers",
+    "Step": "signals",
+    "TSFuzzyIntegral": "controllers",
+    "Tabulated": "signals",
+    "TimeGrid": "closed_loop",
+    "Trajectory": "closed_loop",
+    "run_closed_loop": "closed_loop:simulate",
+    "tracking_metrics": "metrics",
+    "train_offline": "offline:train",
+}
+
+__getattr__, __dir__ = exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:
+    from .closed_loop import TimeGrid, Trajectory
+    from .closed_loop import simulate as run_closed_loop
+    from .config import ConfigError
+    from .controllers import Controller, DiscretePI, Observation, QuasiStaticInverse, SingleNeuron, TSFuzzyIntegral
+    from .metrics import tracking_metrics
+    from .models import FuzzyController, NarxPlant
+    from .offline import OfflineResult, OfflineSettings
+    from .offline import train as train_offline
+    from .online import AdaptivePredictive, Case3Settings
+    from .plants import BuckConverter, HeatedTank, Plant, SimResult
+    from .signals import Reference, Sine, Step, Tabulated
 
 __all__ = [
     "AdaptivePredictive",

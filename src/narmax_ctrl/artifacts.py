@@ -15,6 +15,10 @@ from typing import Any
 import numpy as np
 
 
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing, unreadable, or does not fit what asks for it (`narmax_ctrl.checkpoint`)."""
+
+
 def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
     """Write through a temporary file in the same folder, then rename over `path`."""
     path.parent.mkdir(parents=True, exist_ok=True)

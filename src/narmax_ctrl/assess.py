@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import artifacts, checkpoint, data, models, plots, validation
-from .config import ConfigError, ValidateModelConfig, offline_folder, validate_data
+from .config import ConfigError, ValidateModelConfig, offline_folder, validate
 from .echo import Echo
 from .models import PlantModel
 from .offline.cache import measured_records
@@ -55,12 +55,8 @@ def predictions(model: PlantModel, echo: Echo | None, rec: Record, lags: data.La
 
 def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
     """Validate the model of `cfg.offline_dir` on the records of `cfg.data`; the report (also written)."""
-    validate_data(cfg.data)
+    validate(cfg)
     folder = offline_folder(cfg.offline_dir)
-    if not cfg.data.path:
-        raise ConfigError("data.path must name the record file to validate on (CSV or NPZ)")
-    if cfg.max_lag < 1:
-        raise ConfigError(f"max_lag must be >= 1 (got {cfg.max_lag})")
     artifacts.check_writable(out_dir)
     model, echo = load_model(folder)
     records = measured_records(cfg.data)

@@ -19,14 +19,10 @@ import torch
 from torch import nn
 
 from . import __version__
-from .artifacts import _atomic
+from .artifacts import CheckpointError, _atomic
 from .models import from_structure
 
 FORMAT_VERSION = 1
-
-
-class CheckpointError(RuntimeError):
-    """A checkpoint is missing, unreadable, or does not fit what asks for it."""
 
 
 def save(

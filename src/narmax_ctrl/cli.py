@@ -1,7 +1,9 @@
-"""Console entry points (Hydra apps): `run-online`, `train-offline`, `export-c`, `ts-analysis`.
+"""Console entry points (Hydra apps): `run-online`, `train-offline`, `export-c`, `ts-analysis`, `validate-model`.
 
-Kept thin: compose and type-check the config, call the Hydra-free pipeline,
-turn user mistakes into one logged line and a non-zero exit.
+Kept thin: compose, type-check and validate the config, call the Hydra-free pipeline, turn user mistakes
+into one logged line and a non-zero exit. The configuration is checked on light modules; each command's
+pipeline (torch, numba, matplotlib, TensorBoard) is imported inside the function `_call` runs once it has
+passed, so a refused configuration loads none of them.
 """
 
 from __future__ import annotations
@@ -14,10 +16,9 @@ import sys
 import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import hydra
-import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.errors import HydraException
 from hydra.experimental.callback import Callback
@@ -25,10 +26,11 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from . import analysis, assess, experiment, offline
-from .artifacts import REFUSED, check_creatable
-from .checkpoint import CheckpointError
-from .config import ConfigError, composition_message, given_unused, register_configs, unused_keys
+from .artifacts import REFUSED, CheckpointError, check_creatable
+from .config import ConfigError, composition_message, given_unused, register_configs, unused_keys, validate
+
+if TYPE_CHECKING:
+    from .offline import OfflineResult
 
 log = logging.getLogger("narmax_ctrl")
 
@@ -60,6 +62,8 @@ def _one_thread_in_parallel_jobs() -> None:
     """Jobs of a parallel launcher share the cores: one torch thread each (torch takes every core by default)."""
     launcher = str(HydraConfig.get().launcher.get("_target_", ""))
     if "joblib" in launcher or "submitit" in launcher:
+        import torch  # only here: a single job's refused configuration loads no torch
+
         torch.set_num_threads(1)
 
 
@@ -106,7 +110,8 @@ def _warn_unused(c: Any) -> None:
 
 
 def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> tuple[Path, Any]:
-    """Type-check the config, run `fn(config, out_dir)`, turn user mistakes and Ctrl-C into a line and an exit."""
+    """Type-check and validate the config, run `fn(config, out_dir)`, turn user mistakes and Ctrl-C into a line
+    and an exit."""
     out = Path(HydraConfig.get().runtime.output_dir)
     (out / REFUSED).unlink(missing_ok=True)  # a note of an earlier refused run in this folder
     _one_thread_in_parallel_jobs()
@@ -115,6 +120,7 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
     try:
         c = _to_object(cfg)
         _warn_unused(c)
+        validate(c)  # as the pipeline starts, before it is imported
         return out, fn(c, out)
     except (ConfigError, CheckpointError, OSError) as exc:  # OSError: a full disk, a folder that cannot be written
         log.error("%s", exc)
@@ -133,8 +139,14 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="run_online")
 def run_online(cfg: DictConfig) -> float | None:
     """Run one closed-loop experiment; returns `sum_abs_e` (for sweepers)."""
+
+    def go(c: Any, run_dir: Path) -> dict[str, Any]:
+        from . import experiment
+
+        return experiment.run_online(c, run_dir)
+
     # Ctrl-C inside the loop is handled there (it saves the partial run); this catches the rest
-    out, m = _call(cfg, experiment.run_online, "interrupted before the loop started or while writing results in %s")
+    out, m = _call(cfg, go, "interrupted before the loop started or while writing results in %s")
     if m is None:  # refused inside a sweep
         return None
     stopped = "interrupted" if m["interrupted"] else "diverged"
@@ -160,7 +172,13 @@ def run_online(cfg: DictConfig) -> float | None:
 def train_offline(cfg: DictConfig) -> float | None:
     """Offline stage: identify the plant model, train the inverse controller; returns the free-run NRMSE."""
     stopped = "train-offline interrupted; what was trained is in %s, nothing in the cache"
-    out, res = _call(cfg, offline.train_configured, stopped)
+
+    def go(c: Any, run_dir: Path) -> OfflineResult:
+        from .offline import cache
+
+        return cache.train_configured(c, run_dir)
+
+    out, res = _call(cfg, go, stopped)
     if res is None:
         return None
     m = res.metrics
@@ -181,7 +199,13 @@ def train_offline(cfg: DictConfig) -> float | None:
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="validate_model")
 def validate_model(cfg: DictConfig) -> float | None:
     """A plant model of a train-offline folder against a measured record: NRMSE, fit %, correlation tests."""
-    out, rep = _call(cfg, assess.validate_model, "validate-model interrupted (%s)")
+
+    def go(c: Any, run_dir: Path) -> dict[str, Any]:
+        from . import assess
+
+        return assess.validate_model(c, run_dir)
+
+    out, rep = _call(cfg, go, "validate-model interrupted (%s)")
     if rep is None:
         return None
     failed = [name for name, t in rep["correlation"]["tests"].items() if not t["passed"]]
@@ -196,6 +220,8 @@ def export_c(cfg: DictConfig) -> None:
     """Write the Case 3 controller of this configuration as a C99 library, compile and check it."""
 
     def go(c: Any, run_dir: Path) -> dict:  # c: an ExportConfig
+        from . import experiment
+
         return experiment.export(c, Path(c.export.out_dir) if c.export.out_dir else run_dir, run_dir)
 
     _, report = _call(cfg, go, "export-c interrupted (%s)")
@@ -209,7 +235,13 @@ def export_c(cfg: DictConfig) -> None:
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="ts_analysis")
 def ts_analysis(cfg: DictConfig) -> None:
     """Sampling-time analysis (Remark 1, Fig. 1): model error against Ts, CSP, UBSP, stability limits."""
-    out, res = _call(cfg, analysis.ts_study, "ts-analysis interrupted; the periods done so far are logged in %s")
+
+    def go(c: Any, run_dir: Path) -> dict[str, Any]:
+        from . import analysis
+
+        return analysis.ts_study(c, run_dir)
+
+    out, res = _call(cfg, go, "ts-analysis interrupted; the periods done so far are logged in %s")
     if res is None:
         return
     lim = res["stability_limit"]

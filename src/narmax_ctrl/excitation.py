@@ -26,8 +26,6 @@ import logging
 import math
 
 import numpy as np
-from scipy.signal import chirp as _scipy_chirp
-from scipy.signal import lfilter
 
 log = logging.getLogger(__name__)
 
@@ -145,7 +143,9 @@ def chirp(n: int, Ts: float, f0: float, f1: float, lo: float, hi: float, method:
         raise ValueError(f"chirp frequencies must lie in [0, Nyquist = {nyquist:g} Hz) (got f0={f0}, f1={f1})")
     t = np.arange(n) * Ts
     t1 = max(t[-1], Ts)
-    c = _scipy_chirp(t, f0=f0, t1=t1, f1=f1, method=method)
+    from scipy.signal import chirp as scipy_chirp  # scipy.signal on use: the configuration check reads KINDS
+
+    c = scipy_chirp(t, f0=f0, t1=t1, f1=f1, method=method)
     return lo + (hi - lo) * 0.5 * (1.0 + c)
 
 
@@ -202,6 +202,7 @@ def blocks(
     slow_min = max(1, round(slow_hold_min_s / Ts))
     slow_max = max(slow_min, round(slow_hold_max_s / Ts))
     a = math.exp(-Ts / lp_tau_s) if lp_tau_s > 0 else 0.0
+    from scipy.signal import lfilter  # scipy.signal on use: the configuration check reads KINDS
 
     u = np.empty(n)
     slow = first == "slow"

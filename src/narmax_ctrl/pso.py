@@ -12,34 +12,9 @@ c1 = c2 = 1.49618` with per-dimension random numbers.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
-PAPER = {"inertia": 1.0, "c1": 1.0, "c2": 1.0, "per_dimension": False}
-CONSTRICTION = {"inertia": 0.7298, "c1": 1.49618, "c2": 1.49618, "per_dimension": True}
-
-
-@dataclass(frozen=True)
-class PSOSettings:
-    inertia: float = 1.0
-    c1: float = 1.0
-    c2: float = 1.0
-    per_dimension: bool = False  # one random number per coordinate (True) or per particle (the paper)
-    v_max: float | None = 1.0  # velocity clamp per coordinate; None: no clamp
-
-    @classmethod
-    def variant(cls, name: str, v_max: float | None = 1.0) -> PSOSettings:
-        forms = {"paper": PAPER, "constriction": CONSTRICTION}
-        if name not in forms:
-            raise ValueError(f"PSO variant must be one of {tuple(forms)} (got {name!r})")
-        return cls(**forms[name], v_max=v_max)
-
-    def check(self) -> None:
-        if not (self.inertia >= 0 and self.c1 >= 0 and self.c2 >= 0):
-            raise ValueError(f"inertia, c1, c2 must be >= 0 (got {self.inertia}, {self.c1}, {self.c2})")
-        if self.v_max is not None and not self.v_max > 0:
-            raise ValueError(f"v_max must be > 0 or None (got {self.v_max})")
+from .rlo_settings import PSOSettings
 
 
 class Swarm:

@@ -27,7 +27,7 @@ import math
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -35,11 +35,10 @@ from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 from tqdm.auto import tqdm
 
-from .pso import PSOSettings, Swarm
+from .pso import Swarm
+from .rlo_settings import MODES, RLOSettings  # noqa: F401  MODES: the modes RLOSettings.mode takes, as rlo.MODES
 
 log = logging.getLogger(__name__)
-
-MODES = ("baldwinian", "lamarckian", "multistart")
 
 
 class StackedModules:
@@ -112,43 +111,6 @@ class Problem(ABC):
         (default: the mini-batches, weighted by count)."""
         batches = list(self.batches())
         return [(b, 1.0 / len(batches)) for b in batches]
-
-
-@dataclass(frozen=True)
-class RLOSettings:
-    particles: int = 20
-    iterations: int = 10
-    epochs: int = 2  # BP epochs per particle and iteration
-    lr: float = 1e-2
-    #: local convergence of the winner afterwards: full-batch L-BFGS iterations (or Adam epochs, lr decaying
-    #: to lr * final_lr_ratio), in chunks after each of which the best fitness so far is kept
-    final_epochs: int = 500
-    final_optimizer: str = "lbfgs"
-    final_lr_ratio: float = 0.01
-    rho: float = 0.5  # weight of the training error in Xi
-    mode: str = "baldwinian"
-    pso: PSOSettings = field(default_factory=PSOSettings)
-    seed: int = 0
-
-    def check(self) -> None:
-        if self.final_epochs < 0 or not 0 < self.final_lr_ratio <= 1:
-            raise ValueError(
-                f"final_epochs must be >= 0 and final_lr_ratio in (0, 1] (got {self.final_epochs}, "
-                f"{self.final_lr_ratio})"
-            )
-        if self.particles < 1 or self.iterations < 1 or self.epochs < 1:
-            raise ValueError(
-                f"particles, iterations, epochs must be >= 1 (got {self.particles}, {self.iterations}, {self.epochs})"
-            )
-        if not 0.0 <= self.rho <= 1.0:
-            raise ValueError(f"rho must lie in [0, 1] (got {self.rho})")
-        if not self.lr > 0:
-            raise ValueError(f"lr must be > 0 (got {self.lr})")
-        if self.final_optimizer not in ("lbfgs", "adam"):
-            raise ValueError(f"final_optimizer must be 'lbfgs' or 'adam' (got {self.final_optimizer!r})")
-        if self.mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES} (got {self.mode!r})")
-        self.pso.check()
 
 
 @dataclass

@@ -308,8 +308,20 @@ def offline_period(cfg: RunOnlineConfig | TrainOfflineConfig) -> float:
     return case_ts if case_ts is not None else cfg.plant.Ts
 
 
-def validate(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
+def _validate_model_check(cfg: ValidateModelConfig) -> None:
+    """`validate-model`'s configuration: the record file's settings, the model's folder, the lags."""
+    validate_data(cfg.data)
+    offline_folder(cfg.offline_dir)
+    if not cfg.data.path:
+        raise ConfigError("data.path must name the record file to validate on (CSV or NPZ)")
+    _require(cfg.max_lag >= 1, "max_lag", ">= 1", cfg.max_lag)
+
+
+def validate(cfg: RunOnlineConfig | TrainOfflineConfig | ValidateModelConfig) -> None:
     """Raise `ConfigError` on the first out-of-range value."""
+    if isinstance(cfg, ValidateModelConfig):
+        _validate_model_check(cfg)
+        return
     cfg = normalize(cfg)
     _check_finite(cfg, "")
     _require(isinstance(cfg.seed, int) and 0 <= cfg.seed <= MAX_SEED, "seed", f"an integer in [0, {MAX_SEED}]",
@@ -395,7 +407,8 @@ def unused_keys(cfg: Any) -> dict[str, str]:
     """The keys (or groups) of a composed configuration the command will not read, each with why.
 
     A key given on the command line that falls under one of them is warned about, not refused: a sweep
-    may vary a key that only some of its jobs read."""
+    may vary a key that only some of its jobs read. The offline cache's key leaves them out too
+    (`offline.cache.stage_inputs`): a key listed here must be one the command does not read."""
     cfg = normalize(cfg) if not isinstance(cfg, ValidateModelConfig) else cfg
     if isinstance(cfg, ValidateModelConfig):
         why = "validate-model reads the record, not the offline stage's data settings"

@@ -20,7 +20,7 @@ from ..controllers.case1 import PAPER_K1, PAPER_K2
 from ..online.settings import Case3Settings
 from ..plants import BuckConverter, HeatedTank
 from ..plants.buck import BuckParams
-from ..rlo import RLOSettings
+from ..rlo_settings import RLOSettings
 
 
 def _default(cls: type, name: str) -> Any:
@@ -432,7 +432,7 @@ class TrainOfflineConfig:
     #: torch threads the offline stage trains on, whatever the machine or launcher: the split of torch's float
     #: reductions depends on it, and with it the trained stage (docs/results.md, "Offline stage")
     threads: int = 2
-    #: trained checkpoints are kept under <cache_dir>/<hash of everything above>/
+    #: trained checkpoints are kept under <cache_dir>/<hash of what the stage reads of the above>/
     cache_dir: str = "outputs/cache"
     progress: bool = True
 

@@ -7,11 +7,39 @@
 - `cache`: the stage of a configuration, kept by its hash (`train_configured`, `load_or_train`).
 """
 
-from .cache import config_hash, load_cached, load_checkpoints, load_or_train, train_configured
-from .evaluation import LinearARX, inverse_structure, model_metrics
-from .identification import IdentificationData, identification_data
-from .settings import OfflineSettings
-from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, narx_problem, train
+from typing import TYPE_CHECKING
+
+from .._lazy import exports
+
+#: imported on first use: `OfflineSettings` (and the configuration) without loading torch
+_EXPORTS = {
+    "CONTROLLER": "stage",
+    "PLANT_MODEL": "stage",
+    "IdentificationData": "identification",
+    "LinearARX": "evaluation",
+    "OfflineResult": "stage",
+    "OfflineSettings": "settings",
+    "Provenance": "stage",
+    "config_hash": "cache",
+    "identification_data": "identification",
+    "inverse_structure": "evaluation",
+    "load_cached": "cache",
+    "load_checkpoints": "cache",
+    "load_or_train": "cache",
+    "model_metrics": "evaluation",
+    "narx_problem": "stage",
+    "train": "stage",
+    "train_configured": "cache",
+}
+
+__getattr__, __dir__ = exports(__name__, _EXPORTS)
+
+if TYPE_CHECKING:
+    from .cache import config_hash, load_cached, load_checkpoints, load_or_train, train_configured
+    from .evaluation import LinearARX, inverse_structure, model_metrics
+    from .identification import IdentificationData, identification_data
+    from .settings import OfflineSettings
+    from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, narx_problem, train
 
 __all__ = ["CONTROLLER", "PLANT_MODEL", "IdentificationData", "LinearARX", "OfflineResult", "OfflineSettings",
            "Provenance", "config_hash", "identification_data", "inverse_structure", "load_cached", "load_checkpoints",

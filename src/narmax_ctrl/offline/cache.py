@@ -14,15 +14,17 @@ import math
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 from filelock import FileLock
 
 from .. import artifacts, build, checkpoint
-from ..config import ConfigError, DataCfg, TrainOfflineConfig, normalize, validate
+from ..config import ConfigError, DataCfg, TrainOfflineConfig, normalize, unused_keys, validate
 from ..echo import Echo
 from ..plants import Plant
 from ..records import Record, RecordError, load_records
 from ..signals import Reference
+from .loop import correction_gains
 from .settings import OfflineSettings
 from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, resolved, save, train, train_records
 
@@ -30,16 +32,36 @@ log = logging.getLogger(__name__)
 
 #: JSON's names of the values `json.loads` returns, for messages
 JSON_KINDS = {list: "array", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
+#: the sections of the configuration the stage is told of whole (less the keys `unused_keys` names)
+STAGE_SECTIONS = ("plant", "excitation", "data", "model", "controller")
+
+
+def stage_inputs(cfg: TrainOfflineConfig) -> dict[str, Any]:
+    """What the offline stage of `cfg` reads (`settings`, `objects`), by key: the plant, the scenario's input
+    bounds and reference, the excitation, data, model and controller sections, the seed and the torch threads,
+    less what `unused_keys` says this configuration does not read (the other model kind's keys, the other
+    excitation kind's, ...); and the PI gains of the frozen-loop check where it runs (`loop.correction_gains`)."""
+    cfg = normalize(cfg)
+    parts: dict[str, Any] = {k: dataclasses.asdict(getattr(cfg, k)) for k in STAGE_SECTIONS}
+    parts["plant"].pop("name", None)  # the label; `_target_` says which plant
+    parts["scenario"] = {"u_min": cfg.scenario.u_min, "u_max": cfg.scenario.u_max,
+                         "reference": dataclasses.asdict(cfg.scenario.reference)}  # fmt: skip
+    parts |= {"seed": cfg.seed, "threads": cfg.threads}
+    for key in unused_keys(cfg):
+        *path, last = key.split(".")
+        node = parts
+        for k in path:
+            node = node.get(k) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(last, None)
+    if "controller" in parts and cfg.controller.max_loop_radius is not None:
+        parts["loop_check_gains"] = correction_gains()
+    return parts
 
 
 def config_hash(cfg: TrainOfflineConfig) -> str:
-    """Hash of everything the offline stage depends on (not logging, not where files go)."""
-    cfg = normalize(cfg)
-    parts = {k: dataclasses.asdict(getattr(cfg, k)) for k in ("plant", "scenario", "excitation", "data", "model",
-                                                              "controller")}  # fmt: skip
-    for key in ("name", "load_step", "vin_step", "duration", "report_dt"):  # online-only parts and the label
-        parts["scenario"].pop(key, None)
-    parts |= {"seed": cfg.seed, "threads": cfg.threads, "checkpoint_format": checkpoint.FORMAT_VERSION}
+    """Hash of what the offline stage reads (`stage_inputs`) and of the checkpoint format."""
+    parts = stage_inputs(cfg) | {"checkpoint_format": checkpoint.FORMAT_VERSION}
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 

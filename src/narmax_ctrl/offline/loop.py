@@ -27,6 +27,13 @@ OSCILLATORY = 0.3
 PERCENTILE = 99.0
 
 
+def correction_gains() -> dict[str, float]:
+    """The PI correction's gains the check takes: Case 3's defaults (`Case3Settings.Kp_X`, `Ki_X`), not a run's
+    `case.*` (the offline stage is shared by every Case 3 run of its configuration)."""
+    c3 = Case3Settings()
+    return {"Kp_X": c3.Kp_X, "Ki_X": c3.Ki_X}
+
+
 def loop_matrices(b: dict[int, np.ndarray], a: dict[int, np.ndarray], d: dict[int, np.ndarray], kp: float,
                   ki_ts: float) -> np.ndarray:  # fmt: skip
     """`(rows, n, n)` state matrices of the frozen loop, per row: `b[i]`, `a[j]` the model's derivatives by
@@ -85,5 +92,5 @@ class LoopCheck:
         b = {i: gx[:, c] * model.S_u for c, i in enumerate(model.u_lags)}
         a = {j: gx[:, nu + c] * model.S_y for c, j in enumerate(model.y_lags)}
         d = {i: gd[:, ctrl.p + i] * ctrl.S_u for i in range(1, ctrl.q + 1)}
-        c3 = Case3Settings()
-        return loop_matrices(b, a, d, c3.Kp_X, c3.Ki_X * self.Ts)
+        gains = correction_gains()
+        return loop_matrices(b, a, d, gains["Kp_X"], gains["Ki_X"] * self.Ts)

@@ -33,7 +33,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..echo import DelaySchedule
 from .base import Plant, history_points, history_size, measurement_rng
@@ -279,6 +278,8 @@ class BuckConverter(Plant):
 
     def _step_ivp(self, u: float) -> None:
         """Reference step: `solve_ivp` with continuous `R(t)` and dense output."""
+        from scipy.integrate import solve_ivp  # here: the configuration's schema imports this module
+
         k, n, hist = self._k, self.n_sub, self._hist
         t0, t1 = k * self.Ts, (k + 1) * self.Ts
         x = np.array([self._x1, self._x2])
