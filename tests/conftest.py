@@ -1,10 +1,33 @@
+"""Shared by every test: the Agg backend, the reference simulator on the path, trained stages shared by a session."""
+
 import os
 import sys
 from pathlib import Path
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
-# plant_reference.py (the independent reference simulator) sits beside this file
+# support.py (presets, the in-process console scripts) and plant_reference.py (the independent reference
+# simulator) sit beside this file
 sys.path.insert(0, str(Path(__file__).parent))
 os.environ.setdefault("HYDRA_FULL_ERROR", "0")
+
+from support import SMALL, SMALL_NETWORK, TANK_SMALL, Stages
+
+#: the offline stages tests share, by name: each is trained once per session (and across xdist workers)
+STAGES = {
+    "small": SMALL,
+    "small_network": [*SMALL, *SMALL_NETWORK],
+    "default": [],
+    "tank_small": [*TANK_SMALL, "controller.retries=0"],
+}
+
+
+@pytest.fixture(scope="session")
+def stages(tmp_path_factory) -> Stages:
+    """`stages.run(name)`: the train-offline folder of a stage of STAGES; `stages.cache`: the cache they fill."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # one folder for all workers of the session
+        base = base.parent
+    return Stages(base / "stages", STAGES)

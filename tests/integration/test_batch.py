@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
-from test_cli import cli
+from support import SMALL, cli
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl import batch, export_c
@@ -14,14 +14,14 @@ from narmax_ctrl.config import ConfigError
 from narmax_ctrl.experiment import run_online
 
 pytestmark = pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler (gcc or cc) on PATH")
-SMALL = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.final_epochs=60",
-         "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.final_epochs=60",
-         "controller.retries=0"]  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def cache(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("cache")
+@pytest.fixture
+def cache(stages) -> Path:
+    """The shared cache: the default stage (trained once per session) and the small one."""
+    stages.run("default")
+    stages.run("small")
+    return stages.cache
 
 
 def load(cache: Path, *overrides: str, small: bool = True):

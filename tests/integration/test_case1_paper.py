@@ -17,7 +17,7 @@ def run(tmp_path, *overrides):
     return run_online(cfg, tmp_path)
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_case1_tracks_when_sampled_fast(tmp_path):
     """At 1e-5 the printed gains track 12 sin 30t: sum|e| about 4,700 over 1 s, max |e| about 0.76 V."""
     m = run(tmp_path, "case.Ts=1e-5")
@@ -30,7 +30,7 @@ def test_case1_tracks_when_sampled_fast(tmp_path):
     assert saved["sum_abs_e"] == m["sum_abs_e"]
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_case1_as_printed_limit_cycles_at_paper_period(tmp_path):
     """At 1e-4 the sampled loop is unstable; the clip to [-1, 1] holds it in a limit cycle."""
     m = run(tmp_path, "case.Ts=1e-4")
@@ -42,7 +42,7 @@ def test_case1_as_printed_limit_cycles_at_paper_period(tmp_path):
     assert np.mean(np.abs(late) == 1.0) > 0.9  # bang-bang between the bounds
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_physical_scenario_case1_fast(tmp_path):
     """Physical scenario (u in [0, 1], 12 + 4 sin 30t): Case 1 at 1e-5 about 1,840 over 1 s."""
     m = run(tmp_path, "case.Ts=1e-5", "scenario=physical")

@@ -1,34 +1,22 @@
-"""The console scripts as a user runs them (subprocess, results in a temp folder)."""
+"""The console scripts as a user runs them (results in a temp folder); one real process per command."""
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support import SMALL, cli, cli_subprocess, scalar_tags
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def cli(name: str, *args: str, cwd: Path, env: dict | None = None) -> subprocess.CompletedProcess:
-    exe = shutil.which(name, path=str(Path(sys.executable).parent)) or name
-    return subprocess.run([exe, *args], cwd=cwd, capture_output=True, text=True, timeout=600, env=env)
-
-
-def scalar_tags(tb_dir: Path) -> tuple[set[str], dict]:
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    acc = EventAccumulator(str(tb_dir), size_guidance={"scalars": 0, "images": 0, "tensors": 0})
-    acc.Reload()
-    return set(acc.Tags()["scalars"]), acc
-
-
 def test_case1_run_writes_complete_results(tmp_path):
     run_dir = tmp_path / "run"
-    p = cli("run-online", "case=case1", "case.Ts=1e-5", "duration=0.3", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    p = cli_subprocess("run-online", "case=case1", "case.Ts=1e-5", "duration=0.3", f"hydra.run.dir={run_dir}",
+                       cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stderr + p.stdout
     m = json.loads((run_dir / "metrics.json").read_text())
     for key in ("case", "scenario", "Ts", "report_dt", "duration_s", "n_steps", "sum_abs_e", "rms_e",
@@ -55,15 +43,13 @@ def test_case1_run_writes_complete_results(tmp_path):
 def test_default_run_is_case3_with_its_offline_stage(tmp_path):
     """`run-online` alone: Case 3 on the paper scenario, training the (small) offline stage into the cache."""
     run_dir, cache = tmp_path / "run", tmp_path / "cache"
-    small = ["excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
-             "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
-             "controller.rlo.final_epochs=60", "controller.retries=0"]  # fmt: skip
+    small = SMALL
     p = cli("run-online", *small, "duration=0.05", f"cache_dir={cache}", f"hydra.run.dir={run_dir}", cwd=tmp_path)
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((run_dir / "metrics.json").read_text())
     assert m["case"] == "case3" and m["scenario"] == "paper" and m["steps_completed"] == 500
     assert m["controller"]["theorem4_updates"] > 0 and "sum|e|" in p.stdout + p.stderr
-    assert len(list(cache.glob("*/plant_model.pt"))) == 1
+    assert "training" in p.stdout + p.stderr and len(list(cache.glob("*/plant_model.pt"))) == 1
     again = cli("run-online", *small, "duration=0.05", f"cache_dir={cache}", f"hydra.run.dir={tmp_path / 'r2'}",
                 cwd=tmp_path)  # fmt: skip
     assert again.returncode == 0 and "reusing" in again.stdout + again.stderr
@@ -97,14 +83,12 @@ def test_plain_install_ships_the_configs(tmp_path):
     assert json.loads((run_dir / "metrics.json").read_text())["n_steps"] == 100
 
 
-def test_export_c_writes_a_compiling_library(tmp_path):
+def test_export_c_writes_a_compiling_library(tmp_path, stages):
     out = tmp_path / "c"
-    small = ["model.kind=network", "excitation.n_samples=6000", "model.rlo.particles=4", "model.rlo.iterations=2",
-             "model.rlo.final_epochs=60", "controller.rlo.particles=4", "controller.rlo.iterations=2",
-             "controller.rlo.final_epochs=60", "controller.retries=0"]  # fmt: skip
+    stages.run("small_network")  # the cached stage it exports
     # the small budget's controller fails its structure check (export-c refuses it by default: test_outputs.py)
-    p = cli("export-c", *small, f"export.out_dir={out}", f"cache_dir={tmp_path / 'cache'}",
-            "export.allow_unaccepted=true", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+    p = cli_subprocess("export-c", *stages.overrides("small_network"), f"export.out_dir={out}",
+                       "export.allow_unaccepted=true", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     report = json.loads((out / "export.json").read_text())
     assert (out / "narmax_ctrl.h").is_file() and (out / "narmax_ctrl.c").is_file()

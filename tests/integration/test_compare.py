@@ -2,7 +2,7 @@
 
 import json
 
-from test_cli import cli
+from support import cli
 
 from narmax_ctrl.report import main
 

@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 import pytest
-from test_cli import cli
+from support import cli
 
 from narmax_ctrl.plants import BuckConverter
 
@@ -14,12 +14,10 @@ Ts = 1e-4
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    root = tmp_path_factory.mktemp("echo")
-    p = cli("train-offline", "model.echo=plant", f"hydra.run.dir={root / 'off'}", f"cache_dir={root / 'cache'}",
-            "progress=false", cwd=root)  # fmt: skip
-    assert p.returncode == 0, p.stdout + p.stderr
-    return root, json.loads((root / "off" / "metrics.json").read_text())
+def trained(stages):
+    """The default stage (its model carries the plant's echo, `model.echo=plant`), as train-offline wrote it."""
+    off = stages.run("default")
+    return off, json.loads((off / "metrics.json").read_text())
 
 
 def test_train_offline_estimates_zeta_and_fits_the_full_plant(trained):
@@ -35,29 +33,29 @@ def test_train_offline_estimates_zeta_and_fits_the_full_plant(trained):
 def test_validate_model_applies_the_echo_on_a_fresh_record(trained, tmp_path):
     """A record the stage never saw (another excitation of the same plant, from rest): validate-model's free
     run is as good as the test part's."""
-    root, _ = trained
+    off, _ = trained
     rng = np.random.default_rng(7)  # random levels held 5-300 periods
     u = np.concatenate([np.full(rng.integers(5, 300), rng.uniform(-0.3, 0.4)) for _ in range(60)])
     sim = BuckConverter(Ts).simulate(u)
     np.savez(tmp_path / "fresh.npz", u=sim.u, y=sim.y)
     run = tmp_path / "val"
-    p = cli("validate-model", f"offline_dir={root / 'off'}", f"data.path={tmp_path / 'fresh.npz'}", f"data.Ts={Ts}",
+    p = cli("validate-model", f"offline_dir={off}", f"data.path={tmp_path / 'fresh.npz'}", f"data.Ts={Ts}",
             f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     v = json.loads((run / "validation.json").read_text())
     assert v["free_run_nrmse"] < 0.03
     # the same record sampled at another period: refused in one line, not mis-scored
-    p = cli("validate-model", f"offline_dir={root / 'off'}", f"data.path={tmp_path / 'fresh.npz'}", "data.Ts=2e-4",
+    p = cli("validate-model", f"offline_dir={off}", f"data.path={tmp_path / 'fresh.npz'}", "data.Ts=2e-4",
             f"hydra.run.dir={run}_2", cwd=tmp_path)  # fmt: skip
     out = p.stdout + p.stderr
     assert p.returncode != 0 and "echo was identified at 0.0001 s" in out and "Traceback" not in out
 
 
-def test_run_online_tracks_with_the_echo(trained):
-    root, _ = trained
-    run = root / "online"
-    p = cli("run-online", f"offline_dir={root / 'off'}", "model.echo=plant", "duration=0.3", f"hydra.run.dir={run}",
-            f"cache_dir={root / 'cache'}", cwd=root)  # fmt: skip
+def test_run_online_tracks_with_the_echo(trained, tmp_path):
+    off, _ = trained
+    run = tmp_path / "online"
+    p = cli("run-online", f"offline_dir={off}", "model.echo=plant", "duration=0.3", f"hydra.run.dir={run}",
+            cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((run / "metrics.json").read_text())
     assert not m["diverged"] and m["max_abs_e_after_first_period"] < 0.01

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from test_cli import cli
+from support import cli
 
 from narmax_ctrl.config import PolyCfg
 from narmax_ctrl.records import dataset_path
@@ -12,6 +12,7 @@ from narmax_ctrl.records import dataset_path
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
+    """train-offline of the shipped record through the console script, and what it printed."""
     root = tmp_path_factory.mktemp("measured")
     p = cli("train-offline", "experiment=buck_measured", f"hydra.run.dir={root / 'off'}", "progress=false", cwd=root)
     assert p.returncode == 0, p.stdout + p.stderr

@@ -6,7 +6,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from test_cli import cli
+from support import cli
 from test_train_offline import SMALL
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "plugin"
@@ -102,7 +102,7 @@ def test_a_plant_outside_the_repository_runs_train_offline_and_case3(tmp_path):
 def test_plug_in_mistakes_are_one_line(tmp_path, plant_yaml, message):
     conf = user_folder(tmp_path, plant_yaml)
     p = cli("run-online", "plant=lag", "scenario=lag_sine", "case=pi", f"hydra.searchpath=[file://{conf}]",
-            f"hydra.run.dir={tmp_path / 'on'}", cwd=tmp_path, env=env_with(tmp_path))  # fmt: skip
+            f"hydra.run.dir={tmp_path / 'on'}", cwd=tmp_path, pythonpath=(tmp_path,))  # fmt: skip
     out = p.stdout + p.stderr
     assert p.returncode == 2, out
     assert message in out and "Traceback" not in out
@@ -116,7 +116,7 @@ def test_the_shipped_example_plant_reference_and_controller(tmp_path):
     runs = {}
     for case in ("feedforward_p", "case3"):
         run = tmp_path / case
-        p = cli("run-online", *common, f"case={case}", f"hydra.run.dir={run}", cwd=tmp_path, env=env_with(EXAMPLE))
+        p = cli("run-online", *common, f"case={case}", f"hydra.run.dir={run}", cwd=tmp_path, pythonpath=(EXAMPLE,))
         assert p.returncode == 0, p.stdout + p.stderr
         runs[case] = json.loads((run / "metrics.json").read_text())
         assert runs[case]["plant"] == "dc_motor" and not runs[case]["diverged"]

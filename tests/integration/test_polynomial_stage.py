@@ -4,7 +4,7 @@ issue's accuracy, then used by a Case 3 run (cached stage) and exported to C."""
 import json
 
 import pytest
-from test_cli import cli
+from support import cli
 
 pytestmark = pytest.mark.slow
 

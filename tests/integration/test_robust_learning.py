@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl.experiment import run_online
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.study
 HALF = 5000  # samples in half a second on the 1e-4 reporting grid
 
 

@@ -4,10 +4,10 @@
 import json
 
 import pytest
-from test_cli import cli
+from support import cli
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_the_default_on_a_noisy_plant_passes_the_residual_tests_within_max_zero(tmp_path):
     """The default `model.poly.output_error` (null) turns output error on for a plant with `noise_std` > 0. The model is
     then refined by its free-run error, within the controller's bound, and its free-run residuals on the

@@ -3,7 +3,7 @@
 import json
 
 import pytest
-from test_cli import cli
+from support import cli
 
 from narmax_ctrl.report import main as compare
 

@@ -5,20 +5,10 @@ import math
 
 import pytest
 import torch
-from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
-from test_cli import cli, scalar_tags
+from support import SMALL, SMALL_NETWORK, TANK_SMALL, cli, compose, scalar_tags
 
-import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl import checkpoint, offline
 from narmax_ctrl.models import FuzzyController, NarxPlant
-
-SMALL = [
-    "excitation.n_samples=6000",
-    "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.epochs=1", "model.rlo.final_epochs=60",
-    "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.epochs=1",
-    "controller.rlo.final_epochs=60", "controller.retries=0",
-]  # fmt: skip
 
 
 def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
@@ -26,8 +16,10 @@ def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
     run_dir = tmp_path / "run"
     p = cli(
         "train-offline",
-        "model.kind=network",
         *SMALL,
+        *SMALL_NETWORK,
+        "model.rlo.epochs=1",
+        "controller.rlo.epochs=1",
         f"hydra.run.dir={run_dir}",
         f"cache_dir={tmp_path / 'cache'}",
         cwd=tmp_path,
@@ -58,14 +50,14 @@ def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
 
 
 def load(*overrides):
-    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        return OmegaConf.to_object(compose("train_offline", overrides=list(overrides)))
+    return compose("train_offline", *overrides)
 
 
-def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path):
+def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path, stages):
     cfg = load(*SMALL, f"cache_dir={tmp_path}")
     assert offline.load_cached(cfg) is None
-    trained = offline.load_or_train(cfg, tmp_path / "run")
+    trained = stages.result("small")  # trained by train-offline's path; its cache entry copied here
+    stages.cache_copy("small", tmp_path)
     again = offline.load_or_train(cfg, tmp_path / "run2")
     assert again.config_hash == trained.config_hash and not (tmp_path / "run2").exists()
     x = torch.randn(5, len(trained.model.u_lags) + len(trained.model.y_lags))  # the lags the selection kept
@@ -105,13 +97,11 @@ def test_plain_aprbs_is_refused_for_missing_input_coverage(tmp_path):
         offline.train_configured(cfg, tmp_path / "run")
 
 
-def test_second_plant_goes_through_the_same_pipeline(tmp_path):
+def test_second_plant_goes_through_the_same_pipeline(tmp_path, stages):
     """experiment=tank: train-offline, then run-online Case 3, with no change to training or control code."""
-    small = [*SMALL[1:], "excitation.n_samples=3000"]
-    common = ["experiment=tank", *small, f"cache_dir={tmp_path / 'cache'}"]
-    p = cli("train-offline", *common, f"hydra.run.dir={tmp_path / 'off'}", cwd=tmp_path)
-    assert p.returncode == 0, p.stdout + p.stderr
-    p = cli("run-online", *common, "duration=600", f"hydra.run.dir={tmp_path / 'on'}", cwd=tmp_path)
+    assert (stages.run("tank_small") / "controller.pt").is_file()  # train-offline's stage, shared
+    p = cli("run-online", *stages.overrides("tank_small"), "duration=600", f"hydra.run.dir={tmp_path / 'on'}",
+            cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((tmp_path / "on" / "metrics.json").read_text())
     assert m["plant"] == "tank" and m["report_dt"] == 2.0 and m["n_steps"] == 300 and not m["diverged"]
@@ -119,11 +109,12 @@ def test_second_plant_goes_through_the_same_pipeline(tmp_path):
     assert "reusing" in p.stdout + p.stderr
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_ts_analysis_end_to_end(tmp_path):
     """ts-analysis on a small grid and budget: the figure, the JSON, a corner on the grid, the stability limits."""
     run = tmp_path / "ts"
-    p = cli("ts-analysis", "ts_grid=[5e-5,1e-4,2e-4,5e-4,1e-3]", *SMALL[1:], f"cache_dir={tmp_path / 'c'}",
+    small = [*SMALL[1:], *SMALL_NETWORK[1:], "model.rlo.epochs=1", "controller.rlo.epochs=1"]
+    p = cli("ts-analysis", "ts_grid=[5e-5,1e-4,2e-4,5e-4,1e-3]", *small, f"cache_dir={tmp_path / 'c'}",
             f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     res = json.loads((run / "ts_analysis.json").read_text())
@@ -139,7 +130,7 @@ def test_a_failed_controller_is_trained_again_from_other_seeds(tmp_path):
     """The tank's small-budget controller fails its structure check: with retries, the first training is the
     single one, every attempt is recorded under its own seed, and the kept one is the first accepted, or,
     when none is, the nearest to accepted (smallest |log(b0 du/dy)| among the right signs)."""
-    common = ["experiment=tank", *SMALL[1:-1], "excitation.n_samples=3000", "progress=false",
+    common = [*TANK_SMALL, "progress=false",
               f"cache_dir={tmp_path / 'cache'}", "controller.fallback=null"]  # fmt: skip
     once = offline.cache.train_configured(load(*common, "controller.retries=0"), tmp_path / "once").metrics
     m = offline.cache.train_configured(load(*common, "controller.retries=2"), tmp_path / "retried").metrics
@@ -165,7 +156,7 @@ def test_the_fallback_method_trains_only_after_every_training_failed(tmp_path):
     """The tank's small-budget controller fails every specialized training: the direct ones follow, each
     recorded with its method and seed (the same seeds again); the kept controller is the first accepted direct
     one, or, when none passes, the specialized one the same stage keeps without the fallback."""
-    common = ["experiment=tank", *SMALL[1:-1], "excitation.n_samples=3000", "progress=false",
+    common = [*TANK_SMALL, "progress=false",
               f"cache_dir={tmp_path / 'cache'}", "controller.retries=1"]  # fmt: skip
     alone = offline.cache.train_configured(load(*common, "controller.fallback=null"), tmp_path / "alone").metrics
     m = offline.cache.train_configured(load(*common), tmp_path / "fallback").metrics

@@ -7,7 +7,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from test_cli import cli
+from support import cli
 
 from narmax_ctrl import report
 from narmax_ctrl.records import load_records

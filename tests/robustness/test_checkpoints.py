@@ -4,26 +4,16 @@ import pickle
 import shutil
 
 import pytest
-from conftest import SMALL_NETWORK, SMALL_OFFLINE
-from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
-from test_cli import cli
-
-import narmax_ctrl.cli  # noqa: F401  registers the schemas
-from narmax_ctrl import offline
+from support import SMALL, SMALL_NETWORK, cli
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    root = tmp_path_factory.mktemp("offline")
-    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("train_offline", overrides=[*SMALL_OFFLINE, f"cache_dir={root / 'cache'}"]))
-    offline.train_configured(cfg, root / "run")
-    return root / "run"
+@pytest.fixture
+def trained(stages):
+    return stages.run("small")
 
 
 def run_with(tmp_path, folder, *extra):
-    args = [*SMALL_OFFLINE, "duration=0.02", "log.tensorboard=false", f"offline_dir={folder}"]
+    args = [*SMALL, "duration=0.02", "log.tensorboard=false", f"offline_dir={folder}"]
     return cli("run-online", *args, f"cache_dir={tmp_path / 'cache'}", *extra, f"hydra.run.dir={tmp_path / 'run'}",
                cwd=tmp_path)  # fmt: skip
 
@@ -52,14 +42,10 @@ def test_truncated(tmp_path, trained):
     refused(run_with(tmp_path, bad), "truncated or not a checkpoint")
 
 
-def test_other_structure(tmp_path, trained):
+def test_other_structure(tmp_path, trained, stages):
     refused(run_with(tmp_path, trained, "model.kind=network"), "trained with kind = polynomial, but the config asks "
             "for network")  # fmt: skip
-    network = tmp_path / "network"
-    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("train_offline", overrides=[*SMALL_OFFLINE, *SMALL_NETWORK,
-                                                                      f"cache_dir={tmp_path / 'c'}"]))  # fmt: skip
-    offline.train_configured(cfg, network)
+    network = stages.run("small_network")
     refused(
         run_with(tmp_path, network, *SMALL_NETWORK, "model.hidden=12"),
         "trained with hidden = 8, but the config asks for 12",
@@ -145,10 +131,9 @@ def test_an_interrupted_stage_is_refused(tmp_path, trained):
 
 
 @pytest.mark.parametrize("damage", ["truncate", "file"])
-def test_a_bad_cache_entry_is_moved_aside_and_retrained(tmp_path, trained, damage):
+def test_a_bad_cache_entry_is_moved_aside_and_retrained(tmp_path, stages, damage):
     """The next normal run repairs the cache by itself: the bad entry is kept aside, a good one trained."""
-    cache = tmp_path / "cache"
-    shutil.copytree(trained.parent / "cache", cache)
+    cache = stages.cache_copy("small", tmp_path / "cache")
     (entry,) = [d for d in cache.iterdir() if d.is_dir() and not d.name.startswith(".")]
     if damage == "truncate":
         data = (entry / "plant_model.pt").read_bytes()
@@ -156,7 +141,7 @@ def test_a_bad_cache_entry_is_moved_aside_and_retrained(tmp_path, trained, damag
     else:
         shutil.rmtree(entry)
         entry.write_text("not a folder")
-    args = [*SMALL_OFFLINE, "duration=0.02", "log.tensorboard=false", f"cache_dir={cache}"]
+    args = [*SMALL, "duration=0.02", "log.tensorboard=false", f"cache_dir={cache}"]
     p = cli("run-online", *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     out = p.stdout + p.stderr
     assert p.returncode == 0 and "moved to" in out and "Traceback" not in out, out

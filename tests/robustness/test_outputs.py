@@ -8,8 +8,7 @@ import os
 import pytest
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
-from test_cli import cli
-from test_train_offline import SMALL
+from support import cli
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl import artifacts, experiment
@@ -105,10 +104,11 @@ def test_sizes_out_of_reach_are_refused_before_allocation(tmp_path):
 
 
 @pytest.mark.slow
-def test_export_refuses_an_unaccepted_controller_and_keeps_training_outputs_out_of_the_firmware(tmp_path):
+def test_export_refuses_an_unaccepted_controller_and_keeps_training_outputs_out_of_the_firmware(tmp_path, stages):
     """The tank's small-budget controller fails its structure check: refused, unless allowed; either way the
-    offline stage trained along the way stays in the run folder, not among the C files. run-online warns."""
-    common = ["experiment=tank", *SMALL[1:], "excitation.n_samples=3000", f"cache_dir={tmp_path / 'cache'}"]
+    offline stage (trained along the way where the cache lacks it) stays out of the C files. run-online warns."""
+    common = stages.overrides("tank_small")
+    stages.run("tank_small")
     fw = tmp_path / "firmware"
     p = cli("export-c", *common, f"export.out_dir={fw}", f"hydra.run.dir={tmp_path / 'run1'}", cwd=tmp_path)
     out = p.stdout + p.stderr

@@ -3,8 +3,9 @@
 import json
 import os
 
-from conftest import SMALL_NETWORK, SMALL_OFFLINE
-from test_cli import cli
+from support import SMALL, SMALL_NETWORK, cli, compose
+
+from narmax_ctrl import offline
 
 TIMINGS = {"wall_s", "realtime_factor", "fit_s", "model_fit_s", "controller_fit_s"}
 
@@ -18,14 +19,14 @@ def numbers(path):
     return out
 
 
-def test_train_offline_same_seed_same_metrics(tmp_path):
+def test_train_offline_same_seed_same_metrics(tmp_path, stages):
     def train(name, *extra):
-        p = cli("train-offline", *SMALL_OFFLINE, *extra, f"cache_dir={tmp_path / name / 'cache'}",
+        p = cli("train-offline", *SMALL, *extra, f"cache_dir={tmp_path / name / 'cache'}",
                 f"hydra.run.dir={tmp_path / name}", cwd=tmp_path)  # fmt: skip
         assert p.returncode == 0, p.stdout + p.stderr
         return numbers(tmp_path / name / "metrics.json")
 
-    a, b, c = train("a"), train("b"), train("c", "seed=2")
+    a, b, c = numbers(stages.run("small") / "metrics.json"), train("b"), train("c", "seed=2")
     assert a == b
     assert a["free_run_nrmse"] != c["free_run_nrmse"] and a["config_hash"] != c["config_hash"]
 
@@ -36,17 +37,17 @@ def test_the_stage_does_not_depend_on_the_threads_of_the_process(tmp_path):
 
     def train(name, *extra, omp="2"):  # the network's RLO: the polynomial's least squares is thread-independent
         env = os.environ | {"OMP_NUM_THREADS": omp}
-        p = cli("train-offline", *SMALL_OFFLINE, *SMALL_NETWORK, *extra, f"cache_dir={tmp_path / name / 'cache'}",
+        p = cli("train-offline", *SMALL, *SMALL_NETWORK, *extra, f"cache_dir={tmp_path / name / 'cache'}",
                 f"hydra.run.dir={tmp_path / name}", cwd=tmp_path, env=env)  # fmt: skip
         assert p.returncode == 0, p.stdout + p.stderr
         return numbers(tmp_path / name / "metrics.json")
 
     one, three = train("omp1", omp="1"), train("omp3", omp="3")
     assert one == three
-    pinned1, pinned3 = train("t1", "threads=1"), train("t3", "threads=3")
-    # what the pin removes was 0.47963 / 0.47972 on an earlier machine; on this round's it was 0.48019 for both,
-    # so the difference is not asserted: the configuration hash still tells the pinned stages apart
-    assert len({one["config_hash"], pinned1["config_hash"], pinned3["config_hash"]}) == 3
+    # what a pin to another thread count changes is too small to assert on every machine; the configuration
+    # hash tells the pinned stages apart
+    pinned = [offline.config_hash(compose("train_offline", *SMALL, *SMALL_NETWORK, f"threads={n}")) for n in (1, 3)]
+    assert len({one["config_hash"], *pinned}) == 3
 
 
 def test_sweep_jobs_do_not_depend_on_their_order(tmp_path):

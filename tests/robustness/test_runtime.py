@@ -10,8 +10,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from conftest import SMALL_OFFLINE
-from test_cli import cli
+from support import cli
 
 
 def test_divergence_stops_with_step_and_cause_and_keeps_the_partial_run(tmp_path):
@@ -101,12 +100,3 @@ def test_ctrl_c_in_train_offline(tmp_path):
     assert (run / "plant_model.pt").is_file() and (run / "tb").is_dir()
     assert not list(cache.glob("*/plant_model.pt"))  # nothing half-done in the cache
     assert "nothing in the cache" in out
-
-
-def test_a_small_offline_stage_is_reused_not_retrained(tmp_path):
-    cache = tmp_path / "cache"
-    common = [*SMALL_OFFLINE, "duration=0.01", "log.tensorboard=false", f"cache_dir={cache}"]
-    first = cli("run-online", *common, f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
-    second = cli("run-online", *common, f"hydra.run.dir={tmp_path / 'b'}", cwd=tmp_path)
-    assert first.returncode == second.returncode == 0
-    assert "training" in first.stdout + first.stderr and "reusing" in second.stdout + second.stderr

@@ -1,7 +1,7 @@
 """Config mistakes and unreachable references: one clear line, a non-zero exit, no traceback, no work done."""
 
 import pytest
-from test_cli import cli
+from support import cli
 
 RUN_ONLINE = [
     (["case.kpp=1"], "Key 'kpp' not in"),  # unknown key

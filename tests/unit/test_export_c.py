@@ -5,11 +5,9 @@ import re
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
-from narmax_ctrl import export_c, offline
+from narmax_ctrl import export_c
 from narmax_ctrl.closed_loop import TimeGrid, run
 from narmax_ctrl.controllers import Observation
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
@@ -21,16 +19,13 @@ Ts, N = 1e-4, 2500
 
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    """The default offline stage (about 12 s): a well-conditioned loop, where rounding does not grow.
+def trained(stages):
+    """The default offline stage: a well-conditioned loop, where rounding does not grow.
 
     (With a badly trained model the loop is close to chaotic: last-bit differences between NumPy's and
     C's summation orders grow until the discrete switch s decides differently.)
     """
-    root = tmp_path_factory.mktemp("offline")
-    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("train_offline", overrides=[f"cache_dir={root}"]))
-    return offline.train_configured(cfg, root / "run")
+    return stages.result("default")
 
 
 @pytest.fixture
@@ -150,12 +145,9 @@ def test_library_is_self_contained_and_static(tmp_path, case3):
 
 
 @pytest.fixture(scope="module")
-def echo_case3(tmp_path_factory):
-    """Case 3 on an offline stage whose model carries the plant's echo (`model.echo=plant`, about 30 s)."""
-    root = tmp_path_factory.mktemp("offline_echo")
-    with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(compose("train_offline", overrides=[f"cache_dir={root}", "model.echo=plant"]))
-    off = offline.train_configured(cfg, root / "run")
+def echo_case3(trained):
+    """Case 3 on the default offline stage, whose model carries the plant's echo (`model.echo=plant`)."""
+    off = trained
     assert off.echo is not None
 
     def make(**settings):
