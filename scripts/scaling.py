@@ -3,7 +3,9 @@
     python scripts/scaling.py [--out docs/performance_scaling.png] [--json scaling.json]
 
 Random (untrained) models of each size are enough for timing; every point is
-the median of three runs.
+the median of five runs, the points of one panel measured in interleaved rounds
+(a shared machine's load moves during the run), and each is printed as a ratio
+to the panel's first point as well.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import argparse
 import dataclasses
 import json
 import statistics
+from collections.abc import Callable
+from typing import Any
 
 import matplotlib
 
@@ -27,8 +31,11 @@ from narmax_ctrl.online import AdaptivePredictive, Case3Settings
 from narmax_ctrl.plants import BuckConverter
 from narmax_ctrl.signals import Sine
 
+ROUNDS = 5
 
-def loop_time(duration: float, M: int = 5, y_lags=(1, 2)) -> float:
+
+def loop(duration: float, M: int = 5, y_lags=(1, 2)) -> Callable[[], float]:
+    """One timed run of the Case 3 loop (the Python step) for `duration` seconds: wall seconds of the loop."""
     torch.manual_seed(0)
     model = NarxPlant(y_lags=y_lags).double()
     with torch.no_grad():
@@ -36,7 +43,17 @@ def loop_time(duration: float, M: int = 5, y_lags=(1, 2)) -> float:
     ctrl = FuzzyController(M=M, generator=torch.Generator().manual_seed(1)).double()
     c3 = AdaptivePredictive(1e-4, model, ctrl, Case3Settings(), (-1.0, 1.0), 0.05, 8.0)
     grid = TimeGrid(1e-4, 1e-4, duration)
-    return statistics.median(run(BuckConverter(1e-4), c3, Sine(), grid, -1.0, 1.0, 1e3).wall_s for _ in range(3))
+    run(BuckConverter(1e-4), c3, Sine(), TimeGrid(1e-4, 1e-4, 0.01), -1.0, 1.0, 1e3)  # the kernels load first
+    return lambda: run(BuckConverter(1e-4), c3, Sine(), grid, -1.0, 1.0, 1e3).wall_s
+
+
+def interleaved(fns: dict[Any, Callable[[], float]], scale: Callable[[Any], float] = lambda k: 1.0) -> dict:
+    """Each of `fns` once per round for `ROUNDS` rounds: the median of each, times `scale(key)`."""
+    times: dict[Any, list[float]] = {k: [] for k in fns}
+    for _ in range(ROUNDS):
+        for k, fn in fns.items():
+            times[k].append(fn())
+    return {k: statistics.median(v) * scale(k) for k, v in times.items()}
 
 
 class Toy(rlo.Problem):
@@ -62,10 +79,11 @@ class Toy(rlo.Problem):
         return (models(self.X) - self.Y).abs().mean(-1)
 
 
-def rlo_time(H: int) -> float:
+def rlo_run(H: int) -> Callable[[], float]:
+    """One RLO fit of the toy problem with `H` particles: its seconds."""
     s = dataclasses.replace(rlo.RLOSettings(), particles=H, iterations=3, epochs=2, final_epochs=0)
     problem = Toy()
-    return statistics.median(rlo.train(problem, s).fit_s for _ in range(3))
+    return lambda: rlo.train(problem, s).fit_s
 
 
 def main() -> None:
@@ -74,14 +92,17 @@ def main() -> None:
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     torch.set_num_threads(1)
+    per_step = 1e6 / 2000  # 0.2 s at 1e-4: seconds -> us per step
     res = {
-        "steps": {int(d / 1e-4): loop_time(d) for d in (0.125, 0.25, 0.5, 1.0)},
-        "M": {M: loop_time(0.2, M=M) / 2000 * 1e6 for M in (2, 5, 10, 20)},
-        "y_lags": {n: loop_time(0.2, y_lags=tuple(range(1, n + 1))) / 2000 * 1e6 for n in (2, 4, 8)},
-        "H": {H: rlo_time(H) for H in (1, 5, 10, 20, 40)},
+        "steps": interleaved({int(d / 1e-4): loop(d) for d in (0.125, 0.25, 0.5, 1.0)}),
+        "M": interleaved({M: loop(0.2, M=M) for M in (2, 5, 10, 20)}, lambda k: per_step),
+        "y_lags": interleaved({n: loop(0.2, y_lags=tuple(range(1, n + 1))) for n in (2, 4, 8)}, lambda k: per_step),
+        "H": interleaved({H: rlo_run(H) for H in (1, 5, 10, 20, 40)}),
     }
     for k, v in res.items():
-        print(k, {a: round(b, 4) for a, b in v.items()})
+        first = next(iter(v.values()))
+        ratios = {a: round(b / first, 3) for a, b in v.items()}
+        print(k, {a: round(b, 4) for a, b in v.items()}, "ratio to the first:", ratios)
     fig, axes = plt.subplots(1, 4, figsize=(14, 3.2), layout="constrained")
     titles = [("steps", "loop wall time [s]"), ("M", "us per step"), ("y_lags", "us per step"), ("H", "RLO time [s]")]
     for ax, (key, ylabel) in zip(axes, titles, strict=True):

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import __version__, artifacts, build, closed_loop, export_c, limits, plots, tb
 from .config import Case3Cfg, ConfigError, ExportConfig, RunOnlineConfig, TrainOfflineConfig, resolve, validate
+from .config.schema import ONLINE_BACKENDS
 from .controllers import Controller
 from .metrics import tracking_metrics
 from .offline import load_checkpoints, load_or_train
@@ -136,6 +137,28 @@ def sim_plant(cfg: RunOnlineConfig, grid: closed_loop.TimeGrid) -> Plant:
         raise ConfigError(f"{key} (the plant's step){str(exc).removeprefix('plant.Ts')}") from exc
 
 
+def online_controller(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> tuple[Controller, str]:
+    """Case 3 with the step `online.backend` asks for: `c` the exported C step (compiled once into
+    `<cache_dir>/c`; from `offline_dir`, into a temporary folder: such a run leaves the cache untouched),
+    `python` the reference step, `auto` the C step where a compiler is on PATH and the Python step otherwise
+    (or, with a warning, when the build fails). Returns the step and its backend's name."""
+    ctrl = case3(cfg, Ts, out_dir)
+    backend = cfg.online.backend
+    if backend == "auto":
+        backend = "c" if export_c.compiler() is not None else "python"
+        log.info("online.backend=auto: the %s step", "compiled C" if backend == "c" else "Python (no C compiler)")
+    if backend == "python":
+        return ctrl, backend
+    try:
+        build_dir = None if cfg.offline_dir else Path(cfg.cache_dir) / "c"
+        return export_c.CStep(ctrl, cfg.online.c_dtype, build_dir=build_dir), backend
+    except (ValueError, RuntimeError, OSError) as exc:
+        if cfg.online.backend == "c":
+            raise ConfigError(f"online.backend=c: {exc}") from exc
+        log.warning("online.backend=auto: the C step failed to build, running the Python step: %s", exc)
+        return ctrl, "python"
+
+
 def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
     """Run one closed-loop experiment and write its results into `out_dir`; returns the metrics."""
     validate(cfg)
@@ -158,20 +181,15 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         raise ConfigError(f"duration must be a whole number of report_dt = {cfg.report_dt:g} s (got {cfg.duration:g})")
     check_reachable(plant, reference, u_bounds, cfg.duration, cfg.report_dt)
     artifacts.check_writable(out_dir)
-    if cfg.online.backend not in ("python", "c"):
-        raise ConfigError(f"online.backend must be 'python' or 'c' (got {cfg.online.backend!r})")
+    if cfg.online.backend not in ONLINE_BACKENDS:
+        raise ConfigError(f"online.backend must be 'auto', 'python' or 'c' (got {cfg.online.backend!r})")
     controller: Controller
     if isinstance(cfg.case, Case3Cfg):
-        controller = case3(cfg, Ts, out_dir)
-        if cfg.online.backend == "c":
-            try:
-                controller = export_c.CStep(controller, cfg.online.c_dtype, build_dir=Path(cfg.cache_dir) / "c")
-            except (ValueError, RuntimeError) as exc:
-                raise ConfigError(f"online.backend=c: {exc}") from exc
+        controller, backend = online_controller(cfg, Ts, out_dir)
     elif cfg.online.backend == "c":
         raise ConfigError("online.backend=c exports Case 3 only (case=case3)")
     else:
-        controller = build.controller(cfg.case, Ts, u_bounds, plant, reference)
+        controller, backend = build.controller(cfg.case, Ts, u_bounds, plant, reference), "python"
     settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
     if settle >= cfg.duration:  # settle_s itself is refused below duration; this is its default
         log.warning("settle_s is null, which skips the reference period (%.4g s), but duration = %g s is not "
@@ -208,7 +226,8 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "interrupted": traj.interrupted,
         "stop_reason": traj.stop_reason,
         "steps_completed": traj.steps_completed,
-        "backend": cfg.online.backend,
+        "backend": backend,  # the step that ran (online.backend=auto chooses)
+        **({"c_dtype": cfg.online.c_dtype} if backend == "c" else {}),
         "controller": controller.summary(),
         "seed": cfg.seed,
         "version": __version__,

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import logging
+import os
 import shutil
 import subprocess
 import tempfile
@@ -29,10 +31,17 @@ import numpy as np
 
 from .controllers.base import Controller, Observation
 from .models import PolyNarx
-from .online.case3 import SIGNALS, AdaptivePredictive
+from .online.case3 import SIGNALS, AdaptivePredictive, summarize
 from .online.jacobians import FuzzyJacobian, plant_jacobian
 
+log = logging.getLogger(__name__)
+
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"]
+
+#: the event counters of `narmax_ctrl_state.counts`, in the order of the header's enum (`online.case3.COUNTS`)
+COUNTS = ("steps", "model_updates", "post_fail_P", "controller_updates", "post_fail_C", "b0_rejected", "switches",
+          "s_on", "s_toggles", "saturated", "paused", "trust_projections", "reference_jumps",
+          "theorem4_updates")  # fmt: skip
 
 #: the numeric online settings kept in the state (changeable per instance with `narmax_ctrl_set`), in order
 RUNTIME = ("alpha_P", "alpha_C", "alpha_X", "eta_bar_P", "eta_bar_C", "eta_bar_X", "eps", "K1", "Kp_X", "Ki_X",
@@ -192,26 +201,59 @@ def compile_shared(
     return lib
 
 
+def cached_library(ctrl: AdaptivePredictive, dtype: str, build_dir: Path) -> Path:
+    """The shared library of `ctrl`'s C step, compiled once into `build_dir/<hash of the sources, compiler and
+    flags>/` and reused by every later run of the same controller. Built in a folder of its own and renamed
+    into place, so runs started together never load a half-written library."""
+    files = generate(ctrl, dtype)
+    key = hashlib.sha256("\0".join([*files.values(), str(compiler()), *CFLAGS]).encode()).hexdigest()[:16]
+    folder = Path(build_dir) / key
+    lib = folder / "libnarmax_ctrl.so"
+    if lib.is_file():
+        return lib
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=folder.parent))
+    try:
+        write(ctrl, tmp, dtype)
+        compile_shared(tmp)
+        try:
+            os.rename(tmp, folder)
+        except OSError:  # another run put it there first
+            if not lib.is_file():
+                raise
+        else:
+            log.info("compiled the C step into %s", folder)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return lib
+
+
 class CStep(Controller):
-    """The compiled Case 3 step behind the `Controller` interface (`online.backend=c`)."""
+    """The compiled Case 3 step behind the `Controller` interface (`online.backend=c`, or `auto` with a C
+    compiler): the same `signals()` and `summary()` as the Python step it was exported from."""
 
     signal_names = SIGNALS
 
     def __init__(self, ctrl: AdaptivePredictive, dtype: str = "double", build_dir: Path | None = None) -> None:
+        """`build_dir`: the library's cache (`cached_library`); None: built in a temporary folder, removed once
+        the library is loaded."""
         super().__init__(ctrl.Ts)
-        files = generate(ctrl, dtype)
-        key = hashlib.sha256("".join(files.values()).encode()).hexdigest()[:16]
-        self._dir = Path(build_dir or tempfile.mkdtemp(prefix="narmax_ctrl_c_")) / key
-        if not (self._dir / "libnarmax_ctrl.so").is_file():
-            write(ctrl, self._dir, dtype)
-            compile_shared(self._dir)
-        self.lib = ctypes.CDLL(str(self._dir / "libnarmax_ctrl.so"))
+        if build_dir is None:
+            with tempfile.TemporaryDirectory(prefix="narmax_ctrl_c_") as tmp:
+                self.lib = ctypes.CDLL(str(cached_library(ctrl, dtype, Path(tmp))))
+            self._dir = None
+        else:
+            path = cached_library(ctrl, dtype, Path(build_dir))
+            self._dir = path.parent
+            self.lib = ctypes.CDLL(str(path))
         real = ctypes.c_double if dtype == "double" else ctypes.c_float
         self.lib.narmax_ctrl_state_size.restype = ctypes.c_size_t
         self.lib.narmax_ctrl_step.restype = real
         self.lib.narmax_ctrl_step.argtypes = [ctypes.c_void_p, real, real]
         self.lib.narmax_ctrl_signals.restype = ctypes.POINTER(real)
         self.lib.narmax_ctrl_signals.argtypes = [ctypes.c_void_p]
+        self.lib.narmax_ctrl_counts.restype = ctypes.POINTER(ctypes.c_long)
+        self.lib.narmax_ctrl_counts.argtypes = [ctypes.c_void_p]
         self.state = ctypes.create_string_buffer(self.lib.narmax_ctrl_state_size())
         self._step = self.lib.narmax_ctrl_step
         self._ptr = ctypes.cast(self.state, ctypes.c_void_p)
@@ -224,9 +266,13 @@ class CStep(Controller):
     def reset(self) -> None:
         self.lib.narmax_ctrl_init(self._ptr)
         self._sig = np.ctypeslib.as_array(self.lib.narmax_ctrl_signals(self._ptr), shape=(len(SIGNALS),))
+        self._counts = np.ctypeslib.as_array(self.lib.narmax_ctrl_counts(self._ptr), shape=(len(COUNTS),))
 
     def step(self, obs: Observation) -> float:
         return self._step(self._ptr, obs.r, obs.y_prev)
 
     def signals(self) -> np.ndarray:
         return self._sig.astype(float)
+
+    def summary(self) -> dict[str, float | int]:
+        return summarize(dict(zip(COUNTS, self._counts.tolist(), strict=True)))

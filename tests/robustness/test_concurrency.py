@@ -17,7 +17,8 @@ def test_two_processes_share_one_training(tmp_path):
     outs = [p.communicate(timeout=300)[0] for p in procs]
     assert [p.returncode for p in procs] == [0, 0], outs
     assert sum("; training" in o for o in outs) == 1 and sum("reusing" in o for o in outs) == 1
-    entries = [d for d in cache.iterdir() if d.is_dir() and not d.name.startswith(".")]
+    # the stage entries (c/ beside them holds the compiled C steps of online.backend)
+    entries = [d for d in cache.iterdir() if d.is_dir() and not d.name.startswith(".") and d.name != "c"]
     assert len(entries) == 1 and {f.name for f in entries[0].iterdir()} == {"plant_model.pt", "controller.pt",
                                                                              "metrics.json"}  # fmt: skip
     assert not [d for d in cache.iterdir() if d.is_dir() and d.name.startswith(".")]  # no half-written folder

@@ -18,6 +18,7 @@ from omegaconf.errors import OmegaConfBaseException
 from ..artifacts import check_creatable
 from ..excitation import KINDS as EXCITATION_KINDS
 from .schema import (
+    ONLINE_BACKENDS,
     Case3Cfg,
     DataCfg,
     ExcitationCfg,
@@ -373,7 +374,8 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig | ValidateModelConfig) ->
         _require(cfg.settle_s is None or cfg.settle_s < cfg.duration, "settle_s",
                  f"< duration = {cfg.duration:g} s (the metrics are taken after settle_s)", cfg.settle_s)  # fmt: skip
         _require(cfg.log.tb_every >= 1, "log.tb_every", ">= 1", cfg.log.tb_every)
-        _require(cfg.online.backend in ("python", "c"), "online.backend", "'python' or 'c'", cfg.online.backend)
+        _require(cfg.online.backend in ONLINE_BACKENDS, "online.backend", "'auto', 'python' or 'c'",
+                 cfg.online.backend)  # fmt: skip
         _require(cfg.online.c_dtype in ("double", "float"), "online.c_dtype", "'double' or 'float'",
                  cfg.online.c_dtype)  # fmt: skip
 
@@ -434,8 +436,10 @@ def unused_keys(cfg: Any) -> dict[str, str]:
                              why)  # fmt: skip
     else:
         out |= _offline_unused(cfg)
-    if cfg.online.backend != "c":
+    if cfg.online.backend == "python":
         out["online.c_dtype"] = "online.backend=python"
+    elif cfg.online.backend == "auto" and not isinstance(cfg.case, Case3Cfg):
+        out["online.c_dtype"] = f"online.backend=auto runs the Python step for case={cfg.case.name}"
     if isinstance(cfg, ExportConfig):
         why = "export-c writes the controller; it runs no loop"
         out |= dict.fromkeys(("online", "duration", "report_dt", "y_bound", "settle_s", "log"), why)

@@ -437,11 +437,18 @@ class TrainOfflineConfig:
     progress: bool = True
 
 
+#: the values of `online.backend`
+ONLINE_BACKENDS = ("auto", "python", "c")
+
+
 @dataclass
 class OnlineCfg:
-    #: python: the NumPy/numba step; c: the exported C step, compiled with the system compiler (Case 3 only)
-    backend: str = "python"
-    c_dtype: str = "double"  # double | float (for backend=c)
+    #: auto: Case 3 runs the exported C step where a C compiler is on PATH (compiled once into <cache_dir>/c/,
+    #: or for a run from offline_dir into a temporary folder; the same numbers as the Python step to 1e-9), the
+    #: Python step otherwise and for the other cases; python: the NumPy/numba step (the reference); c: the
+    #: exported C step, refused without a compiler (Case 3 only). metrics.json's `backend` says which one ran
+    backend: str = "auto"
+    c_dtype: str = "double"  # double | float (for the C step)
 
 
 @dataclass

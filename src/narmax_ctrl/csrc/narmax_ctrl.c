@@ -186,6 +186,7 @@ void narmax_ctrl_set(narmax_ctrl_state *s, int index, real value) {
     if (index >= 0 && index < NC_NSET) s->set[index] = value;
 }
 real *narmax_ctrl_signals(narmax_ctrl_state *s) { return s->sig; }
+long *narmax_ctrl_counts(narmax_ctrl_state *s) { return s->counts; }
 
 #if NC_ECHO
 /* the echo zeta y(t - tau(t)) the model carries (narmax_ctrl/echo.py, online/echo.py): the loop runs on the
@@ -402,6 +403,7 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
             real bound = (NC_TEACH_INTEGRAL ? (real)1 : (real)2) / (dot(du_dw, du_dw, NC_NC) + NC_EPS);
             real eta = rmin(NC_ETA_BAR_X, NC_ALPHA_X * soft * bound);
             for (int i = 0; i < NC_NC; i++) s->theta_c[i] += eta * teach * du_dw[i];
+            s->counts[NC_COUNT_THEOREM4_UPDATES]++;
         }
     }
     if (started && NC_ADAPT && (NC_THEOREM4 || NC_LEAK > 0 || NC_TRUST > 0)) protect(s);

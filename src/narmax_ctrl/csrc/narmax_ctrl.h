@@ -27,6 +27,7 @@ enum {
     NC_COUNT_PAUSED,
     NC_COUNT_TRUST_PROJECTIONS,
     NC_COUNT_REFERENCE_JUMPS,
+    NC_COUNT_THEOREM4_UPDATES,
     NC_NCOUNTS
 };
 
@@ -56,6 +57,7 @@ void narmax_ctrl_init(narmax_ctrl_state *s);
 real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y_km1);
 size_t narmax_ctrl_state_size(void);
 real *narmax_ctrl_signals(narmax_ctrl_state *s);
+long *narmax_ctrl_counts(narmax_ctrl_state *s);  /* the event counters (the enum above) */
 void narmax_ctrl_set(narmax_ctrl_state *s, int index, real value);  /* after init, before the first step */
 
 #endif

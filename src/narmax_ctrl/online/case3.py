@@ -52,6 +52,21 @@ SIGNALS = (
 (SIG_U_F, SIG_U_X, SIG_S, SIG_YHAT, SIG_E_MOD, SIG_ETA_P, SIG_BOUND_P, SIG_ETA_C, SIG_BOUND_C, SIG_B0, SIG_SWITCHED,
  SIG_W_P_SUM, SIG_W_C_SUM, SIG_POST_FAIL_P, SIG_POST_FAIL_C, SIG_B0_REJECTED, SIG_DIST_C, SIG_NOISE,
  SIG_LEARNING) = range(len(SIGNALS))  # fmt: skip
+#: the event counters of a run (`summary`; the exported C step keeps the same, `export_c.COUNTS`)
+COUNTS = ("steps", "model_updates", "post_fail_P", "controller_updates", "post_fail_C", "b0_rejected", "switches",
+          "s_on", "s_toggles", "saturated", "theorem4_updates", "paused", "trust_projections",
+          "reference_jumps")  # fmt: skip
+
+
+def summarize(counts: dict[str, int]) -> dict[str, float | int]:
+    """The run statistics of `metrics.json` from the event counters: the counts and their fractions."""
+    c: dict[str, float | int] = {k: int(counts[k]) for k in COUNTS}
+    n = max(c["steps"], 1)
+    c["s_on_fraction"] = c["s_on"] / n
+    c["s_toggle_fraction"] = c["s_toggles"] / n
+    c["post_fail_P_fraction"] = c["post_fail_P"] / max(c["model_updates"], 1)
+    c["post_fail_C_fraction"] = c["post_fail_C"] / max(c["controller_updates"], 1)
+    return c
 
 
 class AdaptivePredictive(Controller):
@@ -134,8 +149,7 @@ class AdaptivePredictive(Controller):
         self.integral_X = 0.0
         self.switched = False
         self.good_steps = 0
-        self.counts = {"steps": 0, "model_updates": 0, "post_fail_P": 0, "controller_updates": 0, "post_fail_C": 0,
-                       "b0_rejected": 0, "switches": 0, "s_on": 0, "s_toggles": 0, "saturated": 0}  # fmt: skip
+        self.counts = dict.fromkeys(COUNTS, 0)
         self._s_prev = 0
         self._sig = np.zeros(len(SIGNALS))
         # robust learning: the offline weights (leakage and trust region) and the noise estimate
@@ -143,7 +157,6 @@ class AdaptivePredictive(Controller):
         self.radius = self.s.trust_radius * float(np.linalg.norm(self.thC0))
         self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
-        self.counts |= {"theorem4_updates": 0, "paused": 0, "trust_projections": 0, "reference_jumps": 0}
         self.hold_steps, self.hold = int(self.s.jump_hold / self.Ts + 0.5), 0  # as the C step rounds
         # the last reference given, its last one-period change, what the soft start still holds back
         self.r_raw, self.dr_raw, self.shift = 0.0, 0.0, 0.0
@@ -369,10 +382,4 @@ class AdaptivePredictive(Controller):
         return tuple(self._sig.tolist())
 
     def summary(self) -> dict[str, float | int]:
-        c: dict[str, float | int] = {k: int(v) for k, v in self.counts.items()}
-        n = max(c["steps"], 1)
-        c["s_on_fraction"] = c["s_on"] / n
-        c["s_toggle_fraction"] = c["s_toggles"] / n
-        c["post_fail_P_fraction"] = c["post_fail_P"] / max(c["model_updates"], 1)
-        c["post_fail_C_fraction"] = c["post_fail_C"] / max(c["controller_updates"], 1)
-        return c
+        return summarize(self.counts)

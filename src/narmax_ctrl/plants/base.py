@@ -58,7 +58,7 @@ def history_points(Ts: float, history_dt: float) -> int:
     return n
 
 
-#: a plant's output history may hold at most this many points (about 0.5 GB of Python floats for the buck)
+#: a plant's output history may hold at most this many points (about 120 MB of float64 for the buck)
 MAX_HISTORY_POINTS = 5_000_000
 
 

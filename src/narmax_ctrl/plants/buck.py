@@ -16,7 +16,9 @@ Two integrators over each hold interval:
 * ``zoh`` (default): `u` is constant and `R` is frozen at mid-interval (its
   period is 3 s), so `dx/dt = A x + b` is affine-linear and the exact step is
   `x(t+h) = x_ss + e^{A h} (x(t) - x_ss)`, `x_ss = -A^{-1} b`, with the 2x2
-  exponential in closed form.
+  exponential in closed form; compiled together with the delayed output into
+  one call (`kernels.buck_step`: the arithmetic of interpreted Python to the
+  last bit, several times faster).
 * ``solve_ivp``: scipy's `solve_ivp` with `R(t)` varying continuously; the
   reference that tests compare against.
 
@@ -159,7 +161,16 @@ class BuckConverter(Plant):
         # the unrolled chain reaches back at most n_terms * tau_max (refused before it is allocated)
         history_size(unrolled_terms(self.zeta, delay_rtol) * 2.0 * self.p.tau0, self.Ts, history_dt, self.n_sub)
         self._hist = DelayedOutput(self.h, self.zeta, self.tau, tau_max=2.0 * self.p.tau0, rtol=delay_rtol)
-        self._step = self._step_zoh if integrator == "zoh" else self._step_ivp
+        if integrator == "zoh":
+            from . import kernels  # here: numba loads with the first plant, not with the configuration's schema
+
+            self._kernel = kernels.buck_step
+            par = np.zeros(kernels.N_PAR)
+            par[[kernels.P_L, kernels.P_C, kernels.P_R_L, kernels.P_R_C, kernels.P_R_M, kernels.P_V_D]] = (
+                self.p.L, self.p.C, self.p.R_L, self.p.R_C, self.p.R_M, self.p.V_D)  # fmt: skip
+            par[[kernels.P_H, kernels.P_ZETA, kernels.P_TAU0, kernels.P_TAU_OMEGA]] = (
+                self.h, self.zeta, self.p.tau0, self.p.tau_omega)  # fmt: skip
+            self._par = par
         self.reset()
 
     # -- time-varying parameters -------------------------------------------------
@@ -242,39 +253,24 @@ class BuckConverter(Plant):
         return self._measure(self._w)
 
     def step(self, u: float) -> float:
-        self._step(float(u))
-        self._k += 1
-        v = self._hist.output(self._k * self.Ts, self._w) if self.zeta else self._w
+        u, k, hist = float(u), self._k, self._hist
+        if self.integrator == "zoh":  # R (and V_in) frozen at mid-interval
+            t_mid = (k + 0.5) * self.Ts
+            R = self.load(t_mid)
+            V_in = self.vin(t_mid) if self.vin_step is not None else self.p.V_in
+            v, self._x1, self._x2, self._w = self._kernel(
+                self._par, hist.buf, hist.newest, self.n_sub, hist.n_terms, u, R, V_in, (k + 1) * self.Ts, self._x1,
+                self._x2)  # fmt: skip
+            hist.newest += self.n_sub
+            self._k = k + 1
+            return self._measure(v)
+        self._step_ivp(u)
+        self._k = k + 1
+        v = hist.output(self._k * self.Ts, self._w) if self.zeta else self._w
         return self._measure(v)
 
     def _measure(self, v: float) -> float:
         return v + self.noise_std * float(self._rng.standard_normal()) if self.noise_std else v
-
-    def _step_zoh(self, u: float) -> None:
-        """Exact step of the affine system with `R` frozen at mid-interval."""
-        p, h, hist = self.p, self.h, self._hist
-        t_mid = (self._k + 0.5) * self.Ts
-        R = self.load(t_mid)
-        V_in = self.vin(t_mid) if self.vin_step is not None else p.V_in
-        den = R + p.R_C
-        a11 = -(p.R_L + R * p.R_C / den + p.R_M * u) / p.L
-        a12 = -R / (p.L * den)
-        a21 = R / (p.C * den)
-        a22 = -1.0 / (p.C * den)
-        b1 = ((V_in + p.V_D) * u - p.V_D) / p.L
-        det = a11 * a22 - a12 * a21
-        xs1, xs2 = -a22 * b1 / det, a21 * b1 / det  # x_ss = -A^{-1} [b1, 0]
-        e11, e12, e21, e22 = expm2(a11 * h, a12 * h, a21 * h, a22 * h)
-        c1, c2 = R * p.R_C / den, R / den
-        g1, g2 = c1 * a11 + c2 * a21, c1 * a12 + c2 * a22  # w' = c^T A (x - x_ss)
-        d1, d2 = self._x1 - xs1, self._x2 - xs2
-        hist.set_right_slope(g1 * d1 + g2 * d2)
-        for _ in range(self.n_sub):
-            d1, d2 = e11 * d1 + e12 * d2, e21 * d1 + e22 * d2
-            w = c1 * (xs1 + d1) + c2 * (xs2 + d2)
-            hist.append(w, g1 * d1 + g2 * d2)
-        self._x1, self._x2 = xs1 + d1, xs2 + d2
-        self._w = w
 
     def _step_ivp(self, u: float) -> None:
         """Reference step: `solve_ivp` with continuous `R(t)` and dense output."""

@@ -12,12 +12,18 @@ read between grid points by cubic Hermite interpolation, which is accurate to
 0.05 V off for the buck converter, eq. (1b)). The recursion stays well posed
 when `tau -> 0`: every term then reads `w(t)` and the sum tends to
 `w / (1 - zeta)`.
+
+The methods here are the reference (and the `solve_ivp` integrator's path);
+the buck converter's default step reads and writes the same arrays in
+compiled code (`kernels.py`, the same arithmetic).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+
+import numpy as np
 
 
 def unrolled_terms(zeta: float, rtol: float) -> int:
@@ -48,25 +54,27 @@ class DelayedOutput:
         self.n_terms = unrolled_terms(zeta, rtol)
         # the unrolled chain reaches back at most n_terms * tau_max
         self.size = math.ceil(self.n_terms * tau_max / self.h) + 4
-        self._w = [0.0] * self.size
-        self._dl = [0.0] * self.size  # slope arriving at point i (from the left)
-        self._dr = [0.0] * self.size  # slope leaving point i (to the right)
-        self._i = 0
+        #: the ring buffer, one row each: `w`, its slope arriving at a point (from the left), its slope leaving it
+        #: (to the right); an array, so that a compiled step (`plants/kernels.py`) can write it in place
+        self.buf = np.zeros((3, self.size))
+        self._w, self._dl, self._dr = self.buf
+        #: the index of the newest grid point (`t_newest = newest h`)
+        self.newest = 0
 
     def reset(self, w0: float) -> None:
         """Start a new history at `t = 0` with `w(0) = w0`."""
         self._w[0] = float(w0)
         self._dl[0] = self._dr[0] = 0.0
-        self._i = 0
+        self.newest = 0
 
     def set_right_slope(self, dw: float) -> None:
         """Slope of `w` leaving the newest point (the input changes there)."""
-        self._dr[self._i % self.size] = dw
+        self._dr[self.newest % self.size] = dw
 
     def append(self, w: float, dw: float) -> None:
         """Add the next grid point `w(t_{i+1})` with its slope."""
-        self._i += 1
-        j = self._i % self.size
+        self.newest += 1
+        j = self.newest % self.size
         self._w[j] = w
         self._dl[j] = self._dr[j] = dw
 
@@ -75,14 +83,14 @@ class DelayedOutput:
         h = self.h
         q = s / h
         i = int(q)
-        if i >= self._i:  # s at (or rounding past) the newest point
-            i = self._i - 1
+        if i >= self.newest:  # s at (or rounding past) the newest point
+            i = self.newest - 1
         th = q - i
         n = self.size
         a, b = i % n, (i + 1) % n
         th2 = th * th
         th3 = th2 * th
-        return (
+        return float(
             (2.0 * th3 - 3.0 * th2 + 1.0) * self._w[a]
             + (th3 - 2.0 * th2 + th) * h * self._dr[a]
             + (3.0 * th2 - 2.0 * th3) * self._w[b]
@@ -92,7 +100,7 @@ class DelayedOutput:
     def output(self, t: float, w_t: float) -> float:
         """`v(t)` given `w(t)`; `t` must be the newest grid instant or earlier."""
         v = w_t
-        if self.n_terms == 0 or self._i == 0:
+        if self.n_terms == 0 or self.newest == 0:
             return v
         tau, zeta, w_at = self._tau, self.zeta, self.w_at
         s, c = t, 1.0
