@@ -71,11 +71,11 @@ def user_folder(tmp_path: Path, plant_yaml: str = "") -> Path:
     return conf
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_a_plant_outside_the_repository_runs_train_offline_and_case3(tmp_path):
     """No steady-state inverse, no scales, no preset: the pipeline derives what it needs from the plant."""
     conf = user_folder(tmp_path)
-    # the default training budget (about 20 s here): the smaller one of the other tests underfits this lag
+    # the default training budget (minutes on two cores): the smaller one of the other tests underfits this lag
     common = ["plant=lag", "scenario=lag_sine", f"hydra.searchpath=[file://{conf}]", f"cache_dir={tmp_path / 'cache'}"]
     p = cli("train-offline", *common, f"hydra.run.dir={tmp_path / 'off'}", cwd=tmp_path, env=env_with(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
@@ -116,7 +116,7 @@ def test_the_shipped_example_plant_reference_and_controller(tmp_path):
     runs = {}
     for case in ("feedforward_p", "case3"):
         run = tmp_path / case
-        p = cli("run-online", *common, f"case={case}", f"hydra.run.dir={run}", cwd=tmp_path, pythonpath=(EXAMPLE,))
+        p = cli("run-online", *common, f"case={case}", f"hydra.run.dir={run}", cwd=tmp_path, env=env_with(EXAMPLE))
         assert p.returncode == 0, p.stdout + p.stderr
         runs[case] = json.loads((run / "metrics.json").read_text())
         assert runs[case]["plant"] == "dc_motor" and not runs[case]["diverged"]
