@@ -6,8 +6,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from support import cli
-from test_train_offline import SMALL
+from support import SMALL, cli
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "plugin"
 
@@ -71,12 +70,13 @@ def user_folder(tmp_path: Path, plant_yaml: str = "") -> Path:
     return conf
 
 
-@pytest.mark.study
+@pytest.mark.slow
 def test_a_plant_outside_the_repository_runs_train_offline_and_case3(tmp_path):
-    """No steady-state inverse, no scales, no preset: the pipeline derives what it needs from the plant."""
+    """No steady-state inverse, no scales, no preset: the pipeline derives what it needs from the plant (in its
+    own process, the plug-in on PYTHONPATH; the small budget: the pipeline, not the controller's quality)."""
     conf = user_folder(tmp_path)
-    # the default training budget (minutes on two cores): the smaller one of the other tests underfits this lag
-    common = ["plant=lag", "scenario=lag_sine", f"hydra.searchpath=[file://{conf}]", f"cache_dir={tmp_path / 'cache'}"]
+    common = ["plant=lag", "scenario=lag_sine", f"hydra.searchpath=[file://{conf}]", f"cache_dir={tmp_path / 'cache'}",
+              *SMALL]  # fmt: skip
     p = cli("train-offline", *common, f"hydra.run.dir={tmp_path / 'off'}", cwd=tmp_path, env=env_with(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((tmp_path / "off" / "metrics.json").read_text())
