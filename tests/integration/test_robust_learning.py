@@ -4,7 +4,7 @@ The failures are real ones of the unprotected feedback-error learning (Theorem 4
 black-box network offline stage of seed 1 (paper scenario, `model.echo=off`): without leakage the
 learned feed-forward bursts within 1.5 s; the leakage or the trust region keeps it bounded. The other
 checks run on the default stage (the polynomial with the plant's echo): the 30 s run does not drift,
-learning beats frozen, the start-up handling helps.
+learning beats frozen, the start-up handling helps. All on the reference (Python) online step.
 """
 
 from pathlib import Path
@@ -27,7 +27,7 @@ def cache(tmp_path_factory) -> Path:
 
 
 def run(tmp_path: Path, cache: Path, *overrides: str) -> tuple[dict, np.ndarray]:
-    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false", *overrides]
+    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false", "online.backend=python", *overrides]
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
     out = tmp_path / "_".join(o.replace("=", "-") for o in overrides)
@@ -82,7 +82,7 @@ def test_dead_zone_keeps_learning_level_with_off_in_heavy_noise(tmp_path, cache)
 
 def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
     """|e| over the first 0.25 s of the physical scenario (12 + 4 sin 30t from rest), offline seed 0."""
-    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
+    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false", "online.backend=python",
           "scenario=physical", "duration=0.25", "seed=0", *overrides]  # fmt: skip
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
