@@ -27,7 +27,8 @@ def cache(tmp_path_factory) -> Path:
 
 
 def run(tmp_path: Path, cache: Path, *overrides: str) -> tuple[dict, np.ndarray]:
-    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false", "online.backend=python", *overrides]
+    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
+          "online.backend=python", *overrides]  # fmt: skip
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
     out = tmp_path / "_".join(o.replace("=", "-") for o in overrides)
@@ -82,8 +83,8 @@ def test_dead_zone_keeps_learning_level_with_off_in_heavy_noise(tmp_path, cache)
 
 def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
     """|e| over the first 0.25 s of the physical scenario (12 + 4 sin 30t from rest), offline seed 0."""
-    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false", "online.backend=python",
-          "scenario=physical", "duration=0.25", "seed=0", *overrides]  # fmt: skip
+    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
+          "online.backend=python", "scenario=physical", "duration=0.25", "seed=0", *overrides]  # fmt: skip
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
     out = tmp_path / ("start" + "_".join(o.replace("=", "-") for o in overrides))
