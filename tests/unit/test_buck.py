@@ -6,7 +6,7 @@ from plant_reference import reference_output, rich_input
 from scipy.linalg import expm
 
 from narmax_ctrl.plants import BuckConverter, BuckParams
-from narmax_ctrl.plants.buck import expm2
+from narmax_ctrl.plants.expm2 import expm2
 
 # DC outputs at R = 6 from an independent simulation (DESIGN section 2)
 CHECK_U = [-0.5, 0.0, 0.3, 0.5, 1.0]

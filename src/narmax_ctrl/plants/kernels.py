@@ -1,7 +1,7 @@
 """Compiled (numba) step of the buck converter: the exact ZOH sub-steps and the delayed output, in one call.
 
 The delayed output is `DelayedOutput.output` (`delay.py`) operation by operation, specialised to the
-converter's `tau(t) = tau0 (1 + sin(omega t))`, and the matrix exponential is `buck.expm2`, so the numbers
+converter's `tau(t) = tau0 (1 + sin(omega t))`, and the matrix exponential is `expm2.expm2`, so the numbers
 equal those of the interpreted code to the last bit (`buck_step.py_func` runs this code interpreted).
 Interpreted, a period costs about twenty Python calls; compiled, one. The signatures are explicit, so
 importing the module compiles (or, with `cache=True`, loads) the machine code outside any timed loop.
@@ -13,7 +13,7 @@ import math
 
 from numba import njit
 
-from .buck import expm2 as _expm2
+from .expm2 import expm2 as _expm2
 
 expm2 = njit("UniTuple(float64, 4)(float64, float64, float64, float64)", cache=True)(_expm2)
 
