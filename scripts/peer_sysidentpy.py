@@ -133,6 +133,7 @@ def frols_and_arx(
     xlag: int = DEFAULT_LAG,
     degree: int = DEFAULT_DEGREE,
     n_info_values: int = N_INFO_VALUES,
+    fit_validation: bool = False,
 ) -> dict[str, Any]:
     """Fit SysIdentPy's FROLS (polynomial NARX) and a least-squares ARX on the train part; score all parts.
 
@@ -141,6 +142,8 @@ def frols_and_arx(
         split: train/validation/test fractions (see `split_samples`).
         ylag, xlag: the output and input lags (lags 1 .. ylag and 1 .. xlag, for both models).
         degree: the polynomial degree of FROLS's candidate terms.
+        fit_validation: fit on the train and validation parts together (the package's `poly.selection=cv`
+            chooses and fits on both); the validation part is then scored in-sample.
 
     Returns:
         `{"n_samples", "split": {part: [start, stop]}, "settings", "frols": {...}, "arx": {...}}`, each
@@ -157,7 +160,7 @@ def frols_and_arx(
     parts = dict(zip(PARTS, split_samples(y.size, split), strict=True))
     if min(p.stop - p.start for p in parts.values()) <= 2 * m:
         raise ValueError(f"a part of {y.size} samples split by {list(split)} is too short for lags {ylag}, {xlag}")
-    train = parts["train"]
+    train = slice(0, parts["validation"].stop) if fit_validation else parts["train"]
 
     t0 = time.perf_counter()
     model = FROLS(
@@ -283,6 +286,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="replace output spikes above this before the test part (as data.despike)")  # fmt: skip
     parser.add_argument("--folds", type=int, default=None, help="blocked cross-validation with this many folds")
     parser.add_argument("--offsets", type=int, nargs="+", default=[0], help="--folds: samples dropped from the start")
+    parser.add_argument(
+        "--fit-validation",
+        action="store_true",
+        help="fit on the train and validation parts together (as poly.selection=cv does)",
+    )
     parser.add_argument("--out", type=Path, default=None, help="write the results here as JSON")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -311,7 +319,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         n_test_start = split_samples(record.y.size, args.split)[2].start
         y = despiked_before(record.y, n_test_start - max(args.ylag, args.xlag), args.despike)
-        result = frols_and_arx(record.u, y, args.split, args.ylag, args.xlag, args.degree, args.n_info_values)
+        result = frols_and_arx(
+            record.u, y, args.split, args.ylag, args.xlag, args.degree, args.n_info_values, args.fit_validation
+        )
         result["record"] = {"name": record.name, "Ts": record.Ts, "despike": args.despike}
         print(markdown_table(result))
     if args.out is not None:

@@ -4,6 +4,12 @@ The model comes from a train-offline folder (`plant_model.pt`, its structure rea
 every record is predicted one step ahead (28) and in free run (30, restarted from measured outputs at each
 record), and `validation.validation_report` gives NRMSE, fit % and the correlation tests of the one-step
 residuals. Writes `validation.json`, `figures/correlation.png` and `figures/model_fit.png`.
+
+Where the free run leaves the identification record's output range widened by `divergence_bound` (or is
+not finite), one warning line gives the sample and value and `validation.json` has them under
+`free_run_diverged_at` (null otherwise); the free-run NRMSE is then null. Validation is a report: the
+command still exits 0. Where the record's input or output leaves the identification record's range
+(amplitude or rate), one warning line gives the fraction of samples outside (`extrapolation`).
 """
 
 from __future__ import annotations
@@ -37,6 +43,13 @@ def load_model(folder: Path) -> tuple[PlantModel, Echo | None]:
     except (KeyError, TypeError, ValueError) as exc:
         raise checkpoint.CheckpointError(f"{path}: its echo is corrupt ({exc})") from exc
     return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double(), echo
+
+
+def identification_range(folder: Path) -> dict[str, Any] | None:
+    """The ranges of the record the model of a train-offline folder was identified on
+    (`validation.record_range`), where its checkpoint records them."""
+    ck = checkpoint.load(Path(folder).expanduser() / f"{PLANT_MODEL}.pt", PLANT_MODEL)
+    return (ck.get("metrics") or {}).get("identification_range")
 
 
 def predictions(model: PlantModel, echo: Echo | None, rec: Record, lags: data.Lags) -> tuple[np.ndarray, ...]:
@@ -77,7 +90,16 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
         u.append(rec.u[k])
         y.append(rec.y[k])
     u_all, y_all, one_all, free_all = (np.concatenate(v) for v in (u, y, one, free))
-    report = validation.validation_report(u_all, y_all, free_all, one_all, cfg.max_lag, models.residuals(model))
+    seen = identification_range(folder)
+    extrapolated = validation.extrapolation(u_all, y_all, seen) if seen else None
+    y_lo, y_hi = seen["y"] if seen else (float(y_all.min()), float(y_all.max()))
+    mid, span = 0.5 * (y_lo + y_hi), (y_hi - y_lo) or 1.0
+    bound = (mid - cfg.divergence_bound * span, mid + cfg.divergence_bound * span)
+    diverged = validation.divergence(free_all, bound)
+    with np.errstate(all="ignore"):
+        report = validation.validation_report(u_all, y_all, free_all, one_all, cfg.max_lag, models.residuals(model))
+    report["free_run_diverged_at"] = diverged
+    report["extrapolation"] = extrapolated
     report["records"] = [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts} for r in records]
     report["offline_dir"] = str(Path(cfg.offline_dir).expanduser().resolve())
     (out_dir / "figures").mkdir(parents=True, exist_ok=True)

@@ -168,6 +168,14 @@ def run_online(cfg: DictConfig) -> float | None:
     return m["sum_abs_e"]
 
 
+def _free_run_words(m: dict[str, Any]) -> str:
+    """The free-run figure of a metrics or validation dict in words: its NRMSE and fit, or where it diverged."""
+    hit = m.get("free_run_diverged_at")
+    if hit is not None:
+        return f"free run diverged (left [{hit['bound'][0]:.4g}, {hit['bound'][1]:.4g}] at sample {hit['sample']})"
+    return f"free-run NRMSE {m['free_run_nrmse']:.4g} (fit {m['fit_percent']:.1f} %)"
+
+
 @hydra.main(version_base="1.3", config_path="pkg://narmax_ctrl.conf", config_name="train_offline")
 def train_offline(cfg: DictConfig) -> float | None:
     """Offline stage: identify the plant model, train the inverse controller; returns the free-run NRMSE."""
@@ -183,8 +191,8 @@ def train_offline(cfg: DictConfig) -> float | None:
         return None
     m = res.metrics
     arx = m["arx"]
-    model = (f"plant model: free-run NRMSE {m['free_run_nrmse']:.4g} (fit {m['fit_percent']:.1f} %), one-step NRMSE "
-             f"{m['one_step_nrmse']:.4g} (ARX: {arx['free_run_nrmse']:.4g}, {arx['one_step_nrmse']:.4g})")  # fmt: skip
+    model = (f"plant model: {_free_run_words(m)}, one-step NRMSE {m['one_step_nrmse']:.4g} "
+             f"(ARX: {arx['free_run_nrmse']:.4g}, {arx['one_step_nrmse']:.4g})")  # fmt: skip
     if res.controller is None:
         log.info("%s; %.1f s; model and validation written to %s", model, m["fit_s"], out)
         return m["free_run_nrmse"]
@@ -209,9 +217,9 @@ def validate_model(cfg: DictConfig) -> float | None:
     if rep is None:
         return None
     failed = [name for name, t in rep["correlation"]["tests"].items() if not t["passed"]]
-    log.info("free-run NRMSE %.4g (fit %.1f %%), one-step NRMSE %.4g on %d samples; correlation tests: %s; "
-             "validation.json and figures in %s", rep["free_run_nrmse"], rep["fit_percent"], rep["one_step_nrmse"],
-             rep["n_samples"], "all inside" if not failed else "outside: " + ", ".join(failed), out)  # fmt: skip
+    log.info("%s, one-step NRMSE %.4g on %d samples; correlation tests: %s; validation.json and figures in %s",
+             _free_run_words(rep), rep["one_step_nrmse"], rep["n_samples"],
+             "all inside" if not failed else "outside: " + ", ".join(failed), out)  # fmt: skip
     return rep["free_run_nrmse"]
 
 

@@ -46,8 +46,11 @@ __all__ = [
     "correlated_limits",
     "correlation_figure",
     "correlation_tests",
+    "divergence",
+    "extrapolation",
     "fit_percent",
     "nrmse",
+    "record_range",
     "report_to_json",
     "spike_band",
     "validation_report",
@@ -347,6 +350,51 @@ def validation_report(
         "residuals": residuals,
         "correlation": correlation_tests(u, y - (yhat_free if residuals == "free_run" else yhat_one_step), max_lag),
     }
+
+
+def divergence(yhat: np.ndarray, bound: tuple[float, float]) -> dict[str, Any] | None:
+    """Where a free run first leaves `bound` (`(lo, hi)`) or stops being finite: `{"sample", "value", "bound"}`
+    (the sample counted from the first scored one; the value null where it is not finite); None if it stays.
+    One warning line where it leaves."""
+    y = np.asarray(yhat, dtype=np.float64).ravel()
+    lo, hi = float(bound[0]), float(bound[1])
+    with np.errstate(invalid="ignore"):
+        out = ~(np.isfinite(y) & (y >= lo) & (y <= hi))
+    if not out.any():
+        return None
+    i = int(np.argmax(out))
+    value = float(y[i]) if math.isfinite(y[i]) else None
+    log.warning("the free run left the bound [%.4g, %.4g] at sample %d (value %s): the model diverges on this record",
+                lo, hi, i, "not finite" if value is None else f"{value:.4g}")  # fmt: skip
+    return {"sample": i, "value": value, "bound": [lo, hi]}
+
+
+def record_range(u: np.ndarray, y: np.ndarray) -> dict[str, list[float] | float]:
+    """The amplitude ranges of a record's input and output and their largest rates `|first difference|`:
+    what a model identified on it has seen (`extrapolation`)."""
+    u, y = np.asarray(u, dtype=np.float64).ravel(), np.asarray(y, dtype=np.float64).ravel()
+    return {"u": [float(u.min()), float(u.max())], "y": [float(y.min()), float(y.max())],
+            "du_max": float(np.abs(np.diff(u)).max(initial=0.0)),
+            "dy_max": float(np.abs(np.diff(y)).max(initial=0.0))}  # fmt: skip
+
+
+def extrapolation(u: np.ndarray, y: np.ndarray, seen: dict[str, Any]) -> dict[str, float]:
+    """The fraction of the samples of a record (`u`, `y`) outside the ranges a model was identified on (`seen`,
+    a `record_range`): amplitude of `u` and `y`, rate `|first difference|` of each. One warning line naming
+    those with any sample outside; the fractions by name (`u`, `y`, `du`, `dy`)."""
+    u, y = np.asarray(u, dtype=np.float64).ravel(), np.asarray(y, dtype=np.float64).ravel()
+    frac = {"u": float(np.mean((u < seen["u"][0]) | (u > seen["u"][1]))),
+            "y": float(np.mean((y < seen["y"][0]) | (y > seen["y"][1]))),
+            "du": float(np.mean(np.abs(np.diff(u)) > seen["du_max"])) if u.size > 1 else 0.0,
+            "dy": float(np.mean(np.abs(np.diff(y)) > seen["dy_max"])) if y.size > 1 else 0.0}  # fmt: skip
+    words = {"u": f"u outside [{seen['u'][0]:.4g}, {seen['u'][1]:.4g}]",
+             "y": f"y outside [{seen['y'][0]:.4g}, {seen['y'][1]:.4g}]",
+             "du": f"|du| above {seen['du_max']:.4g}", "dy": f"|dy| above {seen['dy_max']:.4g}"}  # fmt: skip
+    outside = [f"{words[k]} on {100 * v:.1f} %" for k, v in frac.items() if v > 0]
+    if outside:
+        log.warning("the record leaves the identification record's range (the model extrapolates): %s of the "
+                    "samples", ", ".join(outside))  # fmt: skip
+    return frac
 
 
 def report_to_json(report: dict[str, Any]) -> dict[str, Any]:

@@ -51,7 +51,8 @@ def test_an_output_error_model_is_validated_on_its_free_run(tmp_path):
     residuals. On the shipped record a refined prefix of 15 terms is kept: validation free run 0.193 -> 0.139
     measured (the test part 0.300, against the preset's 0.265)."""
     p = cli("train-offline", "experiment=buck_measured", "model.poly.output_error=true",
-            f"hydra.run.dir={tmp_path / 'oe'}", "progress=false", cwd=tmp_path)  # fmt: skip
+            "model.poly.selection=validation", f"hydra.run.dir={tmp_path / 'oe'}", "progress=false",
+            cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     sel = json.loads((tmp_path / "oe" / "metrics.json").read_text())["model_selection"]
     assert sel["output_error"] and sel["noise_lags"] == []

@@ -226,6 +226,10 @@ def _validate_reference(ref: Any) -> None:
                  "a CSV file with the columns t, r (for kind=file)", ref.file)  # fmt: skip
 
 
+#: `model.poly.selection` (`offline.crossval`, `offline.structure`)
+POLY_SELECTIONS = ("auto", "validation", "cv")
+
+
 def check_poly(cfg: PolyCfg) -> None:
     """`model.poly` in range (a ValueError naming the key)."""
     minima = {
@@ -244,6 +248,22 @@ def check_poly(cfg: PolyCfg) -> None:
             raise ValueError(f"poly.{name} must be an integer >= {lo} (got {v!r})")
     if cfg.degree > 3:
         raise ValueError(f"poly.degree must be 1, 2 or 3 (got {cfg.degree})")
+    if cfg.selection not in POLY_SELECTIONS:
+        raise ValueError(f"poly.selection must be one of {POLY_SELECTIONS} (got {cfg.selection!r})")
+    if not (isinstance(cfg.cv_folds, int) and not isinstance(cfg.cv_folds, bool) and cfg.cv_folds >= 2):
+        raise ValueError(f"poly.cv_folds must be an integer >= 2 (got {cfg.cv_folds!r})")
+    if not (isinstance(cfg.cv_repeats, int) and not isinstance(cfg.cv_repeats, bool) and cfg.cv_repeats >= 1):
+        raise ValueError(f"poly.cv_repeats must be an integer >= 1 (got {cfg.cv_repeats!r})")
+    if not (isinstance(cfg.cv_se, int | float) and not isinstance(cfg.cv_se, bool) and cfg.cv_se >= 0):
+        raise ValueError(f"poly.cv_se must be a number >= 0 (got {cfg.cv_se!r})")
+    st = cfg.stability
+    if st.bound is not None and not (isinstance(st.bound, int | float) and st.bound > 0):
+        raise ValueError(f"poly.stability.bound must be a number > 0 or null (got {st.bound!r})")
+    counts = {"block": st.block, "levels": st.levels, "shuffles": st.shuffles, **{f"holds[{i}]": h
+              for i, h in enumerate(st.holds)}}  # fmt: skip
+    for name, v in counts.items():
+        if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
+            raise ValueError(f"poly.stability.{name} must be an integer >= 1 (got {v!r})")
     if not 0 <= cfg.parsimony < 1:
         raise ValueError(f"poly.parsimony must lie in [0, 1) (got {cfg.parsimony})")
     if cfg.output_error is not None and not isinstance(cfg.output_error, bool):

@@ -319,8 +319,43 @@ class RLOCfg:
 
 
 @dataclass
+class StabilityCfg:
+    """The free-run stability check of a selected polynomial model (`offline.stability`): the model is
+    simulated on probe inputs a user can be expected to give and must stay within a bound."""
+
+    #: the bound: the identification output's mean +/- this multiple of its range (max - min); null: no check.
+    #: A stable model driven inside the record's input range stays near the record's output range (an
+    #: overshoot of a step across the whole range adds at most about one range); a diverging one leaves it
+    bound: float | None = 2.0
+    #: probe `blocks`: the identification input cut into blocks of this many samples, in a shuffled order
+    block: int = 25
+    #: probe `steps`: this many levels evenly across the identification input's range, in a shuffled order
+    levels: int = 8
+    #: each level of the `steps` probe is held this many samples (one probe per hold)
+    holds: list[int] = field(default_factory=lambda: [3, 20])
+    #: shuffled orders of the `blocks` and `steps` probes (each a probe of its own)
+    shuffles: int = 3
+    seed: int = 0
+
+
+@dataclass
 class PolyCfg:
     """The polynomial NARMAX model's search space and estimation (`offline.structure`)."""
+
+    #: how the model's size (and, by cross-validation, its degree and noise order) is chosen: `validation`
+    #: (the shortest prefix of the selection order within `parsimony` of the best free run on the validation
+    #: part), `cv` (blocked cross-validation of the free run on the training and validation parts,
+    #: `offline.crossval`), `auto` (cv for a measured record, validation on a simulated plant, whose
+    #: validation part comes from the same excitation as its training part)
+    selection: str = "auto"
+    #: blocks of the cross-validation (each is held out once)
+    cv_folds: int = 5
+    #: the cross-validation repeated with the cuts moved on by 1 / cv_repeats of a block each time
+    cv_repeats: int = 3
+    #: the one-standard-error rule: the simplest candidate whose mean fold score is within this many standard
+    #: errors (of the best candidate's mean over the folds) of the best mean
+    cv_se: float = 1.0
+    stability: StabilityCfg = field(default_factory=StabilityCfg)
 
     #: 3: the nominal plant's free run 0.00017 -> 0.00003 and the full plant's 0.0056 -> 0.0053, but the measured
     #: record's cross-validation 0.240 -> 0.320 and Case 3 level (docs/results.md, "Degree 3")
@@ -512,3 +547,6 @@ class ValidateModelConfig:
     offline_dir: str = MISSING
     data: DataCfg = field(default_factory=DataCfg)
     max_lag: int = 20  # lags of the correlation tests
+    #: the free run has diverged where it leaves the identification record's output mean +/- this multiple of
+    #: its range (the record's own, for a checkpoint that does not record it): `free_run_diverged_at`
+    divergence_bound: float = StabilityCfg.bound

@@ -135,14 +135,15 @@ class PolyNarx(nn.Module):
 
     def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
         """Parallel simulation (30) from the measured `y_init` (newest last, at least `max_lag` of them);
-        `len(u)` entries, `y_init` first. The noise part is zero."""
+        `len(u)` entries, `y_init` first. The noise part is zero. A diverging run goes to inf / nan, silently."""
         m = len(y_init)
         if m < self.max_lag:
             raise ValueError(f"need at least max lag = {self.max_lag} initial outputs (got {m})")
         theta = self.theta.detach().double().numpy()[None]
-        return np.r_[np.asarray(y_init, dtype=float),
-                     free_run_poly(theta, self.index, np.asarray(u, dtype=float), np.asarray(y_init, dtype=float),
-                                   self.u_lags, self.y_lags, self.S_u, self.S_y, bound=None)[0]]  # fmt: skip
+        with np.errstate(all="ignore"):  # a diverging run overflows: reported by `validation.divergence`
+            y = free_run_poly(theta, self.index, np.asarray(u, dtype=float), np.asarray(y_init, dtype=float),
+                              self.u_lags, self.y_lags, self.S_u, self.S_y, bound=None)[0]  # fmt: skip
+        return np.r_[np.asarray(y_init, dtype=float), y]
 
 
 def free_run_poly(thetas: np.ndarray, index: np.ndarray, u: np.ndarray, y_init: np.ndarray, u_lags: Sequence[int],

@@ -31,13 +31,13 @@ import torch
 from torch import nn
 
 from .. import artifacts, build, checkpoint, data, limits, models, plots, rlo, tb, validation
-from ..config import ConfigError, check_poly
+from ..config import ConfigError, StabilityCfg, check_poly
 from ..echo import Echo
 from ..models import FuzzyController, NarxPlant
 from ..plants import Plant
 from ..records import Record
 from ..signals import Reference
-from . import scales, structure
+from . import crossval, scales, structure
 from .evaluation import LinearARX, inverse_structure, segments, test_metrics
 from .identification import (
     IdentificationData,
@@ -98,7 +98,14 @@ def resolved(settings: OfflineSettings, plant: Plant, reference: Reference) -> O
     if model.poly.output_error is None:
         noisy = (getattr(plant, "noise_std", 0.0) or 0.0) > 0  # a plug-in plant need not say
         model = dataclasses.replace(model, poly=dataclasses.replace(model.poly, output_error=noisy))
-    return dataclasses.replace(settings, model=model)
+    return dataclasses.replace(settings, model=with_selection(model, "validation"))
+
+
+def with_selection(model: Any, auto: str) -> Any:
+    """`model` (a `ModelCfg`) with `poly.selection: auto` resolved to `auto`."""
+    if model.poly.selection != "auto":
+        return model
+    return dataclasses.replace(model, poly=dataclasses.replace(model.poly, selection=auto))
 
 
 def check_kind(settings: OfflineSettings) -> None:
@@ -189,6 +196,7 @@ class ModelFit:
         mm = {k: v for k, v in self.metrics.items() if not k.startswith("_")}
         return {"model": mm, "arx": {k: v for k, v in self.arx.items() if not k.startswith("_")},
                 "one_step_nrmse": mm["one_step_nrmse"], "free_run_nrmse": mm["free_run_nrmse"],
+                "free_run_diverged_at": mm.get("free_run_diverged_at"),
                 "fit_percent": self.validation["fit_percent"], "sum_abs_emod_test": mm["sum_abs_emod_test"],
                 "model_fit_s": self.rlo.fit_s, "model_fitness": self.rlo.fitness,
                 "model_pso_history": self.rlo.history,
@@ -211,8 +219,16 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
     am = test_metrics(arx, d, predict=arx)
     log.info("plant model: free-run NRMSE %.4g (ARX %.4g), one-step %.4g (ARX %.4g) in %.1f s", mm["free_run_nrmse"],
              am["free_run_nrmse"], mm["one_step_nrmse"], am["one_step_nrmse"], res.fit_s)  # fmt: skip
-    report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"],
-                                          residuals=models.residuals(res.model))  # fmt: skip
+    seen_k = np.arange(d.k[0] - d.lags.max_lag, d.k[d.parts["val"].stop - 1] + 1)  # the samples fitted and chosen on
+    mm["identification_range"] = validation.record_range(d.u[seen_k], d.measured()[seen_k])
+    factor = s.model.poly.stability.bound or StabilityCfg.bound
+    lo, hi = mm["identification_range"]["y"]
+    diverged = validation.divergence(mm["_free_run"], (0.5 * (lo + hi) - factor * (hi - lo),
+                                                       0.5 * (lo + hi) + factor * (hi - lo)))  # fmt: skip
+    with np.errstate(all="ignore"):
+        report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"],
+                                              residuals=models.residuals(res.model))  # fmt: skip
+    report["free_run_diverged_at"] = mm["free_run_diverged_at"] = diverged
     return ModelFit(res.model, res, mm, am, report, selection), d
 
 
@@ -240,15 +256,17 @@ def fit_polynomial(s: OfflineSettings, d: IdentificationData) -> tuple[rlo.RLORe
     limits.check_memory(3 * 8.0 * (d.parts["train"].stop - d.parts["train"].start) * n_cand,
                         f"model.poly with {n_cand} candidate terms", "candidate matrices",
                         "Lower model.poly.degree, max_u_lag or max_y_lag")  # fmt: skip
+    select = crossval.select if s.model.poly.selection == "cv" else structure.select
     try:
-        model, report, cols = structure.select(d.X, d.Y, d.k, d.parts, d.u, d.y, d.lags, s.model.poly, s.model.S_u,
-                                               s.model.S_y)  # fmt: skip
+        with np.errstate(all="ignore"):  # a diverging candidate's free run saturates; the selection reports it
+            model, report, cols = select(d.X, d.Y, d.k, d.parts, d.u, d.y, d.lags, s.model.poly, s.model.S_u,
+                                         s.model.S_y)  # fmt: skip
     except ValueError as exc:
         raise ConfigError(f"model.{exc}") from exc
     X = d.X[:, cols]
     d = dataclasses.replace(d, lags=data.Lags(model.u_lags, model.y_lags), X=X,
                             Xs=tensors({p: X[sl] for p, sl in d.parts.items()}))  # fmt: skip
-    best = min(report["val_free_run_nrmse_by_size"])
+    best = min((v for v in report["val_free_run_nrmse_by_size"] if v is not None), default=math.inf)
     return rlo.RLOResult(model, 1.0 / (best + 0.01), [], [], time.perf_counter() - t0), d, report
 
 
@@ -429,7 +447,7 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
     t_start = time.perf_counter()
     check_kind(settings)
     s = identification_only(settings)
-    s = dataclasses.replace(s, model=scales.model_scalers(s.model, scales.record_scales(records)))
+    s = dataclasses.replace(s, model=with_selection(scales.model_scalers(s.model, scales.record_scales(records)), "cv"))
     model_rlo, _ = check(s)
     prov = provenance or Provenance(dataclasses.asdict(s), "")
     artifacts.check_writable(out_dir)

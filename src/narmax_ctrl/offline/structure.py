@@ -59,6 +59,7 @@ from scipy.optimize import least_squares
 from .. import data, validation
 from ..config import PolyCfg, check_poly
 from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
+from . import stability
 from .evaluation import segments
 
 log = logging.getLogger(__name__)
@@ -388,18 +389,41 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     """Steps 1-4 on the candidate regressors `X` of every lag in `lags` (rows `k` of the samples `u`,
     `y`; targets `Y` in output units; the `train` part fits, the `val` part chooses the size). The
     model, a report (terms in words, error-reduction ratios, validation free-run NRMSE per size) and
-    the columns of `X` it keeps."""
+    the columns of `X` it keeps. A size whose model fails the stability check (`stability`, on the
+    training and validation rows) is not chosen."""
     check_poly(cfg)
     tr = parts["train"]
     Y = S_y * np.asarray(Y, dtype=float)  # the model predicts S_y y_k
     sr = Search(X[tr], Y[tr], k, parts, u, y, lags, cfg, S_u, S_y)
-    cands, n_u = sr.cands, sr.n_u
     order, errs = sr.forward(sr.constrained)
     if not order:
         raise ValueError(f"poly.max_zero: no term keeps the model's input zeros within {cfg.max_zero}")
     thetas = sr.prefixes(order)
     val = sr.validation_nrmse(thetas)
-    best = float(val.min())
+    checker = stability.Checker.of(sr, k[: parts["val"].stop], cfg.stability)
+    while True:
+        if not np.isfinite(val).any():
+            raise ValueError("poly.stability: no size of the selected model simulates the record within the bound "
+                             f"{checker.describe()}; lower poly.max_terms or poly.degree")  # fmt: skip
+        picked = choose_size(sr, order, errs, thetas, val)
+        o, n, theta, c = picked[0], picked[2], picked[3], picked[4]
+        hit = checker.first_exit(sr, o[:n], theta)
+        if hit is None:
+            break
+        checker.reject({"n_terms": n, "noise": bool(c.size)}, hit)
+        val[n - 1] = np.inf
+    order, errs, n, theta, c, val_oe, oe_sizes, vals = picked
+    return finish(sr, order, errs, n, theta, c, vals | {"output_error": val_oe is not None,
+                  "val_free_run_nrmse_output_error": val_oe, "val_free_run_nrmse_output_error_by_size": oe_sizes,
+                  "stability": checker.report()})  # fmt: skip
+
+
+def choose_size(sr: Search, order: list[int], errs: list[float], thetas: np.ndarray, val: np.ndarray) -> tuple:
+    """Steps 3-4 (and the output-error step) by the validation part's free run `val` of each prefix
+    (`inf`: a size not to choose): `(order, errs, n, theta, noise coefficients, output-error validation
+    free run or None, the output-error report, the validation figures)`."""
+    cfg = sr.cfg
+    best = float(np.min(val))
     n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
     # the noise model stays only if its (de-biased) process part also simulates the validation part better
     theta, c, _ = els(sr.P[:, order[:n]], sr.Y, sr.k_train, cfg.noise_lags, cfg.els_iterations, sr.F)
@@ -410,6 +434,7 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
     chosen_val = val_els if c.size else float(val[n - 1])
     val_oe, oe_sizes = None, {}
+    by_size = val
     if cfg.output_error:
         picked, refined = output_error_search(sr, order, errs, n, theta, chosen_val)
         oe_sizes = {name: {"val_free_run_nrmse": r[4], "within_max_zero": r[5], "validation_tests_passed": r[6]}
@@ -418,9 +443,20 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
             log.info("polynomial model: output error not kept (no refined model within poly.max_zero simulates "
                      "the validation part within parsimony of %.4g)", chosen_val)  # fmt: skip
         else:
-            val = sr.validation_nrmse(sr.prefixes(picked[0])) if picked[0] is not order else val
+            by_size = sr.validation_nrmse(sr.prefixes(picked[0])) if picked[0] is not order else val
             order, errs, n, theta, val_oe = picked[:5]
-            best, c = float(val.min()), np.zeros(0)
+            c = np.zeros(0)
+    vals = {"val_free_run_nrmse_by_size": [float(v) if np.isfinite(v) else None for v in by_size],
+            "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els}  # fmt: skip
+    return order, errs, n, theta, c, val_oe, oe_sizes, vals
+
+
+def finish(sr: Search, order: list[int], errs: list[float], n: int, theta: np.ndarray, c: np.ndarray,
+           extra: dict) -> tuple[PolyNarx, dict, list[int]]:  # fmt: skip
+    """The model of the terms `order[:n]` with process coefficients `theta` and noise coefficients `c` (the
+    lags of `sr.cfg`; none if `c` is empty), a report (`extra` added) and the columns of the candidate
+    regressors it keeps."""
+    cfg, cands, n_u, lags = sr.cfg, sr.cands, sr.n_u, sr.lags
     terms = [cands[j] for j in order[:n]]
     noise_lags, noise_u_lags = (cfg.noise_lags, cfg.noise_u_lags) if c.size else ([], [])
     # keep only the columns (lags) the terms and the noise model use, renumbered
@@ -433,18 +469,18 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     radius = float(zero_radius(input_polynomial(sr.P, sr.grads, order[:n], theta, n_u)).max())
     if sr.constrained and not radius < cfg.max_zero:  # the selection tested the normal equations' solution
         log.warning("polynomial model: an input zero of %.4g lies beyond poly.max_zero = %g", radius, cfg.max_zero)
-    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], S_u, S_y, noise_lags, noise_u_lags,
-                     output_error=val_oe is not None)  # fmt: skip
+    model = PolyNarx(u_keep, y_keep, [[col[i] for i in t] for t in terms], sr.S_u, sr.S_y, noise_lags, noise_u_lags,
+                     output_error=bool(extra.get("output_error")))  # fmt: skip
     with torch.no_grad():
         model.theta.copy_(torch.as_tensor(theta))
         model.noise.copy_(torch.as_tensor(c))
-    report = {"terms": model.describe(), "err": errs[:n], "val_free_run_nrmse_by_size": val.tolist(),
-              "n_terms": n, "u_lags": u_keep, "y_lags": y_keep, "noise_lags": list(noise_lags),
-              "noise_u_lags": list(noise_u_lags), "noise": c.tolist(),
-              "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els,
-              "output_error": val_oe is not None, "val_free_run_nrmse_output_error": val_oe,
-              "val_free_run_nrmse_output_error_by_size": oe_sizes,
-              "max_zero": cfg.max_zero, "input_zero_max": radius if math.isfinite(radius) else None}  # fmt: skip
-    log.info("polynomial model: %d terms (validation free-run NRMSE %.4g; best %.4g with %d; largest input zero %.3g):"
-             " %s", n, val[n - 1], best, int(np.argmin(val)) + 1, radius, " + ".join(model.describe()))  # fmt: skip
+    report = {"terms": model.describe(), "err": errs[:n], "n_terms": n, "degree": model.degree, "u_lags": u_keep,
+              "y_lags": y_keep, "noise_lags": list(noise_lags), "noise_u_lags": list(noise_u_lags),
+              "noise": c.tolist(), "max_zero": cfg.max_zero,
+              "input_zero_max": radius if math.isfinite(radius) else None} | extra  # fmt: skip
+    by_size = report.get("val_free_run_nrmse_by_size") or []
+    score = by_size[n - 1] if len(by_size) >= n and by_size[n - 1] is not None else math.nan
+    log.info("polynomial model: %d terms (%s %.4g; largest input zero %.3g): %s", n,
+             "cross-validated free-run NRMSE" if "cv" in extra else "validation free-run NRMSE", score, radius,
+             " + ".join(model.describe()))  # fmt: skip
     return model, report, used
