@@ -410,9 +410,10 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
         hit = checker.first_exit(sr, o[:n], theta)
         if hit is None:
             break
-        checker.reject({"n_terms": n, "noise": bool(c.size)}, hit)
-        val[n - 1] = np.inf
+        checker.reject({"n_terms": n, "noise": bool(c.size), "output_error": picked[5] is not None}, hit)
+        val[picked[7]["n_terms_ls"] - 1] = np.inf  # the size of `order` it came from: not to be chosen again
     order, errs, n, theta, c, val_oe, oe_sizes, vals = picked
+    vals.pop("n_terms_ls")
     return finish(sr, order, errs, n, theta, c, vals | {"output_error": val_oe is not None,
                   "val_free_run_nrmse_output_error": val_oe, "val_free_run_nrmse_output_error_by_size": oe_sizes,
                   "stability": checker.report()})  # fmt: skip
@@ -421,7 +422,8 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
 def choose_size(sr: Search, order: list[int], errs: list[float], thetas: np.ndarray, val: np.ndarray) -> tuple:
     """Steps 3-4 (and the output-error step) by the validation part's free run `val` of each prefix
     (`inf`: a size not to choose): `(order, errs, n, theta, noise coefficients, output-error validation
-    free run or None, the output-error report, the validation figures)`."""
+    free run or None, the output-error report, the validation figures)`; the validation figures hold the size
+    of `order` chosen before the output-error step (`n_terms_ls`)."""
     cfg = sr.cfg
     best = float(np.min(val))
     n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
@@ -433,7 +435,7 @@ def choose_size(sr: Search, order: list[int], errs: list[float], thetas: np.ndar
         if not (val_els <= val[n - 1] and sr.invertible(order[:n], theta)):
             theta, c = thetas[n - 1, order[:n]], np.zeros(0)
     chosen_val = val_els if c.size else float(val[n - 1])
-    val_oe, oe_sizes = None, {}
+    val_oe, oe_sizes, n_ls = None, {}, n
     by_size = val
     if cfg.output_error:
         picked, refined = output_error_search(sr, order, errs, n, theta, chosen_val)
@@ -447,7 +449,8 @@ def choose_size(sr: Search, order: list[int], errs: list[float], thetas: np.ndar
             order, errs, n, theta, val_oe = picked[:5]
             c = np.zeros(0)
     vals = {"val_free_run_nrmse_by_size": [float(v) if np.isfinite(v) else None for v in by_size],
-            "val_free_run_nrmse_ls": float(val[n - 1]), "val_free_run_nrmse_els": val_els}  # fmt: skip
+            "val_free_run_nrmse_ls": float(by_size[n - 1]), "val_free_run_nrmse_els": val_els,
+            "n_terms_ls": n_ls}  # fmt: skip
     return order, errs, n, theta, c, val_oe, oe_sizes, vals
 
 
