@@ -36,6 +36,12 @@ log = logging.getLogger("narmax_ctrl")
 
 register_configs()
 
+#: torch's OpenMP threads sleep as each parallel region ends instead of spinning (read when torch loads, so
+#: here, before any pipeline imports it; a value the user set stays): on a machine shared with other jobs,
+#: spinning threads wait for each other's time slices, and the offline stage's thousands of small regions
+#: take several times longer; the numbers are the same (docs/performance.md, "The offline stage")
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 EXIT_USAGE = 2  # a mistake in the configuration or a part not available
 EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
 EXIT_TERMINATED = 143  # SIGTERM (what SLURM and `timeout` send), as a shell reports it

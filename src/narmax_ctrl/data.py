@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, TensorDataset
+from torch.utils.data import BatchSampler, DataLoader, RandomSampler, TensorDataset
 
 from .plants.base import Plant
 
@@ -184,13 +184,15 @@ def make_loader(
         raise ValueError(f"X and Y must have the same, non-zero number of rows (got {Xt.shape[0]}, {Yt.shape[0]})")
     if isinstance(batch_size, bool) or int(batch_size) != batch_size or batch_size < 1:
         raise ValueError(f"batch_size must be a positive integer (got {batch_size!r})")
-    return DataLoader(
-        TensorDataset(Xt, Yt),
-        batch_size=int(batch_size),
-        shuffle=True,
-        generator=torch.Generator().manual_seed(int(seed)),
-        num_workers=0,
-    )
+    return shuffled_batches((Xt, Yt), int(batch_size), seed)
+
+
+def shuffled_batches(tensors: Sequence[torch.Tensor], batch_size: int, seed: int) -> DataLoader:
+    """Shuffled mini-batches of the rows of `tensors`: the batches of `DataLoader(shuffle=True)` with a
+    generator seeded by `seed`, each fetched by one index per tensor instead of row by row."""
+    data, g = TensorDataset(*tensors), torch.Generator().manual_seed(int(seed))
+    rows = BatchSampler(RandomSampler(data, generator=g), batch_size, drop_last=False)
+    return DataLoader(data, batch_size=None, sampler=rows, generator=g)
 
 
 # -- condition (27) and input coverage ------------------------------------------------------------

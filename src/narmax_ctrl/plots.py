@@ -7,7 +7,9 @@ import numpy as np
 
 matplotlib.use("Agg")  # headless: figures go to files and TensorBoard
 
+import matplotlib.image
 import matplotlib.pyplot as plt
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .closed_loop import Trajectory
@@ -37,6 +39,20 @@ def response_figure(traj: Trajectory, title: str) -> Figure:
 
 def close(fig: Figure) -> None:
     plt.close(fig)
+
+
+def render(fig: Figure, dpi: float) -> np.ndarray:
+    """`fig` drawn once by Agg at `dpi` (also one built without pyplot): `(height, width, 4)` uint8 RGBA,
+    for a PNG file (`save_png`) and TensorBoard alike."""
+    canvas = FigureCanvasAgg(fig)
+    fig.set_dpi(dpi)
+    canvas.draw()
+    return np.array(canvas.buffer_rgba())
+
+
+def save_png(path, image: np.ndarray, dpi: float) -> None:
+    """A `render`ed image as the PNG file `savefig(path, dpi=dpi)` writes."""
+    matplotlib.image.imsave(path, image, format="png", dpi=dpi)
 
 
 def model_fit_figure(t, y, one_step, free_run, zoom_s: float = 0.02) -> Figure:

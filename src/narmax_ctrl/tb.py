@@ -12,6 +12,7 @@ from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from matplotlib.figure import Figure
 from torch.utils.tensorboard import SummaryWriter
 
@@ -74,9 +75,10 @@ def write_run(
         w.add_hparams(hparams, scalars, run_name=".")
 
 
-def write_offline(log_dir: Path, results: dict[str, Any], figures: dict[str, Figure], hparams: dict[str, Any],
+def write_offline(log_dir: Path, results: dict[str, Any], images: dict[str, np.ndarray], hparams: dict[str, Any],
                   metrics: dict[str, Any] | None) -> None:  # fmt: skip
-    """Per-epoch losses, fitness per PSO iteration (best and spread), figures, hparams."""
+    """Per-epoch losses, fitness per PSO iteration (best and spread), the figures (rendered RGBA images,
+    `plots.render`), hparams."""
     with SummaryWriter(log_dir=str(log_dir)) as w:
         for name, res in results.items():
             for epoch, loss in enumerate(res.epoch_losses):
@@ -84,8 +86,8 @@ def write_offline(log_dir: Path, results: dict[str, Any], figures: dict[str, Fig
             for h in res.history:
                 for key in ("best_fitness", "mean_fitness", "min_fitness", "max_fitness", "std_fitness"):
                     w.add_scalar(f"{OFFLINE}/{name}/pso/{key}", h[key], h["iteration"])
-        for tag, fig in figures.items():
-            w.add_figure(f"{FIGURES}/{tag}", fig, close=False)
+        for tag, image in images.items():
+            w.add_image(f"{FIGURES}/{tag}", image[..., :3], dataformats="HWC")
         if metrics is not None:  # a finished stage
             keys = ("one_step_nrmse", "free_run_nrmse", "fit_percent", "sum_abs_emod_test", "controller_fit_rmse",
                     "fit_s")  # fmt: skip

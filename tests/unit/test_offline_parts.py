@@ -136,3 +136,38 @@ def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, 
     assert [a["inverse_gain_ratio"] for a in attempts] == ratios[:n_trained]
     assert res is trained[kept] and chosen["seed"] == seeds[kept]
     assert chosen == {k: v for k, v in attempts[kept].items() if k != "fit_s"}
+
+
+def test_specialized_inverse_on_the_polynomial_matches_the_model_route():
+    """The polynomial's coefficients in u_k (`SpecializedInverseProblem`) give the model's own misses and
+    gradients, and its batches are `data.make_loader`'s shuffled rows."""
+    from narmax_ctrl import rlo
+    from narmax_ctrl.models import PolyNarx
+    from narmax_ctrl.offline.problems import SpecializedInverseProblem
+
+    rng = np.random.default_rng(0)
+    model = PolyNarx((0, 1), (1, 2), [[], [0], [0, 0], [0, 2], [1, 3], [2]], S_u=1.0, S_y=1 / 24)
+    with torch.no_grad():
+        model.theta.copy_(torch.tensor(rng.normal(size=len(model.terms))))
+    parts = {p: n for p, n in (("train", 50), ("val", 20), ("test", 20))}
+    D = {p: torch.tensor(rng.normal(0, 0.3, (n, 6))) for p, n in parts.items()}
+    X = {p: torch.tensor(rng.normal(0, 0.3, (n, 4))) for p, n in parts.items()}
+    Y = {p: torch.tensor(rng.normal(0, 3.0, n)) for p, n in parts.items()}
+
+    def make(g=None):
+        return FuzzyController(generator=g).double()
+
+    problem = SpecializedInverseProblem(make, (-1.0, 1.0), model, D, X, Y, 16, seed=3)
+    models = rlo.StackedModules([make(torch.Generator().manual_seed(i)) for i in range(3)])
+    err = problem.errors(models, D["val"], problem.rows["val"], Y["val"])
+    x = X["val"].expand(3, -1, -1).clone()
+    x[..., 0] = models(D["val"]) * model.S_u
+    err_ref = model(x) - Y["val"]
+    np.testing.assert_allclose(err.detach().numpy(), err_ref.detach().numpy(), rtol=1e-10, atol=1e-10)
+    params = list(models.params.values())
+    grads = torch.autograd.grad(err.pow(2).sum(), params)
+    for g, g_ref in zip(grads, torch.autograd.grad(err_ref.pow(2).sum(), params), strict=True):
+        np.testing.assert_allclose(g.numpy(), g_ref.numpy(), rtol=1e-9, atol=1e-9)
+    ref = data.make_loader(D["train"], Y["train"], 16, seed=3, dtype=torch.float64)
+    for (d, _, y), (d_ref, y_ref) in zip(problem.batches(), ref, strict=True):
+        assert torch.equal(d, d_ref) and torch.equal(y, y_ref)

@@ -348,3 +348,22 @@ def test_selection_keeps_the_inverse_stable():
     radius = max_zero_by_autograd(model, X[:, cols])
     assert model.u_lags == (0, 1) and radius.max() < 0.9
     assert report["input_zero_max"] == pytest.approx(radius[train].max(), rel=1e-9) and report["max_zero"] == 0.9
+
+
+def test_in_column_gives_the_prediction_as_a_polynomial_in_that_column():
+    """`PolyNarx.in_column` and `polyval`: the model with one column replaced, without re-evaluating the terms."""
+    from narmax_ctrl.models.polynomial import polyval
+
+    model = PolyNarx((0, 1, 3), (1, 2), [[], [0], [0, 0], [0, 3], [1, 2], [3], [0, 0, 4], [1, 1]], S_u=1.0,
+                     S_y=1 / 24)  # fmt: skip
+    with torch.no_grad():
+        model.theta.copy_(torch.tensor(np.random.default_rng(0).normal(size=len(model.terms))))
+    X = torch.tensor(np.random.default_rng(1).normal(size=(40, 5)))
+    for col in (0, 1, 4):
+        a = model.in_column(X, col)
+        assert a.shape == (40, model.degree + 1)
+        for v in (torch.tensor(np.random.default_rng(2).normal(size=40)), torch.zeros(40, dtype=torch.float64)):
+            Xv = X.clone()
+            Xv[:, col] = v
+            np.testing.assert_allclose(polyval(a, v).detach().numpy(), model(Xv).detach().numpy(), rtol=1e-12,
+                                       atol=1e-12)  # fmt: skip

@@ -73,13 +73,19 @@ class FuzzyController(nn.Module):
 
     def firing(self, d: torch.Tensor) -> torch.Tensor:
         """Normalised firing strengths `(..., M)` for scaled data vectors `(..., dim)`."""
-        z = d @ self.C.T  # (..., n)
-        dist = ((z.unsqueeze(-1) - self.centers) / self.widths()).pow(2).sum(-2)  # (..., M)
-        return torch.softmax(-dist, dim=-1)
+        return self._firing_by_rule(d.reshape(-1, self.dim)).T.reshape(*d.shape[:-1], self.M)
+
+    def _firing_by_rule(self, d: torch.Tensor) -> torch.Tensor:
+        """`(M, rows)` firing strengths of `(rows, dim)` data vectors: the rows last, so that every elementwise
+        operation runs along them (with the rules last, its innermost loop would be `M` long)."""
+        z = (self.C @ d.T).unsqueeze(1)  # (n, 1, rows), (7)
+        dist = ((z - self.centers.unsqueeze(-1)) / self.widths().unsqueeze(-1)).pow(2).sum(0)  # (M, rows)
+        return torch.softmax(-dist, dim=0)
 
     def forward(self, d: torch.Tensor) -> torch.Tensor:
         """`(..., dim)` scaled data vectors -> `(...)` control `u_F`."""
-        return self.firing(d) @ self.consequents / self.S_u
+        u = self.consequents @ self._firing_by_rule(d.reshape(-1, self.dim)) / self.S_u  # (6a)
+        return u.reshape(d.shape[:-1])
 
     @torch.no_grad()
     def project_(self) -> None:

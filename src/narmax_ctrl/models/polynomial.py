@@ -41,6 +41,14 @@ def features(X: np.ndarray, index: np.ndarray) -> np.ndarray:
     return Xp[..., index].prod(-1)
 
 
+def polyval(a: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """`sum_m a[..., m] v^m` by Horner's rule (`a` from `PolyNarx.in_column`, broadcast against `v`)."""
+    out = a[..., -1]
+    for m in range(a.shape[-1] - 2, -1, -1):
+        out = out * v + a[..., m]
+    return out
+
+
 class PolyNarx(nn.Module):
     """Polynomial NARMAX one-step predictor; the interface of `NarxPlant` (lags, scalers, `free_run`)."""
 
@@ -109,6 +117,16 @@ class PolyNarx(nn.Module):
         xp = torch.cat([x, torch.ones_like(x[..., :1])], -1)
         phi = xp[..., self._index_t].prod(-1)
         return (phi @ self.theta.to(x.dtype)) / self.S_y
+
+    def in_column(self, x: torch.Tensor, col: int) -> torch.Tensor:
+        """`(..., degree + 1)` coefficients `a_m` of the prediction as a polynomial in the regressor column
+        `col`, the others held at `x`: `forward(x with x_col = v) = sum_m a_m v^m` (`polyval`)."""
+        hit = self._index_t == col
+        rest = torch.where(hit, -1, self._index_t)  # col's factors replaced by the constant 1
+        xp = torch.cat([x, torch.ones_like(x[..., :1])], -1)
+        f = xp[..., rest].prod(-1) * self.theta.to(x.dtype) / self.S_y  # (..., T)
+        power = hit.sum(-1)  # each term's power of x_col
+        return f @ (power[:, None] == torch.arange(self.degree + 1)).to(x.dtype)
 
     def one_step(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
         """One-step predictions of one contiguous run (rows `X`, measured `y` on them), the noise part

@@ -6,10 +6,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from .. import build, rlo
+from .. import build, data, rlo
 from ..config import ModelCfg
-from ..models import NarxPlant
+from ..models import PlantModel, PolyNarx
 from ..models.narx import free_run_stacked
+from ..models.polynomial import polyval
 
 
 def _seeded(make, generator: torch.Generator) -> nn.Module:
@@ -97,15 +98,27 @@ class SpecializedInverseProblem(rlo.Problem):
     (the delayed echo) no longer sits in a regressor of the target `u_k`, which
     in the direct fit (29) shrinks `du/dy_k` (errors in variables). Errors in
     volts.
+
+    The polynomial model's prediction is a polynomial in `u_k` whose coefficients depend on the row alone
+    (`PolyNarx.in_column`): they are computed once, and a step back-propagates through the controller and a
+    Horner sum instead of the model. The training rows are shuffled as `data.make_loader`'s.
     """
 
-    def __init__(self, make_ctrl, h_bounds, model: NarxPlant, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
-                 Y: dict[str, torch.Tensor], loader) -> None:  # fmt: skip
-        self.make_ctrl, self.h_bounds, self.model, self.loader = make_ctrl, h_bounds, model, loader
-        self.D, self.X, self.Y = D, X, Y
+    def __init__(self, make_ctrl, h_bounds, model: PlantModel, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
+                 Y: dict[str, torch.Tensor], batch_size: int, seed: int) -> None:  # fmt: skip
+        self.make_ctrl, self.h_bounds, self.model = make_ctrl, h_bounds, model
         for p in model.parameters():
             p.requires_grad_(False)
         self.i_u0 = model.u_lags.index(0)
+        self.poly = isinstance(model, PolyNarx)
+        #: what the model needs of each row: the coefficients in u_k (polynomial) or the regressor (network)
+        self.rows = {p: self._coefficients(x) for p, x in X.items()} if self.poly else X
+        self.D, self.Y = D, Y
+        self.loader = data.shuffled_batches((D["train"], self.rows["train"], Y["train"]), batch_size, seed)
+
+    @torch.no_grad()
+    def _coefficients(self, x: torch.Tensor) -> torch.Tensor:
+        return self.model.in_column(x.double(), self.i_u0).to(x.dtype)
 
     def make(self, generator: torch.Generator) -> nn.Module:
         return self.make_ctrl(generator)
@@ -114,10 +127,13 @@ class SpecializedInverseProblem(rlo.Problem):
         return self.loader
 
     def full_batches(self):
-        return [((self.D["train"], self.X["train"], self.Y["train"]), 1.0)]
+        return [((self.D["train"], self.rows["train"], self.Y["train"]), 1.0)]
 
     def errors(self, models: rlo.StackedModules, d: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """The model's misses `(H, B)` with each controller's `u_k`; `x`: rows of `self.rows`."""
         u = models(d)  # (H, B)
+        if self.poly:
+            return polyval(x, u * self.model.S_u) - y
         x = x.expand(models.H, *x.shape).clone()
         x[..., self.i_u0] = u * self.model.S_u
         return self.model(x) - y
@@ -126,7 +142,7 @@ class SpecializedInverseProblem(rlo.Problem):
         return (self.errors(models, *batch) * self.model.S_y).pow(2).mean(-1)
 
     def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
-        return self.errors(models, self.D[part], self.X[part], self.Y[part]).abs().mean(-1)
+        return self.errors(models, self.D[part], self.rows[part], self.Y[part]).abs().mean(-1)
 
     def project(self, params: dict[str, torch.Tensor]) -> None:
         _project_consequents(params, self.h_bounds)

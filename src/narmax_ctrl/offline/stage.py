@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
@@ -56,6 +57,7 @@ log = logging.getLogger(__name__)
 
 PLANT_MODEL, CONTROLLER = "plant_model", "controller"
 TRAININGS = ("direct", "specialized")
+FIGURE_DPI = 120
 
 
 @dataclass
@@ -172,11 +174,7 @@ def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant,
         loader = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
         problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
     else:
-        loader = torch.utils.data.DataLoader(
-            torch.utils.data.TensorDataset(Dt["train"], Xt["train"], Yt["train"]), batch_size=s.data.batch_size,
-            shuffle=True, generator=torch.Generator().manual_seed(s.seed),
-        )  # fmt: skip
-        problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, Dt, Xt, Yt, loader)
+        problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, Dt, Xt, Yt, s.data.batch_size, s.seed)
     return problem, (Ds["test"], Uk[dparts["test"]], kd[dparts["test"]]), (Xt["test"], Dt["test"])
 
 
@@ -325,20 +323,22 @@ def _loop_text(structure: dict[str, Any]) -> str:
 
 def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult], prov: Provenance,
                   metrics: dict[str, Any], report: dict[str, Any]) -> None:  # fmt: skip
-    """metrics.json (first: it survives a full disk), validation.json, figures, TensorBoard."""
+    """metrics.json (first: it survives a full disk), validation.json, figures, TensorBoard (each figure drawn
+    once, for its PNG file and TensorBoard)."""
     figs = figs | {"correlation": validation.correlation_figure(report)}
+    images = functools.cache(lambda: {name: plots.render(fig, FIGURE_DPI) for name, fig in figs.items()})
 
     def figures() -> None:
         (out_dir / "figures").mkdir(parents=True, exist_ok=True)
-        for name, fig in figs.items():
-            fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
+        for name, image in images().items():
+            plots.save_png(out_dir / "figures" / f"{name}.png", image, FIGURE_DPI)
 
     try:
         artifacts.write_outputs(out_dir, metrics, {
             "validation.json": lambda: artifacts.write_json(out_dir / "validation.json",
                                                             validation.report_to_json(report)),
             "figures": figures,
-            "tb": lambda: tb.write_offline(out_dir / "tb", results, figs, tb.flatten(prov.config), metrics),
+            "tb": lambda: tb.write_offline(out_dir / "tb", results, images(), tb.flatten(prov.config), metrics),
         })  # fmt: skip
     finally:
         for fig in figs.values():
