@@ -12,6 +12,9 @@ matplotlib.use("Agg")
 # simulator) sit beside this file
 sys.path.insert(0, str(Path(__file__).parent))
 os.environ.setdefault("HYDRA_FULL_ERROR", "0")
+# as the console scripts set it (cli.py), before torch loads: OpenMP threads sleep between the stage's many
+# small parallel regions instead of spinning, which on a machine shared by test workers costs several times
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from support import SMALL, SMALL_NETWORK, TANK_SMALL, Stages
 

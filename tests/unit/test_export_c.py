@@ -124,9 +124,15 @@ def test_double_matches_on_the_same_inputs(tmp_path, case3):
 
 
 def test_float_stays_within_its_tolerance(tmp_path, case3):
-    py = loop(case3())
-    cl = loop(export_c.CStep(case3(), "float", build_dir=tmp_path))
-    assert np.max(np.abs(py.u - cl.u)) < 5e-3  # single precision, adapted over 2,500 steps
+    """Single precision over 2,500 adapted steps: the same discrete decisions (switches, updates, pauses), u
+    within 5e-3 of the double loop's where a decision near its threshold may fall one sample apart, sum|e|
+    within 1 %."""
+    py_ctrl, c_ctrl = case3(), export_c.CStep(case3(), "float", build_dir=tmp_path)
+    py, cl = loop(py_ctrl), loop(c_ctrl)
+    assert c_ctrl.summary() == py_ctrl.summary()
+    u_c = np.r_[cl.u[:1], cl.u, cl.u[-1:]]
+    one_sample_apart = np.min(np.abs(py.u - np.stack([u_c[:-2], u_c[1:-1], u_c[2:]])), axis=0)
+    assert one_sample_apart.max() < 5e-3
     e_py, e_c = np.sum(np.abs(py.r - py.y)), np.sum(np.abs(cl.r - cl.y))
     assert e_c == pytest.approx(e_py, rel=0.01)
 
