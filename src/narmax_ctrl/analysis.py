@@ -39,7 +39,7 @@ from .offline.cache import objects
 from .offline.evaluation import test_metrics
 from .offline.identification import check_data_size, model_lags, undelayed
 from .offline.settings import identification_only
-from .offline.stage import fit_polynomial, torch_threads
+from .offline.stage import fit_polynomial, thread_limits
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)
@@ -171,7 +171,7 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
             settings = identification_only(settings)
             d = undelayed(identification_data(plant, reference, settings, np.random.default_rng(c.seed)), plant,
                           settings)  # fmt: skip
-            with torch_threads(c.threads):
+            with thread_limits(c.threads):
                 if settings.model.kind == "polynomial":
                     res, d, _ = fit_polynomial(settings, d)
                 else:

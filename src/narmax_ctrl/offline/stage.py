@@ -346,12 +346,18 @@ def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RL
 
 
 @contextlib.contextmanager
-def torch_threads(n: int) -> Iterator[None]:
-    """torch on `n` threads inside the block (the trained weights depend on it), as before after it."""
+def thread_limits(n: int) -> Iterator[None]:
+    """torch on `n` threads inside the block (the trained weights depend on it) and NumPy's BLAS on one, as
+    before after it. The BLAS calls here are small least-squares problems that more threads do not speed up,
+    and OpenBLAS's threads spin between calls: on a machine shared with other jobs they wait for each other's
+    time slices, and the polynomial selection takes several times longer."""
+    from threadpoolctl import threadpool_limits
+
     before = torch.get_num_threads()
     torch.set_num_threads(n)
     try:
-        yield
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield
     finally:
         torch.set_num_threads(before)
 
@@ -359,7 +365,7 @@ def torch_threads(n: int) -> Iterator[None]:
 def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir: Path | str,
           provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
     """Run the offline stage for `plant` and `reference`; checkpoints and outputs go to `out_dir`."""
-    with torch_threads(settings.threads):
+    with thread_limits(settings.threads):
         return _train(plant, reference, settings, Path(out_dir), provenance)
 
 
@@ -438,7 +444,7 @@ def train_records(records: list[Record], settings: OfflineSettings, out_dir: Pat
                   provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
     """The plant model alone, identified from measured records (no plant to simulate, no reference to track:
     `controller` is None). Outputs as `train`'s, the controller's left out."""
-    with torch_threads(settings.threads):
+    with thread_limits(settings.threads):
         return _train_records(records, settings, Path(out_dir), provenance)
 
 
