@@ -4,6 +4,7 @@ defaults:
   - base_train_offline
   - plant: buck
   - scenario: paper
+  - case: null       # only a case's Ts reaches the offline stage (a preset may name one)
   - hydra: default
   - _self_
   - experiment: null   # a named preset (experiment=tank) overriding any of the above

@@ -4,7 +4,8 @@ A black-box model cannot follow an echo whose delay sweeps 0-200 samples (docs/r
 Given the delay schedule, the echo is one coefficient: the model's core (network or polynomial) describes
 the undelayed output `w_k = y_k - zeta y(t_k - tau(t_k))`, the output between samples interpolated
 linearly, and the echo maps the core's predictions back to the output. `estimate_zeta` finds the
-coefficient by least squares; the schedule comes from the plant (`Plant.output_delay`).
+coefficient by least squares; the schedule comes from the plant (`Plant.output_delay`, `model.echo: plant`)
+or from the record (`offline.echo_estimate`, `model.echo: estimate`).
 """
 
 from __future__ import annotations
@@ -18,19 +19,20 @@ import numpy as np
 
 @dataclass(frozen=True)
 class DelaySchedule:
-    """`tau(t) = tau0 + tau1 sin(omega t)` [s], `t` from the plant's start."""
+    """`tau(t) = tau0 + tau1 sin(omega t + phi)` [s], `t` from the plant's start (a fixed delay: `tau1 = 0`)."""
 
     tau0: float
     tau1: float = 0.0
     omega: float = 0.0
+    phi: float = 0.0
 
     def __post_init__(self) -> None:
-        values = (self.tau0, self.tau1, self.omega)
+        values = (self.tau0, self.tau1, self.omega, self.phi)
         if not all(math.isfinite(v) for v in values) or self.tau0 - abs(self.tau1) < 0:
             raise ValueError(f"delay schedule: need finite values with tau0 >= |tau1| (got {values})")
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
-        return self.tau0 + self.tau1 * np.sin(self.omega * np.asarray(t, dtype=float))
+        return self.tau0 + self.tau1 * np.sin(self.omega * np.asarray(t, dtype=float) + self.phi)
 
     @property
     def max(self) -> float:
@@ -97,8 +99,8 @@ class Echo:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Echo:
-        return cls(float(d["zeta"]), DelaySchedule(float(d["tau0"]), float(d["tau1"]), float(d["omega"])),
-                   float(d["Ts"]))  # fmt: skip
+        schedule = DelaySchedule(float(d["tau0"]), float(d["tau1"]), float(d["omega"]), float(d.get("phi", 0.0)))
+        return cls(float(d["zeta"]), schedule, float(d["Ts"]))
 
 
 def estimate_zeta(u: np.ndarray, y: np.ndarray, t: np.ndarray, schedule: DelaySchedule, Ts: float,

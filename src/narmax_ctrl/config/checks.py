@@ -146,7 +146,7 @@ EXCITATION_KEYS: dict[str, tuple[str, ...]] = {
 MAX_SEED = 2**32 - 1
 MAX_THREADS = 1024  # torch threads of the offline stage
 MAX_HOLD_PERIODS = 2**31 - 1  # case.jump_hold in periods: the C step counts them in a long (32 bits on a MCU)
-ECHO_MODES = ("off", "plant")  # model.echo
+ECHO_MODES = ("off", "plant", "estimate")  # model.echo
 
 
 def validate_data(d: DataCfg) -> None:
@@ -306,6 +306,17 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
              "distinct integers >= 0", eu)  # fmt: skip
     _require(ey and len(set(ey)) == len(ey) and all(isinstance(j, int) and j >= 1 for j in ey), "model.echo_y_lags",
              "one or more distinct integers >= 1", ey)  # fmt: skip
+    ee = cfg.model.echo_estimate
+    for key in ("max_delay_fraction", "min_cycles", "max_cycles", "min_gain", "diff_step", "track_f_scale"):
+        _require(getattr(ee, key) > 0, f"model.echo_estimate.{key}", "> 0", getattr(ee, key))
+    counts = ("check_order", "stride", "n_refine", "polish_stride", "max_nfev", "track_window", "n_track_omega",
+              "track_draws", "track_rounds")  # fmt: skip
+    for key in counts:
+        _require(isinstance(getattr(ee, key), int) and getattr(ee, key) >= 1, f"model.echo_estimate.{key}",
+                 "an integer >= 1", getattr(ee, key))  # fmt: skip
+    _require(ee.min_cycles < ee.max_cycles, "model.echo_estimate.max_cycles", "> min_cycles", ee.max_cycles)
+    _require(len(ee.simplex) == 4 and len(ee.fine_simplex) == 4, "model.echo_estimate.simplex / fine_simplex",
+             "four steps [tau0, tau1 / tau0, omega, phi]", [ee.simplex, ee.fine_simplex])  # fmt: skip
     if cfg.model.kind == "polynomial":
         try:
             check_poly(cfg.model.poly)
@@ -407,13 +418,19 @@ def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]
     if cfg.data.path:
         why = "data.path identifies the plant model from the record: no excitation, no controller"
         out |= {"excitation": why, "controller": why}
-        out["model.echo"] = "a measured record has no plant to give the delay schedule"
+        if cfg.model.echo != "estimate":
+            out["model.echo"] = (
+                "a measured record has no plant to give the delay schedule (model.echo=estimate "
+                "looks for it in the record)"
+            )
     else:
         why = "data.path is null: the plant is simulated"
         out |= {f"data.{k}": why for k in ("columns", "Ts", "min_samples", "despike")}
         kind = cfg.excitation.kind
         out |= {f"excitation.{k}": f"excitation.kind={kind} does not read it"
                 for ks in EXCITATION_KEYS.values() for k in ks if k not in EXCITATION_KEYS.get(kind, ks)}  # fmt: skip
+    if cfg.model.echo != "estimate":
+        out["model.echo_estimate"] = f"model.echo={cfg.model.echo} does not look for the echo in the record"
     kind = cfg.model.kind
     if kind == "network":
         out["model.poly"] = "the plant model is the network (model.kind)"
@@ -447,6 +464,9 @@ def unused_keys(cfg: Any) -> dict[str, str]:
                 "excitation.n_samples": "excitation_s sets the record length at every period"}  # fmt: skip
         return _offline_unused(cfg) | out
     if isinstance(cfg, TrainOfflineConfig):
+        if is_dataclass(cfg.case):
+            why = "train-offline reads only case.Ts of a case (the period the stage is identified at)"
+            out |= {f"case.{f.name}": why for f in fields(cfg.case) if f.name != "Ts"}
         if cfg.data.path:
             out["cache_dir"] = "a model identified from a record is not cached (the file's content is not hashed)"
         return _offline_unused(cfg) | out

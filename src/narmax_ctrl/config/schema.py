@@ -400,6 +400,46 @@ class PolyCfg:
 
 
 @dataclass
+class EchoEstimateCfg:
+    """`model.echo: estimate`: the delayed output term of eq. (1b) found from the record (`offline.echo_estimate`)."""
+
+    #: the longest delay scanned, as a fraction of the training part's samples
+    max_delay_fraction: float = 0.05
+    #: the no-echo ARX the echo must beat has input lags 0..check_order and output lags 1..check_order; fixed
+    #: delays are scanned from check_order + 1 samples (a shorter one is an output lag of the model)
+    check_order: int = 8
+    #: the fixed-delay scan uses every `stride`-th training sample
+    stride: int = 4
+    #: periodic laws are looked for from `min_cycles` to `max_cycles` periods over the training part
+    min_cycles: float = 0.5
+    max_cycles: float = 10.0
+    #: the delay track: the best fixed delay in windows of `track_window` training samples; periodic laws
+    #: through it at `n_track_omega` frequencies, each from `track_draws` random triples of windows, a window
+    #: within `track_f_scale` samples of a law counted for it,
+    #: the best refined `track_rounds` times on their windows
+    track_window: int = 64
+    n_track_omega: int = 400
+    track_draws: int = 200
+    track_f_scale: float = 3.0
+    track_rounds: int = 3
+    #: the best `n_refine` laws moved by Nelder-Mead on every `polish_stride`-th training sample, its
+    #: first simplex `simplex` wide ([tau0 in samples, tau1 / tau0, omega in rad/s, phi in rad]); then
+    #: nonlinear least squares (finite-difference step `diff_step`); at most `max_nfev` evaluations each
+    n_refine: int = 3
+    polish_stride: int = 2
+    simplex: list[float] = field(default_factory=lambda: [10.0, -0.2, 0.3, 0.2])
+    #: the best of them again on every training sample from a finer simplex
+    fine_simplex: list[float] = field(default_factory=lambda: [1.0, -0.01, 0.005, 0.02])
+    diff_step: float = 1e-3
+    max_nfev: int = 400
+    #: kept where the validation part's one-step residual falls by at least this fraction against the
+    #: least-squares ARX without an echo; otherwise "no echo found" and the model describes `y`
+    min_gain: float = 0.1
+    #: the periodic schedule instead of a fixed delay only where it lowers that residual by this fraction more
+    min_gain_periodic: float = 0.05
+
+
+@dataclass
 class ModelCfg:
     """The plant model: `NarxPlant`, eq. (28) (`kind: network`) or `PolyNarx` (`kind: polynomial`)."""
 
@@ -412,9 +452,14 @@ class ModelCfg:
     #: the plant's delayed output term `zeta y(t - tau(t))` (eq. (1b)) in the model: `plant` takes the delay
     #: schedule from the plant (`Plant.output_delay`; nothing where it has none), estimates `zeta` and fits the
     #: model to the undelayed output, on which Case 3 then runs (`narmax_ctrl.echo`); `off`: a black-box model
-    #: of `y`. On the full buck converter it takes the free run from 0.057 to 0.0056 and Case 3's sum|e| from
-    #: 7.1 to 1.6 (median of five seeds, docs/results.md, "The echo in the model")
+    #: of `y`; `estimate`: the schedule (fixed or `tau0 + tau1 sin(omega t + phi)`) and `zeta` found from the
+    #: record alone (`offline.echo_estimate`, `echo_estimate`), "no echo found" -> the black-box model
+    #: (docs/results.md, "The echo estimated from the record"). `plant` is the grey-box option "known delay
+    #: schedule". On the full buck converter it takes the free run from 0.057 to 0.0056 and Case 3's sum|e|
+    #: from 7.1 to 1.6 (median of five seeds, docs/results.md, "The echo in the model")
     echo: str = "plant"
+    #: how `echo: estimate` looks for the echo
+    echo_estimate: EchoEstimateCfg = field(default_factory=EchoEstimateCfg)
     #: the lags of the least-squares fit that estimates `zeta` (the output's own echo beside them)
     echo_u_lags: list[int] = field(default_factory=lambda: [0, 1, 2, 3])
     echo_y_lags: list[int] = field(default_factory=lambda: [1, 2])
@@ -463,6 +508,9 @@ class TrainOfflineConfig:
     data: DataCfg = field(default_factory=DataCfg)
     model: ModelCfg = field(default_factory=ModelCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
+    #: the case a run of the same preset controls with (`case=...`, `experiment=paper`): the stage reads only its
+    #: `Ts`, the period it is identified at, as run-online's stage does (`checks.offline_period`); null: plant.Ts
+    case: Any = None
     seed: int = 0
     #: torch threads the offline stage trains on, whatever the machine or launcher: the split of torch's float
     #: reductions depends on it, and with it the trained stage (docs/results.md, "Offline stage")

@@ -192,7 +192,7 @@ long *narmax_ctrl_counts(narmax_ctrl_state *s) { return s->counts; }
 /* the echo zeta y(t - tau(t)) the model carries (narmax_ctrl/echo.py, online/echo.py): the loop runs on the
  * undelayed output w = y - zeta y(t - tau(t)), the output between samples interpolated linearly */
 static void echo_taps(real t, int *j, real *f) {
-    real a = (NC_TAU0 + NC_TAU1 * NC_SIN(NC_OMEGA * t)) / NC_TS;
+    real a = (NC_TAU0 + NC_TAU1 * NC_SIN(NC_OMEGA * t + NC_PHI)) / NC_TS;
     if (a < 0) a = 0;  /* tau0 >= |tau1|: only rounding */
     *j = (int)a;
     *f = a - (real)*j;

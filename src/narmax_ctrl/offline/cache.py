@@ -20,6 +20,7 @@ from filelock import FileLock
 
 from .. import artifacts, build, checkpoint
 from ..config import ConfigError, DataCfg, TrainOfflineConfig, normalize, unused_keys, validate
+from ..config.checks import offline_period
 from ..echo import Echo
 from ..plants import Plant
 from ..records import Record, RecordError, load_records
@@ -96,7 +97,9 @@ def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     """`train-offline`: run the stage; checkpoints go to `out_dir` and to the cache folder of the hash.
 
     With `data.path`, the plant model alone from the measured records, into `out_dir` only (a file's
-    content is not in the hash, so it is not cached)."""
+    content is not in the hash, so it is not cached). A case's `Ts` (`case=...`, a preset's) is the period the
+    stage is identified at, as in a run (`at_offline_period`): the same stage and hash as run-online's."""
+    cfg = at_offline_period(cfg)
     validate(cfg)
     if cfg.data.path:
         return train_records(measured_records(cfg.data), settings(cfg), out_dir, provenance(cfg))
@@ -107,6 +110,13 @@ def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     result = train(plant, reference, s, out_dir, prov)
     artifacts.replace_folder(cache, lambda folder: save(folder, result, prov))  # appears whole or not at all
     return dataclasses.replace(result, cache_dir=cache)
+
+
+def at_offline_period(cfg: TrainOfflineConfig) -> TrainOfflineConfig:
+    """`cfg` with the plant sampled at the stage's period (`offline_period`: the case's `Ts`, else the plant's)
+    and no case: what run-online's stage is told (`experiment.offline_config`)."""
+    cfg = normalize(cfg)
+    return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, Ts=offline_period(cfg)), case=None)
 
 
 def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:

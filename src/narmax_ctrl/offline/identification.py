@@ -17,7 +17,7 @@ from ..echo import Echo, estimate_zeta
 from ..plants import Plant
 from ..records import Record, despike
 from ..signals import Reference
-from . import scales
+from . import echo_estimate, scales
 from .settings import OfflineSettings
 
 log = logging.getLogger(__name__)
@@ -114,6 +114,8 @@ class IdentificationData:
     echo: Echo | None = None
     output: np.ndarray | None = None
     t: np.ndarray | None = None
+    #: with `model.echo: estimate`: what the search found (`echo_estimate.estimate`'s report)
+    echo_estimate: dict[str, Any] | None = None
 
     def measured(self) -> np.ndarray:
         """The measured output (`y`, unless it holds the undelayed output of `model.echo`)."""
@@ -166,24 +168,40 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     return IdentificationData(u, y, r, u_needed, (lo, hi), report, lags, X, Y, k, parts, Xs, Ys)
 
 
-def undelayed(d: IdentificationData, plant: Plant, s: OfflineSettings) -> IdentificationData:
-    """With `model.echo: plant` and a plant with a delayed output term (`Plant.output_delay`): the data of
-    the undelayed output `w = y - zeta y(t - tau(t))` (`narmax_ctrl.echo`), `zeta` estimated on the training
-    part, the samples whose echo reaches before the record left out (the parts lose them from the front, the
-    test part stays). `d` unchanged otherwise."""
-    schedule = plant.output_delay() if s.model.echo == "plant" else None
+def undelayed(d: IdentificationData, plant: Plant | None, s: OfflineSettings,
+              Ts: float | None = None) -> IdentificationData:  # fmt: skip
+    """With `model.echo: plant` and a plant with a delayed output term (`Plant.output_delay`), or with
+    `model.echo: estimate` and an echo found in the record (`echo_estimate`, nothing from the plant; `plant`
+    may be None): the data of the undelayed output `w = y - zeta y(t - tau(t))` (`narmax_ctrl.echo`), `zeta`
+    estimated on the training part, the samples whose echo reaches before the record left out (the parts
+    lose them from the front, the test part stays). `d` unchanged otherwise (its `echo_estimate` report set
+    with `estimate`). `Ts`: the record's period (default the plant's)."""
+    Ts = plant.Ts if Ts is None and plant is not None else Ts
+    assert Ts is not None, "undelayed: give Ts where there is no plant"
+    if s.model.echo == "estimate":
+        est = echo_estimate.estimate(d.u, d.y, d.times(Ts), Ts, d.k[d.parts["train"]], d.k[d.parts["val"]],
+                                     tuple(s.model.echo_u_lags), tuple(s.model.echo_y_lags),
+                                     s.model.echo_estimate)  # fmt: skip
+        d = dataclasses.replace(d, echo_estimate=est.report)
+        return d if est.echo is None else with_echo(d, est.echo, s)
+    schedule = plant.output_delay() if s.model.echo == "plant" and plant is not None else None
     if schedule is None:
         if s.model.echo == "plant":
             log.info("model.echo: %s has no delayed output term; the model describes y", type(plant).__name__)
         return d
-    t, m = d.times(plant.Ts), d.lags.max_lag
+    t = d.times(Ts)
     try:
-        zeta = estimate_zeta(d.u, d.y, t, schedule, plant.Ts, tuple(s.model.echo_u_lags),
+        zeta = estimate_zeta(d.u, d.y, t, schedule, Ts, tuple(s.model.echo_u_lags),
                              tuple(s.model.echo_y_lags), d.k[d.parts["train"]])  # fmt: skip
-        echo = Echo(zeta, schedule, plant.Ts)
     except ValueError as exc:
-        raise ConfigError(f"model.{exc}: the delay reaches {Echo(0.0, schedule, plant.Ts).span} samples back; "
+        raise ConfigError(f"model.{exc}: the delay reaches {Echo(0.0, schedule, Ts).span} samples back; "
                           "raise excitation.n_samples, or set model.echo=off") from exc  # fmt: skip
+    return with_echo(d, Echo(zeta, schedule, Ts), s)
+
+
+def with_echo(d: IdentificationData, echo: Echo, s: OfflineSettings) -> IdentificationData:
+    """The data of the undelayed output of `echo` (`undelayed`)."""
+    t, m = d.times(echo.Ts), d.lags.max_lag
     n0 = echo.span  # the first sample whose echo the record holds
     dropped = int(np.sum(d.k < n0 + m))
     if dropped >= d.parts["train"].stop - d.parts["train"].start:
@@ -192,8 +210,8 @@ def undelayed(d: IdentificationData, plant: Plant, s: OfflineSettings) -> Identi
     u, w = d.u[n0:], echo.remove(d.y, t)[n0:]
     X, Y, k = data.regressors(u, w, d.lags, s.model.S_u, s.model.S_y)
     parts = {p: slice(max(sl.start - dropped, 0), sl.stop - dropped) for p, sl in d.parts.items()}
-    log.info("model.echo: zeta %.4f estimated; the model describes the undelayed output (delay up to %.3g s)",
-             zeta, schedule.max)  # fmt: skip
+    log.info("model.echo: zeta %.4f; the model describes the undelayed output (delay up to %.3g s)", echo.zeta,
+             echo.schedule.max)  # fmt: skip
     return dataclasses.replace(d, u=u, y=w, X=X, Y=Y, k=k, parts=parts, echo=echo, output=d.y[n0:], t=t[n0:],
                                Xs=tensors({p: X[sl] for p, sl in parts.items()}),
                                Ys=tensors({p: Y[sl] for p, sl in parts.items()}))  # fmt: skip

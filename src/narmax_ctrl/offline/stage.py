@@ -380,7 +380,7 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     rng = np.random.default_rng(s.seed)
 
     # Step 1: excitation and data
-    d = undelayed(identification_data(plant, reference, s, rng), plant, s)
+    d = undelayed(identification_data(plant, reference, s, rng), plant, s, plant.Ts)
     test = d.k[d.parts["test"]]
 
     # Step 2: plant model
@@ -427,6 +427,8 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
         "controller_fitness": res_c.fitness,
         "controller_pso_history": res_c.history,
     }
+    if d.echo_estimate is not None:
+        metrics["echo_estimate"] = d.echo_estimate
     metrics["fit_s"] = time.perf_counter() - t_start
     result = OfflineResult(model, ctrl, metrics, out_dir, prov.config_hash, plant.Ts)
     save(out_dir, result, prov)
@@ -458,12 +460,14 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
     prov = provenance or Provenance(dataclasses.asdict(s), "")
     artifacts.check_writable(out_dir)
     torch.manual_seed(s.seed)
-    d = record_data(records, s)
+    d = undelayed(record_data(records, s), None, s, records[0].Ts)
     fit, d = fit_model(s, d, model_rlo, prov, out_dir)
     test = d.k[d.parts["test"]]
     metrics = {"config_hash": prov.config_hash, "records": [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts}
                                                              for r in records],
                "scalers": {"S_u": s.model.S_u, "S_y": s.model.S_y}, **fit.public()}  # fmt: skip
+    if d.echo_estimate is not None:
+        metrics["echo_estimate"] = d.echo_estimate
     if s.data.despike is not None:
         metrics["despiked"] = {"threshold": s.data.despike, "samples": d.despiked}
     metrics["fit_s"] = time.perf_counter() - t_start

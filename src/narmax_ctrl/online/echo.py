@@ -21,15 +21,15 @@ class EchoFilter:
     def __init__(self, echo: Echo) -> None:
         self.echo = echo
         s = echo.schedule
-        self._tau = (s.tau0, s.tau1, s.omega)
+        self._tau = (s.tau0, s.tau1, s.omega, s.phi)
         self.reset()
 
     def reset(self) -> None:
         self.h = np.zeros(self.echo.span + 2)  # h[i]: the output measured at t_k - i Ts (row 0: now)
 
     def _taps(self, t: float) -> tuple[int, float]:
-        tau0, tau1, omega = self._tau
-        a = max((tau0 + tau1 * math.sin(omega * t)) / self.echo.Ts, 0.0)  # tau0 >= |tau1|: only rounding
+        tau0, tau1, omega, phi = self._tau
+        a = max((tau0 + tau1 * math.sin(omega * t + phi)) / self.echo.Ts, 0.0)  # tau0 >= |tau1|: only rounding
         j = int(a)
         return j, a - j
 
