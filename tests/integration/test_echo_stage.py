@@ -1,5 +1,6 @@
-"""The model that carries the plant's echo (`model.echo=plant`) through train-offline, validate-model and
-run-online, on the full buck converter."""
+"""The model that carries the plant's echo through train-offline, validate-model and run-online, on the full
+buck converter: estimated from the record (`model.echo=estimate`, the default) or the plant's known schedule
+(`model.echo=plant`)."""
 
 import json
 
@@ -15,17 +16,22 @@ Ts = 1e-4
 
 @pytest.fixture(scope="module")
 def trained(stages):
-    """The default stage (its model carries the plant's echo, `model.echo=plant`), as train-offline wrote it."""
+    """The default stage (its model carries the echo it estimated, `model.echo=estimate`), as train-offline
+    wrote it."""
     off = stages.run("default")
     return off, json.loads((off / "metrics.json").read_text())
 
 
-def test_train_offline_estimates_zeta_and_fits_the_full_plant(trained):
-    """The issue's target, <= 0.03 on the full plant (black-box: 0.057 with the invertibility bound)."""
+def test_train_offline_estimates_the_echo_and_fits_the_full_plant(trained):
+    """From the record alone: the plant's schedule `tau(t) = 1e-2 (1 + sin 10t)` within 2 samples RMS over the
+    record, `zeta` within 5 % of the plant's 0.1; the model's free run <= 0.03 (black-box: 0.057)."""
     _, m = trained
     echo = m["model"]["echo"]
-    assert echo["zeta"] == pytest.approx(0.1, abs=0.005)  # the plant's
-    assert (echo["tau0"], echo["tau1"], echo["omega"], echo["Ts"]) == (1e-2, 1e-2, 10.0, Ts)
+    assert m["echo_estimate"]["found"] and echo["Ts"] == Ts
+    assert echo["zeta"] == pytest.approx(0.1, rel=0.05)
+    t = np.arange(20_000) * Ts  # the default excitation's record
+    tau = echo["tau0"] + echo["tau1"] * np.sin(echo["omega"] * t + echo.get("phi", 0.0))
+    assert np.sqrt(np.mean((tau - 1e-2 * (1 + np.sin(10 * t))) ** 2)) / Ts < 2.0
     assert m["free_run_nrmse"] < 0.03 and m["arx"]["echo"] == echo
     assert m["controller_structure"]["accepted"]
 
@@ -54,17 +60,22 @@ def test_validate_model_applies_the_echo_on_a_fresh_record(trained, tmp_path):
 def test_run_online_tracks_with_the_echo(trained, tmp_path):
     off, _ = trained
     run = tmp_path / "online"
-    p = cli("run-online", f"offline_dir={off}", "model.echo=plant", "duration=0.3", f"hydra.run.dir={run}",
-            cwd=tmp_path)  # fmt: skip
+    p = cli("run-online", f"offline_dir={off}", "duration=0.3", f"hydra.run.dir={run}", cwd=tmp_path)
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((run / "metrics.json").read_text())
     assert not m["diverged"] and m["max_abs_e_after_first_period"] < 0.01
 
 
 def test_a_record_too_short_for_the_echo_is_refused_in_one_line(tmp_path):
-    """300 samples: the echo reaches 202 back, none of the training part is left to estimate `zeta` on."""
-    p = cli("train-offline", "excitation.n_samples=300", "data.y_tol_frac=10", "data.u_tol=10",
-            f"hydra.run.dir={tmp_path / 'off'}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)  # fmt: skip
+    """300 samples: with the known schedule the echo reaches 202 back, none of the training part is left to
+    estimate `zeta` on; the estimate finds no echo there, and the one input level of the test part leaves
+    nothing to validate on."""
+    short = ["train-offline", "excitation.n_samples=300", "data.y_tol_frac=10", "data.u_tol=10",
+             f"cache_dir={tmp_path / 'cache'}"]  # fmt: skip
+    p = cli(*short, "model.echo=plant", f"hydra.run.dir={tmp_path / 'plant'}", cwd=tmp_path)
     out = p.stdout + p.stderr
-    assert p.returncode != 0 and "the delay reaches 202 samples back" in out and "model.echo=off" in out
+    assert p.returncode == 2 and "the delay reaches 202 samples back" in out and "model.echo=off" in out
     assert "Traceback" not in out
+    p = cli(*short, f"hydra.run.dir={tmp_path / 'estimate'}", cwd=tmp_path)
+    out = p.stdout + p.stderr
+    assert p.returncode == 2 and "test part holds one input value" in out and "Traceback" not in out

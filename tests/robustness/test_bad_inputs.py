@@ -32,7 +32,7 @@ def no_results(folder):
 COMPOSITION = [
     (["plant.Ts=fast"], "plant.Ts: Value 'fast' of type 'str' could not be converted to Float"),
     (["plant=nosuch"], "Could not find 'plant/nosuch' (available: buck, tank)"),
-    (["experiment=nosuch"], "Could not find 'experiment/nosuch' (available: buck_measured, tank)"),
+    (["experiment=nosuch"], "Could not find 'experiment/nosuch' (available: buck_measured, paper, tank)"),
     (["nosuchgroup=x"], "nosuchgroup: Key 'nosuchgroup' not in"),
     (["seed=1e3"], "seed: Value '1000.0' of type 'float' could not be converted to Integer"),
     (["plant.Ts"], "Error parsing override 'plant.Ts': missing EQUAL"),

@@ -7,7 +7,7 @@ from support import SMALL, SMALL_NETWORK, cli, compose
 
 from narmax_ctrl import offline
 
-TIMINGS = {"wall_s", "realtime_factor", "fit_s", "model_fit_s", "controller_fit_s"}
+TIMINGS = {"wall_s", "realtime_factor", "fit_s", "model_fit_s", "controller_fit_s", "estimate_s"}
 
 
 def numbers(path):
@@ -16,6 +16,8 @@ def numbers(path):
     if "controller_attempts" in out:  # each training's own time
         out["controller_attempts"] = [{k: v for k, v in a.items() if k not in TIMINGS}
                                       for a in out["controller_attempts"]]  # fmt: skip
+    if out.get("echo_estimate"):  # the echo search's own time
+        out["echo_estimate"] = {k: v for k, v in out["echo_estimate"].items() if k not in TIMINGS}
     return out
 
 

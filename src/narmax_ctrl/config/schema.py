@@ -449,15 +449,13 @@ class ModelCfg:
     #: better on median over ten offline seeds (docs/results.md, "The polynomial NARMAX model")
     kind: str = "polynomial"
     poly: PolyCfg = field(default_factory=PolyCfg)
-    #: the plant's delayed output term `zeta y(t - tau(t))` (eq. (1b)) in the model: `plant` takes the delay
-    #: schedule from the plant (`Plant.output_delay`; nothing where it has none), estimates `zeta` and fits the
-    #: model to the undelayed output, on which Case 3 then runs (`narmax_ctrl.echo`); `off`: a black-box model
-    #: of `y`; `estimate`: the schedule (fixed or `tau0 + tau1 sin(omega t + phi)`) and `zeta` found from the
-    #: record alone (`offline.echo_estimate`, `echo_estimate`), "no echo found" -> the black-box model
-    #: (docs/results.md, "The echo estimated from the record"). `plant` is the grey-box option "known delay
-    #: schedule". On the full buck converter it takes the free run from 0.057 to 0.0056 and Case 3's sum|e|
-    #: from 7.1 to 1.6 (median of five seeds, docs/results.md, "The echo in the model")
-    echo: str = "plant"
+    #: the plant's delayed output term `zeta y(t - tau(t))` (eq. (1b)) in the model, which then describes the
+    #: undelayed output, on which Case 3 runs (`narmax_ctrl.echo`). `estimate` (the default: no plant
+    #: internals): the schedule (fixed or `tau0 + tau1 sin(omega t + phi)`) and `zeta` found from the record
+    #: alone (`offline.echo_estimate`, `echo_estimate`); "no echo found" -> the black-box model. `plant`: the
+    #: grey-box option "known delay schedule" (`Plant.output_delay`; nothing where the plant has none).
+    #: `off`: a black-box model of `y`. Figures: docs/results.md, "The echo in the model"
+    echo: str = "estimate"
     #: how `echo: estimate` looks for the echo
     echo_estimate: EchoEstimateCfg = field(default_factory=EchoEstimateCfg)
     #: the lags of the least-squares fit that estimates `zeta` (the output's own echo beside them)

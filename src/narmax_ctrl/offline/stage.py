@@ -206,6 +206,11 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
     """Step 2: the network by RLO (or the polynomial by forward selection) on the series-parallel
     regressors; test metrics, the ARX baseline, the correlation tests. Also the data with the model's
     own regressors (the polynomial keeps only the lags it chose)."""
+    u_test = d.u[d.k[d.parts["test"]]]
+    if u_test.size and np.ptp(u_test) == 0:  # the correlation tests (and any judgement of the fit) need a varying input
+        raise ConfigError(f"the identification data's test part holds one input value ({u_test[0]:.4g} over "
+                          f"{u_test.size} samples): nothing to validate the model on; give a longer or richer "
+                          "record (excitation.n_samples, data.split)")  # fmt: skip
     selection = None
     if s.model.kind == "polynomial":
         res, d, selection = fit_polynomial(s, d)
