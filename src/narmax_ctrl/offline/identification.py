@@ -177,7 +177,8 @@ def undelayed(d: IdentificationData, plant: Plant | None, s: OfflineSettings,
     lose them from the front, the test part stays). `d` unchanged otherwise (its `echo_estimate` report set
     with `estimate`). `Ts`: the record's period (default the plant's)."""
     Ts = plant.Ts if Ts is None and plant is not None else Ts
-    assert Ts is not None, "undelayed: give Ts where there is no plant"
+    if Ts is None:
+        raise ValueError("undelayed: give the record's period Ts where there is no plant")
     if s.model.echo == "estimate":
         est = echo_estimate.estimate(d.u, d.y, d.times(Ts), Ts, d.k[d.parts["train"]], d.k[d.parts["val"]],
                                      tuple(s.model.echo_u_lags), tuple(s.model.echo_y_lags),
