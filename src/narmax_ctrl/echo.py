@@ -4,7 +4,7 @@ A black-box model cannot follow an echo whose delay sweeps 0-200 samples (docs/r
 Given the delay schedule, the echo is one coefficient: the model's core (network or polynomial) describes
 the undelayed output `w_k = y_k - zeta y(t_k - tau(t_k))`, the output between samples interpolated
 linearly, and the echo maps the core's predictions back to the output. `estimate_zeta` finds the
-coefficient by least squares; the schedule comes from the plant (`Plant.output_delay`, `model.echo: plant`)
+coefficient by variable projection; the schedule comes from the plant (`Plant.output_delay`, `model.echo: plant`)
 or from the record (`offline.echo_estimate`, `model.echo: estimate`).
 """
 
@@ -15,6 +15,9 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+
+#: `estimate_zeta` looks for the coefficient in `[-ZETA_MAX, ZETA_MAX]`, first on a grid of `ZETA_GRID` points
+ZETA_MAX, ZETA_GRID = 0.98, 99
 
 
 @dataclass(frozen=True)
@@ -105,10 +108,13 @@ class Echo:
 
 def estimate_zeta(u: np.ndarray, y: np.ndarray, t: np.ndarray, schedule: DelaySchedule, Ts: float,
                   u_lags: tuple[int, ...], y_lags: tuple[int, ...], rows: np.ndarray) -> float:  # fmt: skip
-    """The echo's coefficient by least squares on the sample indices `rows`: `y_i` on its echo, the
-    input and output lags, their echoes and a constant. The coefficient of `y_i`'s own echo is `zeta`
-    (the output lags' echoes take the products `-zeta a_j`). Rows whose echo falls within one period
-    are left out: there the echo holds `y_i` itself."""
+    """The echo's coefficient on the sample indices `rows`, by variable projection: for a trial `zeta` the
+    undelayed output `w = y - zeta y(t - tau(t))` is regressed on its own lags `y_lags`, the input lags
+    `u_lags` and a constant; `zeta` minimises that regression's residual (a grid over `(-1, 1)`, then Brent's
+    method around its best point). Rows whose echo falls within one period are left out: there the echo
+    holds `y_i` itself."""
+    from scipy.optimize import minimize_scalar  # on use: the configuration check reads `DelaySchedule`
+
     unit = Echo(0.0, schedule, Ts)
     E = unit.echoes(y, t)
     j, _ = unit.taps(t)
@@ -117,7 +123,16 @@ def estimate_zeta(u: np.ndarray, y: np.ndarray, t: np.ndarray, schedule: DelaySc
     rows = rows[(j[rows] >= 1) & (rows - m - unit.span >= 0)]
     if rows.size < 10 * (1 + len(u_lags) + 2 * len(y_lags)):
         raise ValueError(f"echo: too few samples ({rows.size}) to estimate zeta")
-    cols = [E[rows], *(u[rows - i] for i in u_lags), *(y[rows - j_] for j_ in y_lags),
-            *(E[rows - j_] for j_ in y_lags), np.ones(rows.size)]  # fmt: skip
-    A = np.stack(cols, -1)
-    return float(np.linalg.lstsq(A, y[rows], rcond=None)[0][0])
+    inputs = [u[rows - i] for i in u_lags] + [np.ones(rows.size)]
+    y_at, e_at = (np.stack([a[rows - k] for k in (0, *y_lags)], -1) for a in (y, E))
+
+    def rss(zeta: float) -> float:
+        w = y_at - zeta * e_at  # w at the rows, then at its lags
+        A = np.column_stack([*inputs, w[:, 1:]])
+        r = w[:, 0] - A @ np.linalg.lstsq(A, w[:, 0], rcond=None)[0]
+        return float(r @ r)
+
+    grid = np.linspace(-ZETA_MAX, ZETA_MAX, ZETA_GRID)
+    i = int(np.argmin([rss(z) for z in grid]))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    return float(minimize_scalar(rss, bounds=(lo, hi), method="bounded", options={"xatol": 1e-7}).x)

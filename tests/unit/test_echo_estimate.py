@@ -51,21 +51,18 @@ def schedule_rms_samples(found: DelaySchedule, true: DelaySchedule, n: int) -> f
 )
 def test_the_buck_converters_hidden_schedule_is_recovered(excitation, kw):
     """The paper's converter (and two with other delay laws and gains), its schedule never asked for: the
-    delay within 2 samples RMS over the record (measured 0.17-0.19), the gain within 5 % on the paper's law.
-
-    On the other laws the gain is 4.3 % above the same least squares with the plant's true schedule, which is
-    itself 3.4 % (another-law: 0.2069) and 5.5 % (fast-law: 0.1583) above the plant's; found 0.216 and 0.1649
-    (8.0 %, 9.9 %): checked within 10 % of the plant's gain and 5 % of the true-schedule least squares."""
+    delay within 2 samples RMS over the record, the gain within 5 % of the plant's, and within 2 % of the
+    same estimate (`estimate_zeta`) given the plant's true schedule."""
     u, y, plant = buck_record(excitation, **kw)
     est = run(u, y)
     assert est.echo is not None and est.report["found"]
     assert schedule_rms_samples(est.echo.schedule, plant.output_delay(), len(y)) < 2.0
-    assert est.echo.zeta == pytest.approx(plant.zeta, rel=0.05 if not kw else 0.1)
+    assert est.echo.zeta == pytest.approx(plant.zeta, rel=0.05)
     n = len(y)
     rows = np.arange(int(0.6 * n))
     t = (np.arange(n) + 1) * Ts
     zeta_true_schedule = estimate_zeta(u, y, t, plant.output_delay(), Ts, *LAGS, rows)
-    assert est.echo.zeta == pytest.approx(zeta_true_schedule, rel=0.05)
+    assert est.echo.zeta == pytest.approx(zeta_true_schedule, rel=0.02)
     assert est.report["improvement"] >= EchoEstimateCfg().min_gain
 
 
