@@ -77,19 +77,22 @@ def one_step_rms(rec: Lagged, fit: np.ndarray, rows: np.ndarray, schedule: Delay
 
 
 class Projection:
-    """The echo regression's residual on `rows` for a delay given at every row and its output lags: the
-    echo columns projected off the lags' (computed once), then solved (variable projection)."""
+    """The echo regression's residual on `rows` for a delay given at every sample its echoes reach from and
+    its output lags: the echo columns projected off the lags' (computed once), then solved (variable
+    projection). The samples `self.at` are those of the rows and their output lags, each once."""
 
     def __init__(self, rec: Lagged, rows: np.ndarray) -> None:
         self.rec, self.n = rec, rows.size
         self.Q = np.linalg.qr(rec.design(rows, None))[0]
         self.yp = rec.y[rows] - self.Q @ (self.Q.T @ rec.y[rows])
-        self.at = np.concatenate([rows - j for j in (0, *rec.y_lags)])  # the samples whose echo enters
+        lagged = np.stack([rows - j for j in (0, *rec.y_lags)], -1)  # (rows, 1 + output lags)
+        self.at, self.columns = np.unique(lagged, return_inverse=True)  # the samples whose echo enters
+        self.columns = self.columns.reshape(lagged.shape)
         self.t = rec.t[self.at]
 
     def residual(self, tau: np.ndarray) -> np.ndarray:
         """The residual for the delays `tau` [samples] of the samples `self.at`."""
-        C = self.rec.echo_at(self.at, tau).reshape(-1, self.n).T
+        C = self.rec.echo_at(self.at, tau)[self.columns]
         C = C - self.Q @ (self.Q.T @ C)
         return self.yp - C @ np.linalg.lstsq(C, self.yp, rcond=None)[0]
 
