@@ -1,5 +1,7 @@
 """`model.echo: estimate` (`offline.echo_estimate`): the echo of eq. (1b) found from the input and output alone."""
 
+import math
+
 import numpy as np
 import pytest
 from support import compose
@@ -7,6 +9,7 @@ from support import compose
 from narmax_ctrl.config import EchoEstimateCfg
 from narmax_ctrl.echo import DelaySchedule, Echo, estimate_zeta
 from narmax_ctrl.offline import cache, echo_estimate
+from narmax_ctrl.offline.echo_estimate import Lagged, free_run_gain, free_run_nrmse
 from narmax_ctrl.offline.identification import identification_data
 from narmax_ctrl.plants import BuckConverter
 
@@ -46,8 +49,13 @@ def schedule_rms_samples(found: DelaySchedule, true: DelaySchedule, n: int) -> f
 
 @pytest.mark.parametrize(
     "kw",
-    [{}, {"tau0": 6e-3, "tau_omega": 16.0, "zeta": 0.2}, {"tau0": 4e-3, "tau_omega": 25.0, "zeta": 0.15}],
-    ids=["paper", "another-law", "fast-law"],
+    [
+        {},
+        {"tau0": 6e-3, "tau_omega": 16.0, "zeta": 0.2},
+        {"tau0": 4e-3, "tau_omega": 25.0, "zeta": 0.15},
+        {"tau0": 5e-3, "tau_omega": 7.0, "zeta": 0.15},
+    ],
+    ids=["paper", "another-law", "fast-law", "slow-law"],
 )
 def test_the_buck_converters_hidden_schedule_is_recovered(excitation, kw):
     """The paper's converter (and two with other delay laws and gains), its schedule never asked for: the
@@ -63,7 +71,7 @@ def test_the_buck_converters_hidden_schedule_is_recovered(excitation, kw):
     t = (np.arange(n) + 1) * Ts
     zeta_true_schedule = estimate_zeta(u, y, t, plant.output_delay(), Ts, *LAGS, rows)
     assert est.echo.zeta == pytest.approx(zeta_true_schedule, rel=0.02)
-    assert est.report["improvement"] >= EchoEstimateCfg().min_gain
+    assert max(est.report["improvement"], est.report["free_run_improvement"]) >= EchoEstimateCfg().min_gain
 
 
 def test_a_fixed_delay_is_recovered():
@@ -112,3 +120,25 @@ def test_a_periodic_law_is_found_through_a_track_of_mostly_misses():
     best = echo_estimate.law_starts(t, d, w, 1.2, EchoEstimateCfg())[0]
     found = best[0] * (1.0 + best[1] * np.sin(best[2] * t + best[3]))
     assert np.sqrt(np.mean((found - law) ** 2)) < 0.5
+
+
+def test_the_free_run_gain_of_runs_that_diverge():
+    """The echo's free run against the black-box one: a diverging run with the echo is never kept, one
+    without it loses to any finite run."""
+    assert free_run_gain(0.05, 0.02) == pytest.approx(0.6)
+    assert free_run_gain(math.inf, 0.02) == 1.0
+    assert free_run_gain(0.05, math.inf) == -math.inf and free_run_gain(math.inf, math.inf) == -math.inf
+
+
+def test_a_free_run_that_leaves_the_record_is_infinite():
+    """The ARX run from the record's samples: exact where the record is in its class; where it is fitted on
+    an unstable stretch (an output coefficient of 1.2) and run over a stable one, it leaves the record."""
+    rng = np.random.default_rng(0)
+    n, m = 330, 30
+    u, y = rng.normal(size=n), np.zeros(n)
+    for i in range(1, n):
+        y[i] = (1.2 if i < m else 0.5) * y[i - 1] + u[i] + 0.3
+    rec = Lagged(u, y, np.arange(n) * Ts, Ts, (0,), (1,))
+    stable = np.arange(m + 1, n)
+    assert free_run_nrmse(rec, stable, stable, None) < 1e-9
+    assert free_run_nrmse(rec, np.arange(1, m), stable, None) == math.inf

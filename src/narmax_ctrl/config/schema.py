@@ -432,8 +432,8 @@ class EchoEstimateCfg:
     fine_simplex: list[float] = field(default_factory=lambda: [1.0, -0.01, 0.005, 0.02])
     diff_step: float = 1e-3
     max_nfev: int = 400
-    #: kept where the validation part's one-step residual falls by at least this fraction against the
-    #: least-squares ARX without an echo; otherwise "no echo found" and the model describes `y`
+    #: kept where the validation part's one-step residual or free run falls by at least this fraction against
+    #: the least-squares ARX without an echo; otherwise "no echo found" and the model describes `y`
     min_gain: float = 0.1
     #: the periodic schedule instead of a fixed delay only where it lowers that residual by this fraction more
     min_gain_periodic: float = 0.05

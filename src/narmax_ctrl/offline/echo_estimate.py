@@ -14,14 +14,17 @@ the residual with the coefficients solved for each (variable projection):
    finer simplex (the echo's coefficient needs the delay to a fraction of a sample: one sample off
    halves it), then it and the best fixed delay refined by nonlinear least squares
    (`scipy.optimize.least_squares`), all on the lags of step 3;
-3. kept where the validation part's one-step residual falls by `min_gain` against the least-squares ARX
-   without an echo, both on the lags `1..check_order` (a short fixed delay is then an output lag, not an
-   echo); otherwise "no echo found". The periodic law is kept over the fixed delay only where it lowers that
+3. kept where the validation part's one-step residual or its free run (30) falls by `min_gain` against the
+   least-squares ARX without an echo, both on the lags `1..check_order` (a short fixed delay is then an
+   output lag, not an echo); otherwise "no echo found". The free run tells an echo that the output lags
+   absorb step by step (a slow law, a small gain) from none: the black-box run drifts where the echo's run
+   does not. The periodic law is kept over the fixed delay only where it lowers that
    residual by `min_gain_periodic` more.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -35,6 +38,9 @@ from ..config import EchoEstimateCfg
 from ..echo import DelaySchedule, Echo, estimate_zeta
 
 log = logging.getLogger(__name__)
+
+#: `free_run_nrmse`: a run farther than this many spreads of the output from its mean has diverged
+DIVERGED = 10.0
 
 
 @dataclass(frozen=True)
@@ -74,6 +80,34 @@ def one_step_rms(rec: Lagged, fit: np.ndarray, rows: np.ndarray, schedule: Delay
     echo = None if schedule is None else rec.echo_of(schedule)
     theta = np.linalg.lstsq(rec.design(fit, echo), rec.y[fit], rcond=None)[0]
     return float(np.sqrt(np.mean((rec.y[rows] - rec.design(rows, echo) @ theta) ** 2)))
+
+
+def free_run_nrmse(rec: Lagged, fit: np.ndarray, check: np.ndarray, echo: Echo | None) -> float:
+    """The free run (30) over the rows `check` (ascending, contiguous) of the least-squares ARX on `rec`'s lags
+    fitted on `fit`, from the measured samples before: of `y` itself, or with `echo` of the undelayed output
+    `w = y - zeta y(t - tau(t))`, the echo taken from the run's own outputs. Its RMS error over the output's
+    spread on `check`; inf where the run leaves `DIVERGED` spreads of the record's mean or is not finite."""
+    w = rec.y if echo is None else echo.remove(rec.y, rec.t)
+    core = dataclasses.replace(rec, y=w)
+    fit = fit[np.isfinite(core.design(fit, None)).all(1) & np.isfinite(w[fit])]
+    theta = np.linalg.lstsq(core.design(fit, None), w[fit], rcond=None)[0]
+    n_u, ul, yl = len(rec.u_lags), np.array(rec.u_lags), np.array(rec.y_lags)
+    a_u, a_y, a_1 = theta[:n_u], theta[n_u:-1], theta[-1]
+    y_run, w_run = rec.y.copy(), w.copy()
+    mean, spread = float(rec.y.mean()), float(rec.y.std())
+    if echo is not None:
+        j, f = echo.taps(rec.t[check])
+    for n, i in enumerate(check):
+        w_run[i] = a_u @ rec.u[i - ul] + a_y @ w_run[i - yl] + a_1
+        if echo is None:
+            y_run[i] = w_run[i]
+        elif j[n] == 0:  # the echo holds the predicted sample itself (`Echo.outputs`)
+            y_run[i] = (w_run[i] + echo.zeta * f[n] * y_run[i - 1]) / (1.0 - echo.zeta * (1.0 - f[n]))
+        else:
+            y_run[i] = w_run[i] + echo.zeta * ((1.0 - f[n]) * y_run[i - j[n]] + f[n] * y_run[i - j[n] - 1])
+        if not abs(y_run[i] - mean) <= DIVERGED * spread:  # also catches NaN
+            return math.inf
+    return float(np.sqrt(np.mean((rec.y[check] - y_run[check]) ** 2)) / spread)
 
 
 class Projection:
@@ -213,6 +247,14 @@ def law_starts(t: np.ndarray, d: np.ndarray, w: np.ndarray, span_s: float, c: Ec
     return starts
 
 
+def free_run_gain(no_echo: float, with_echo: float) -> float:
+    """How much lower the free run's error is with the echo (1: the run without it diverges and this one does
+    not; -inf: this one diverges)."""
+    if not math.isfinite(with_echo):
+        return -math.inf
+    return 1.0 - with_echo / no_echo if math.isfinite(no_echo) else 1.0
+
+
 @dataclass
 class EchoEstimate:
     """What `estimate` found: the echo (None: "no echo found") and its report for metrics.json."""
@@ -251,29 +293,39 @@ def estimate(u: np.ndarray, y: np.ndarray, t: np.ndarray, Ts: float, fit: np.nda
     (rms_f, s_f), (rms_p, s_p) = tried
     rms, sched = (rms_p, s_p) if rms_p < (1.0 - c.min_gain_periodic) * rms_f else (rms_f, s_f)
     gain = 1.0 - rms / base if base > 0 else 0.0
+    echo = None
+    try:
+        echo = Echo(estimate_zeta(u, y, t, sched, Ts, u_lags, y_lags, fit), sched, Ts)
+    except ValueError as exc:
+        log.info("model.echo=estimate: %s", exc)
+    free = free_run_nrmse(wide, fit, check, None), free_run_nrmse(wide, fit, check, echo) if echo else math.inf
+    free_gain = free_run_gain(*free)
     report: dict[str, Any] = {
         "found": False, "val_one_step_rms_no_echo": base, "val_one_step_rms_echo": rms, "improvement": gain,
+        "val_free_run_nrmse_no_echo": _finite(free[0]), "val_free_run_nrmse_echo": _finite(free[1]),
+        "free_run_improvement": _finite(free_gain),
         "min_gain": c.min_gain,
         "candidates": [{"law": law, **_sched_dict(s), "val_one_step_rms": r}
                        for law, (r, s) in zip(("fixed", "periodic"), tried, strict=True)],
     }  # fmt: skip
-    echo = None
-    if gain >= c.min_gain:
-        try:
-            echo = Echo(estimate_zeta(u, y, t, sched, Ts, u_lags, y_lags, fit), sched, Ts)
-        except ValueError as exc:
-            log.info("model.echo=estimate: %s", exc)
+    if max(gain, free_gain) < c.min_gain:
+        echo = None
     if echo is not None:
         report |= {"found": True, **_sched_dict(sched), "zeta": echo.zeta}
         log.info("model.echo=estimate: echo found: zeta %.4f, tau(t) = %.4g + %.4g sin(%.4g t %+.3f) s; the "
-                 "validation one-step residual %.1f %% below the ARX without it", echo.zeta, sched.tau0, sched.tau1,
-                 sched.omega, sched.phi, 100 * gain)  # fmt: skip
+                 "validation one-step residual %.1f %% and the free run %.1f %% below the ARX without it", echo.zeta,
+                 sched.tau0, sched.tau1, sched.omega, sched.phi, 100 * gain, 100 * free_gain)  # fmt: skip
     else:
         log.info("model.echo=estimate: no echo found (the best candidate lowers the validation one-step residual "
-                 "by %.1f %%, below model.echo_estimate.min_gain = %.0f %%); the model describes y", 100 * gain,
-                 100 * c.min_gain)  # fmt: skip
+                 "by %.1f %% and the free run by %.1f %%, below model.echo_estimate.min_gain = %.0f %%); the model "
+                 "describes y", 100 * gain, 100 * free_gain, 100 * c.min_gain)  # fmt: skip
     report["estimate_s"] = time.perf_counter() - t0
     return EchoEstimate(echo, report)
+
+
+def _finite(x: float) -> float | None:
+    """`x`, or None (JSON's null) where it is not finite: a diverged run."""
+    return x if math.isfinite(x) else None
 
 
 def _sched_dict(s: DelaySchedule) -> dict[str, float]:
