@@ -12,11 +12,10 @@ The Python API, without Hydra (a notebook's view of the pipeline)::
     print(nc.tracking_metrics(traj, settle_s=reference.period, u_min=-1.0, u_max=1.0)["sum_abs_e"])
 """
 
-__version__ = "0.1.0"
-
 from typing import TYPE_CHECKING
 
 from ._lazy import exports
+from ._version import __version__
 
 #: the public names and the submodule each comes from ("module:attribute" where it is named otherwise there);
 #: imported on first use, so `import narmax_ctrl` (and the configuration check of a console command) stays light

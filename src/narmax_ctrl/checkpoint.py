@@ -18,7 +18,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from . import __version__
+from ._version import __version__
 from .artifacts import CheckpointError, _atomic
 from .models import from_structure
 

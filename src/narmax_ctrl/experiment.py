@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__, artifacts, build, closed_loop, export_c, limits, plots, tb
+from . import artifacts, build, closed_loop, export_c, limits, plots, tb
+from ._version import __version__
 from .config import Case3Cfg, ConfigError, ExportConfig, RunOnlineConfig, TrainOfflineConfig, resolve, validate
 from .config.schema import ONLINE_BACKENDS
 from .controllers import Controller
