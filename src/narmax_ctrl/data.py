@@ -97,11 +97,6 @@ class Lags:
         """Largest lag: the first regressor row is at `k = max_lag`."""
         return max(self.u + self.y)
 
-    @property
-    def n_inputs(self) -> int:
-        """Number of regressor columns."""
-        return len(self.u) + len(self.y)
-
 
 def regressors(
     u: np.ndarray, y: np.ndarray, lags: Lags | None = None, S_u: float = S_U, S_y: float = S_Y

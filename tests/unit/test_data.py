@@ -29,7 +29,7 @@ N = ex.DEFAULT_N
 def test_lags_defaults_and_validation():
     lags = Lags()
     assert lags.u == (0, 1, 3) and lags.y == (1, 2)
-    assert lags.max_lag == 3 and lags.n_inputs == 5
+    assert lags.max_lag == 3
     assert Lags(u=[0, 2], y=[1]).u == (0, 2)  # lists from a config are stored as tuples
     assert Lags(u=(0,), y=()).max_lag == 0
     for bad in [dict(u=(-1, 0)), dict(y=(0, 1)), dict(u=(0, 0)), dict(y=(1, 1)), dict(u=()), dict(u=(0.5,)), dict(u=3)]:

@@ -125,10 +125,3 @@ class FuzzyJacobian:
             self._dz, gd, gth,
         )  # fmt: skip
         return u, gd, gth
-
-
-def to_module(theta: np.ndarray, module: torch.nn.Module) -> torch.nn.Module:
-    """Write a flat parameter vector back into `module`."""
-    p = next(module.parameters())
-    torch.nn.utils.vector_to_parameters(torch.as_tensor(theta, dtype=p.dtype), module.parameters())
-    return module

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 
@@ -188,19 +187,3 @@ def fuzzy_grads(C, centers, inv_sig, sigmoid, h, S_u, d, z, diff, phi, dz, gd, g
     for m in range(M):
         gth[k_h + m] = phi[m] / S_u
     return ubar / S_u
-
-
-def warm_up() -> None:
-    """Compile (or load from the cache) every kernel once."""
-    W1, b1, w2 = np.zeros((2, 3)), np.zeros(2), np.zeros(2)
-    x, hd, gx, gth = np.zeros(3), np.zeros(2), np.zeros(3), np.zeros(11)
-    narx_grads(W1, b1, w2, 0.0, 1.0, x, hd, gx, gth)
-    narx_value_gain(W1, b1, w2, 0.0, 1.0, x, 0, hd)
-    index = np.array([[0, 1], [2, -1]], dtype=np.int64)
-    poly_grads(index, np.zeros(2), 1.0, x, gx, np.zeros(2))
-    poly_value_gain(index, np.zeros(2), 1.0, x, 0)
-    C, cen, inv, sg = np.zeros((2, 3)), np.zeros((2, 2)), np.ones((2, 2)), np.zeros((2, 2))
-    fuzzy_refresh(cen, 0.1, inv, sg)
-    z, diff, phi, dz, gd = np.zeros(2), np.zeros((2, 2)), np.zeros(2), np.zeros(2), np.zeros(3)
-    fuzzy_value(C, cen, inv, np.zeros(2), 1.0, x, z, diff, phi)
-    fuzzy_grads(C, cen, inv, sg, np.zeros(2), 1.0, x, z, diff, phi, dz, gd, np.zeros(6 + 8 + 2))
