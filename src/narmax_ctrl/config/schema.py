@@ -357,8 +357,9 @@ class PolyCfg:
     cv_se: float = 1.0
     stability: StabilityCfg = field(default_factory=StabilityCfg)
 
-    #: 3: the nominal plant's free run 0.00017 -> 0.00003 and the full plant's 0.0056 -> 0.0053, but the measured
-    #: record's cross-validation 0.240 -> 0.320 and Case 3 level (docs/results.md, "Degree 3")
+    #: 3 against 2: the nominal plant's free run 0.00003 against 0.00017 and the full plant's 0.0053 against
+    #: 0.0056, but the measured record's cross-validation 0.320 against 0.240 and Case 3 level (docs/results.md,
+    #: "Degree 3")
     degree: int = 2
     max_u_lag: int = 3
     max_y_lag: int = 8
@@ -366,11 +367,12 @@ class PolyCfg:
     #: a larger model must beat the validation free run of the best smaller one by this fraction
     parsimony: float = 0.02
     #: lags j of the moving-average noise terms c_j e_{k-j}, estimated by extended least squares
-    #: (empty: no noise model). 1-4: the measured buck record's held-out free run 0.40 -> 0.27
+    #: (empty: no noise model). 1-4: the measured buck record's held-out free run 0.27 (0.40 without)
     noise_lags: list[int] = field(default_factory=lambda: [1, 2, 3, 4])
     #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0, 1] with
     #: degree 3 and noise_passes 2: 2 of 5 noisy nominal records pass every residual test (1 of 5 without;
-    #: docs/results.md, "Residual tests"); the measured one (single split, not despiked) 0.253 -> 0.295 with [0]
+    #: docs/results.md, "Residual tests"); the measured one (single split, not despiked) 0.295 with [0]
+    #: against 0.253 without
     noise_u_lags: list[int] = field(default_factory=list)
     #: forward selections repeated with the noise part projected out (offline.structure; 0: one selection).
     #: On the measured record's blocked cross-validation (20 folds, data.despike 0.5) 1 and 2 passes are worse
@@ -384,7 +386,7 @@ class PolyCfg:
     #: on a noise-free plant and a measured record. With 0.02 V on the nominal buck it passes every residual
     #: test on 7 of 10 seeds (least squares 1 of 10); on the full plant in 0.05 V noise Case 3's sum|e| is
     #: 0.1-0.9 % higher than on least squares (seeds 0-2) and the stage takes 95-150 s instead of 40 s; on
-    #: the measured record the held-out free run goes 0.265 -> 0.300 with it (docs/results.md)
+    #: the measured record the held-out free run is 0.300 with it against 0.265 without (docs/results.md)
     output_error: bool | None = None
     #: the most model evaluations (free runs of the training part) of that refinement
     output_error_evaluations: int = 30
@@ -394,8 +396,8 @@ class PolyCfg:
     #: the largest |zero| of the input polynomial sum_i (d yhat_k / d u_{k-i}) z^-i at every training row
     #: (the inverse controller's poles); a term that breaks it is not selected. Only where a controller is
     #: trained on the model (not for a measured record or in ts-analysis); null: unconstrained. 0.7: Case 3
-    #: on the polynomial 390 -> 6.7 (paper, 3 s), level with 0.5 there and better on the physical scenario;
-    #: at 0.9 seed 0 diverged (one training, before the controller retries; docs/results.md)
+    #: on the polynomial 6.7 against 390 unconstrained (paper, 3 s), level with 0.5 there and better on the
+    #: physical scenario; at 0.9 seed 0 diverged (one training, before the controller retries; docs/results.md)
     max_zero: float | None = 0.7
 
 

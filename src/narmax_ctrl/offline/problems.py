@@ -95,7 +95,7 @@ class SpecializedInverseProblem(rlo.Problem):
     `u_k` in the model's regressor, and the loss is the model's one-step miss
     `(S_y (P(C_F(d_k), u_{k-1}, ..., y_{k-1}, ...) - y_k))^2`. The controller
     thus learns to invert the *model*: the unmodelled part of the measured `y_k`
-    (the delayed echo) no longer sits in a regressor of the target `u_k`, which
+    (the delayed echo) does not sit in a regressor of the target `u_k`, which
     in the direct fit (29) shrinks `du/dy_k` (errors in variables). Errors in
     volts.
 

@@ -365,7 +365,7 @@ def denoised(surrogate: tuple, sr: Search) -> tuple[list[int], list[float], np.n
     """The terms (candidate numbers, in order), error-reduction ratios and least-squares coefficients that
     the selection within `max_zero` chooses on the free run of `surrogate` (an output-error model beyond
     the bound, as in `output_error_search`): a record as the plant would give it without the output noise,
-    on which the invertibility test is no longer misled. Empty where no term is admissible."""
+    on which the noise does not mislead the invertibility test. Empty where no term is admissible."""
     order, _, size, theta = surrogate[:4]
     u, y, k, lags, m = sr.u, sr.y, sr.k, sr.lags, sr.lags.max_lag
     y_sim = np.array(y, dtype=float)  # each contiguous run from its measured first outputs
