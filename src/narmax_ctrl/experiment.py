@@ -60,7 +60,7 @@ def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path, warn_unaccepted: bool 
 
 def unaccepted(structure: dict[str, Any]) -> str:
     """What a failed structure check of the offline controller found (`offline.evaluation.inverse_structure`)."""
-    radius = structure.get("loop_radius")  # absent from checkpoints made before the loop check
+    radius = structure.get("loop_radius")  # absent where the stage's metrics hold no loop check
     loop = "" if radius is None else f", frozen loop radius = {radius:.3f}"
     return (f"the offline controller failed its structure check (S = {structure['sum_past_u_sensitivity']:.3f}, "
             f"b0 du/dy = {structure['inverse_gain_ratio']:.3f}{loop}; docs/interpretation.md)")  # fmt: skip
