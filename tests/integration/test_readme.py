@@ -1,5 +1,6 @@
 """The README's numbers are what the commands beside them print: the main job's summary line and the
-`sum|e|` of each `run-online` line of "The main job", run on the session's default offline stage."""
+`sum|e|` of each `run-online` line of "The main job", run on the session's default offline stage; its
+headline table (minutes to reproduce) quotes docs/results.md's first table."""
 
 import re
 from pathlib import Path
@@ -11,7 +12,9 @@ from omegaconf import OmegaConf
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl.experiment import run_online
 
-README = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+ROOT = Path(__file__).resolve().parents[2]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+RESULTS = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
 #: the summary line `run-online` prints, as the README quotes it
 SUMMARY = re.compile(r"case3: sum\|e\| = ([\d.]+), rms e = ([\d.e+-]+), max\|e\| = ([\d.e+-]+)")
 #: a command line with its figure: `run-online <overrides>   # ...: sum|e| <number>`
@@ -64,3 +67,39 @@ def test_the_readme_numbers_are_what_the_commands_print(tmp_path, stages):
         if got is None or not agrees(got, figure):
             wrong.append(f"run-online{args}: README {figure}, the command {got}")
     assert not wrong, "\n".join(wrong)
+
+
+def first_table(text: str) -> list[list[str]]:
+    """The cells of the first Markdown table in `text` (header and rule rows left out)."""
+    rows, started = [], False
+    for line in text.splitlines():
+        if line.startswith("|"):
+            started = True
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if not set("".join(cells)) <= set("-: "):
+                rows.append(cells)
+        elif started:
+            break
+    return rows[1:]
+
+
+def test_the_headline_figures_are_the_medians_of_the_results_table():
+    """Each headline median in the README is the median of its line in docs/results.md (where it was measured)."""
+    headline = {row[0]: row[-1] for row in first_table(README)}
+    results = first_table(RESULTS[RESULTS.index("Paper scenario, 3 s, offline seeds 0-4") :])
+    # a line's label, and for "the same, ..." the line it varies; the oracle and the PI: one figure, no median
+    labels = [row[0] if not row[0].startswith("the same") else f"{results[i - 1][0]} / {row[0]}"
+              for i, row in enumerate(results)]  # fmt: skip
+    medians = {label: (row[2] or row[1]) for label, row in zip(labels, results, strict=True)}
+    default = "**Case 3, default (learning on, the echo estimated from the record)**"
+    pairs = {
+        "Case 3, default": default,
+        "Case 3, `model.echo=plant`": "Case 3, the plant's known delay schedule (`model.echo=plant`)",
+        "Case 3, `model.echo=off`": "black-box model (`model.echo=off`), Case 3 default",
+        "the default, learning frozen (`case.adapt=false`)": f"{default} / the same, `case.adapt=false`",
+        "oracle feed-forward (`case=oracle`)": "oracle feed-forward",
+        "discrete PI (`case=pi`)": "discrete PI (`case=pi`)",
+    }
+    assert set(headline) == set(pairs), set(headline) ^ set(pairs)
+    for ours, theirs in pairs.items():
+        assert headline[ours] == medians[theirs].strip("*"), (ours, headline[ours], medians[theirs])
