@@ -10,6 +10,12 @@ The Python API, without Hydra (a notebook's view of the pipeline)::
     controller = nc.AdaptivePredictive.from_offline(offline, nc.Case3Settings(), u_bounds=(-1.0, 1.0))
     traj = nc.run_closed_loop(nc.BuckConverter(1e-4), controller, reference, duration=1.0, u_bounds=(-1.0, 1.0))
     print(nc.tracking_metrics(traj, settle_s=reference.period, u_min=-1.0, u_max=1.0)["sum_abs_e"])
+
+    model = nc.identify(u, y, Ts)                            # a plant model from measured arrays
+    print(model.describe(), model.validate(u_new, y_new)["free_run_nrmse"])
+    traj = nc.run_closed_loop(model.as_plant(), nc.DiscretePI(Ts), nc.Step(final=1.0), duration=1.0)
+
+Every constructor and function checks its arguments first: a `TypeError` or `ValueError` naming the argument.
 """
 
 __version__ = "0.1.0"
@@ -29,11 +35,13 @@ _EXPORTS = {
     "DiscretePI": "controllers",
     "FuzzyController": "models",
     "HeatedTank": "plants",
+    "IdentifiedModel": "identified",
     "NarxPlant": "models",
     "Observation": "controllers",
     "OfflineResult": "offline",
     "OfflineSettings": "offline",
     "Plant": "plants",
+    "PolyNarx": "models",
     "QuasiStaticInverse": "controllers",
     "Reference": "signals",
     "SimResult": "plants",
@@ -44,6 +52,7 @@ _EXPORTS = {
     "Tabulated": "signals",
     "TimeGrid": "closed_loop",
     "Trajectory": "closed_loop",
+    "identify": "identified",
     "run_closed_loop": "closed_loop:simulate",
     "tracking_metrics": "metrics",
     "train_offline": "offline:train",
@@ -56,8 +65,9 @@ if TYPE_CHECKING:
     from .closed_loop import simulate as run_closed_loop
     from .config import ConfigError
     from .controllers import Controller, DiscretePI, Observation, QuasiStaticInverse, SingleNeuron, TSFuzzyIntegral
+    from .identified import IdentifiedModel, identify
     from .metrics import tracking_metrics
-    from .models import FuzzyController, NarxPlant
+    from .models import FuzzyController, NarxPlant, PolyNarx
     from .offline import OfflineResult, OfflineSettings
     from .offline import train as train_offline
     from .online import AdaptivePredictive, Case3Settings
@@ -73,11 +83,13 @@ __all__ = [
     "DiscretePI",
     "FuzzyController",
     "HeatedTank",
+    "IdentifiedModel",
     "NarxPlant",
     "Observation",
     "OfflineResult",
     "OfflineSettings",
     "Plant",
+    "PolyNarx",
     "QuasiStaticInverse",
     "Reference",
     "SimResult",
@@ -89,6 +101,7 @@ __all__ = [
     "TimeGrid",
     "Trajectory",
     "__version__",
+    "identify",
     "run_closed_loop",
     "tracking_metrics",
     "train_offline",

@@ -66,21 +66,20 @@ def predictions(model: PlantModel, echo: Echo | None, rec: Record, lags: data.La
     return k, echo.outputs(one, rec.y, t, k, free=False), echo.outputs(free, rec.y, t, k, free=True)
 
 
-def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
-    """Validate the model of `cfg.offline_dir` on the records of `cfg.data`; the report (also written)."""
-    validate(cfg)
-    folder = offline_folder(cfg.offline_dir)
-    artifacts.check_writable(out_dir)
-    model, echo = load_model(folder)
-    records = measured_records(cfg.data)
+def report(model: PlantModel, echo: Echo | None, records: list[Record], seen: dict[str, Any] | None,
+           max_lag: int, divergence_bound: float) -> dict[str, Any]:  # fmt: skip
+    """What `validate-model` reports of `model` (carrying `echo`) on `records`: `validation.validation_report`
+    on all of them, `free_run_diverged_at` and `extrapolation` (against `seen`, the identification record's
+    `validation.record_range`, where known), and the one-step and free-run predictions under `_one_step`,
+    `_free_run` (with the measured `_u`, `_y` they align with)."""
     lags = data.Lags(model.u_lags, model.y_lags)
     reach = lags.max_lag + (0 if echo is None else echo.span)
     u, y, one, free = [], [], [], []
     for rec in records:
-        if len(rec.u) <= reach + cfg.max_lag:
+        if len(rec.u) <= reach + max_lag:
             raise ConfigError(f"data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
                               f"lags ({reach}, its echo's included) and the correlation tests (max_lag = "
-                              f"{cfg.max_lag})")  # fmt: skip
+                              f"{max_lag})")  # fmt: skip
         if echo is not None and not math.isclose(rec.Ts, echo.Ts, rel_tol=1e-9):
             raise ConfigError(f"data: record {rec.name} is sampled at {rec.Ts:g} s; the model's echo was identified "
                               f"at {echo.Ts:g} s (model.echo)")  # fmt: skip
@@ -90,23 +89,35 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
         u.append(rec.u[k])
         y.append(rec.y[k])
     u_all, y_all, one_all, free_all = (np.concatenate(v) for v in (u, y, one, free))
-    seen = identification_range(folder)
     extrapolated = validation.extrapolation(u_all, y_all, seen) if seen else None
     y_lo, y_hi = seen["y"] if seen else (float(y_all.min()), float(y_all.max()))
     mid, span = 0.5 * (y_lo + y_hi), (y_hi - y_lo) or 1.0
-    bound = (mid - cfg.divergence_bound * span, mid + cfg.divergence_bound * span)
+    bound = (mid - divergence_bound * span, mid + divergence_bound * span)
     diverged = validation.divergence(free_all, bound)
     with np.errstate(all="ignore"):
-        report = validation.validation_report(u_all, y_all, free_all, one_all, cfg.max_lag, models.residuals(model))
-    report["free_run_diverged_at"] = diverged
-    report["extrapolation"] = extrapolated
-    report["records"] = [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts} for r in records]
-    report["offline_dir"] = str(Path(cfg.offline_dir).expanduser().resolve())
+        out = validation.validation_report(u_all, y_all, free_all, one_all, max_lag, models.residuals(model))
+    out["free_run_diverged_at"] = diverged
+    out["extrapolation"] = extrapolated
+    out["records"] = [{"name": r.name, "n_samples": len(r.u), "Ts": r.Ts} for r in records]
+    return out | {"_u": u_all, "_y": y_all, "_one_step": one_all, "_free_run": free_all}
+
+
+def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
+    """Validate the model of `cfg.offline_dir` on the records of `cfg.data`; the report (also written)."""
+    validate(cfg)
+    folder = offline_folder(cfg.offline_dir)
+    artifacts.check_writable(out_dir)
+    model, echo = load_model(folder)
+    records = measured_records(cfg.data)
+    rep = report(model, echo, records, identification_range(folder), cfg.max_lag, cfg.divergence_bound)
+    y_all, one_all, free_all = rep.pop("_y"), rep.pop("_one_step"), rep.pop("_free_run")
+    del rep["_u"]
+    rep["offline_dir"] = str(Path(cfg.offline_dir).expanduser().resolve())
     (out_dir / "figures").mkdir(parents=True, exist_ok=True)
     t = np.arange(1, y_all.size + 1) * records[0].Ts
-    for name, fig in (("correlation", validation.correlation_figure(report)),
+    for name, fig in (("correlation", validation.correlation_figure(rep)),
                       ("model_fit", plots.model_fit_figure(t, y_all, one_all, free_all))):  # fmt: skip
         fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
         plots.close(fig)
-    artifacts.write_json(out_dir / "validation.json", validation.report_to_json(report))
-    return report
+    artifacts.write_json(out_dir / "validation.json", validation.report_to_json(rep))
+    return rep

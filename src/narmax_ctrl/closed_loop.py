@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm.auto import tqdm
 
+from . import arguments as arg
 from .controllers import Controller, Observation
 from .plants import Plant
 from .signals import Reference
@@ -39,10 +40,8 @@ class TimeGrid:
     duration: float
 
     def __post_init__(self) -> None:
-        if not (self.Ts > 0 and self.report_dt > 0 and self.duration > 0):
-            raise ValueError(
-                f"Ts, report_dt and duration must be > 0 (got {self.Ts}, {self.report_dt}, {self.duration})"
-            )
+        for name in ("Ts", "report_dt", "duration"):
+            object.__setattr__(self, name, arg.positive(getattr(self, name), name))
         if _ratio(self.report_dt, self.Ts) is None and _ratio(self.Ts, self.report_dt) is None:
             raise ValueError(
                 f"report_dt = {self.report_dt:g} and the controller period Ts = {self.Ts:g} must be integer "
@@ -118,6 +117,10 @@ def run(
     progress: bool = False,
 ) -> Trajectory:
     """Run the loop for `grid.duration`; stops early on divergence or Ctrl-C, keeping what it has."""
+    check_parts(plant, controller, reference)
+    arg.instance(grid, "grid", TimeGrid, "a TimeGrid")
+    u_min, u_max = arg.ordered(u_min, u_max, "u_min", "u_max")
+    y_bound = arg.positive(y_bound, "y_bound", finite=False)
     if abs(plant.Ts - grid.sim_dt) > 1e-12 * grid.sim_dt:
         raise ValueError(f"plant.Ts = {plant.Ts:g} must equal the loop's plant step {grid.sim_dt:g}")
     n_rep, n_sim = grid.n_report, grid.n_sim
@@ -183,10 +186,24 @@ def run(
     return traj
 
 
+def check_parts(plant: Plant, controller: Controller, reference: Reference) -> None:
+    """The loop's three parts are of their kinds (a `TypeError` naming the one that is not)."""
+    arg.instance(plant, "plant", Plant, "a Plant (BuckConverter, HeatedTank or a subclass of narmax_ctrl.Plant)")
+    arg.instance(controller, "controller", Controller, "a Controller (a subclass of narmax_ctrl.Controller)")
+    arg.instance(reference, "reference", Reference, "a Reference (Sine, Step, Tabulated or a subclass)")
+
+
 def simulate(plant: Plant, controller: Controller, reference: Reference, duration: float,
              u_bounds: tuple[float, float] = (-1.0, 1.0), report_dt: float | None = None, y_bound: float = 500.0,
              progress: bool = False) -> Trajectory:  # fmt: skip
     """`run` on the grid of the controller's period (reported every `report_dt`, default that period);
-    the plant must be stepped at `min(controller.Ts, report_dt)`."""
+    the plant must be stepped at `min(controller.Ts, report_dt)`. `y_bound`: the run stops, diverged, where
+    `|y|` exceeds it (inf: never)."""
+    check_parts(plant, controller, reference)
+    u_bounds = arg.bounds(u_bounds, "u_bounds")
+    duration = arg.positive(duration, "duration")
+    report_dt = None if report_dt is None else arg.positive(report_dt, "report_dt")
+    y_bound = arg.positive(y_bound, "y_bound", finite=False)
+    progress = arg.flag(progress, "progress")
     grid = TimeGrid(controller.Ts, report_dt if report_dt is not None else controller.Ts, duration)
     return run(plant, controller, reference, grid, u_bounds[0], u_bounds[1], y_bound, progress)

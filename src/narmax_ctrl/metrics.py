@@ -12,11 +12,20 @@ import math
 
 import numpy as np
 
+from . import arguments as arg
 from .closed_loop import Trajectory
 
 
-def tracking_metrics(traj: Trajectory, settle_s: float, u_min: float, u_max: float) -> dict[str, float | int | None]:
-    """Error and input statistics of a closed-loop run."""
+def tracking_metrics(traj: Trajectory, settle_s: float | None = None, u_min: float = -1.0,
+                     u_max: float = 1.0) -> dict[str, float | int | None]:  # fmt: skip
+    """Error and input statistics of a closed-loop run.
+
+    `settle_s`: RMS and max `|e|` are taken after it (the first reference period, `reference.period`, skips
+    the start-up); None (a reference without a period, such as a `Step`): over the whole run. `u_min`,
+    `u_max`: the input bounds the saturated fraction counts against."""
+    arg.instance(traj, "traj", Trajectory, "a Trajectory (what run_closed_loop returns)")
+    settle_s = 0.0 if settle_s is None else arg.nonnegative(settle_s, "settle_s")
+    u_min, u_max = arg.ordered(u_min, u_max, "u_min", "u_max")
     n = traj.n_valid
     complete = n == traj.t.size and traj.stop_reason is None
     e = traj.r[:n] - traj.y[:n]

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import arguments as arg
+
 
 class Reference:
     """A reference trajectory; `period` is `None` when it is not periodic."""
@@ -30,9 +32,14 @@ class Sine(Reference):
     offset: float = 0.0
     phase: float = 0.0
 
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "offset", "phase"):
+            object.__setattr__(self, name, arg.number(getattr(self, name), name))
+        object.__setattr__(self, "omega", arg.positive(self.omega, "omega"))  # a constant is a Step
+
     @property
     def period(self) -> float | None:  # type: ignore[override]
-        return 2.0 * math.pi / abs(self.omega) if self.omega else None
+        return 2.0 * math.pi / self.omega
 
     def __call__(self, t: np.ndarray) -> np.ndarray:
         return self.offset + self.amplitude * np.sin(self.omega * np.asarray(t, float) + self.phase)
@@ -46,6 +53,11 @@ class Step(Reference):
     final: float = 12.0
     time: float = 0.0
 
+    def __post_init__(self) -> None:
+        for name in ("initial", "final"):
+            object.__setattr__(self, name, arg.number(getattr(self, name), name))
+        object.__setattr__(self, "time", arg.nonnegative(self.time, "time"))
+
     def __call__(self, t: np.ndarray) -> np.ndarray:
         return np.where(np.asarray(t, float) < self.time, self.initial, self.final)
 
@@ -54,11 +66,9 @@ class Tabulated(Reference):
     """A user-supplied trajectory, linearly interpolated and held at its last value."""
 
     def __init__(self, t: np.ndarray, r: np.ndarray) -> None:
-        t, r = np.asarray(t, float).ravel(), np.asarray(r, float).ravel()
-        if t.size < 2 or t.size != r.size:
-            raise ValueError(f"a tabulated reference needs >= 2 matching (t, r) points (got {t.size}, {r.size})")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(r))):
-            raise ValueError("a tabulated reference must hold finite numbers only")
+        t, r = arg.array(t, "t", min_size=2), arg.array(r, "r", min_size=2)
+        if t.size != r.size:
+            raise ValueError(f"t and r must have the same length (got {t.size}, {r.size})")
         if np.any(np.diff(t) <= 0):
             raise ValueError("the time column of a tabulated reference must increase strictly")
         self.t, self.r = t, r

@@ -289,7 +289,7 @@ REFERENCE_FILES = [
     ("0;1\n1;2\n", "r.csv, line 1: the columns are separated by ';'"),  # (taken for a header: "1 data rows")
     ("t;r\n0,0;1,5\n1,0;2,5\n", "r.csv, line 1: the columns are separated by ';'"),  # (numpy's message)
     ("t,r\n0,1\n1,abc\n", "r.csv, line 3: not two numbers ('1,abc')"),  # (numpy's message, no file)
-    ("t,r\n0,1\n1,nan\n", "r.csv: a tabulated reference must hold finite numbers only"),
+    ("t,r\n0,1\n1,nan\n", "r.csv: r must hold finite numbers only (got nan at index 1)"),
     ("\n# a comment\nt,r\n0,1\n1,2\n2,3,4\n", "r.csv has 3 column(s); it takes exactly two, t and r (line 6"),
     (b"t,r\n0,1\n1,2\n# caf\xe9\n", "r.csv is not UTF-8 text (invalid continuation byte at byte 17)"),  # (codec)
 ]

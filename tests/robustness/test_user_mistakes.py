@@ -37,7 +37,7 @@ TRAIN_OFFLINE = [
     (["model.rlo.rho=1.5"], "model.rlo.rho must lie in [0, 1]"),
     (["model.rlo.particles=0"], "model.rlo.particles, iterations, epochs must be >= 1"),
     (["model.u_lags=[-1,0]"], "model.u_lags must be distinct integers >= 0"),
-    (["controller.M=0"], "controller.p, q, n, M must be"),
+    (["controller.M=0"], "controller.M must be an integer >= 1 (got 0)"),
     (["excitation.kind=noise"], "unknown excitation kind"),
     (["scenario.u_min=0"], "no excitation"),  # unreachable: said before any training
     (["data.batch_size=0"], "data.batch_size must be >= 1"),

@@ -15,6 +15,8 @@ from typing import Any
 from hydra.errors import OverrideParseException
 from omegaconf.errors import OmegaConfBaseException
 
+from .. import arguments as arg
+from ..arguments import MAX_SEED, MAX_THREADS  # noqa: F401  (MAX_SEED: config.MAX_SEED)
 from ..artifacts import check_creatable
 from ..excitation import KINDS as EXCITATION_KINDS
 from .schema import (
@@ -63,8 +65,16 @@ def composition_message(exc: BaseException) -> str:
 
 
 def _require(ok: bool, key: str, rule: str, value: Any) -> None:
-    if not ok:
-        raise ConfigError(f"{key} must be {rule} (got {value!r})")
+    arg.require(ok, key, rule, value, ConfigError)
+
+
+def _shared(check: Any, value: Any, key: str, *args: Any) -> Any:
+    """The Python API's check `check` (`narmax_ctrl.arguments`) of `value` under the key `key`, its refusal a
+    `ConfigError`: a configuration and a constructor share their range rules."""
+    try:
+        return check(value, key, *args)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(str(exc)) from None
 
 
 # -- validation ----------------------------------------------------------------------------
@@ -142,9 +152,6 @@ EXCITATION_KEYS: dict[str, tuple[str, ...]] = {
     "chirp": ("f_min", "f_max"),
 }  # fmt: skip
 
-#: seeds are handed to NumPy, torch and numba, which take unsigned 32-bit values
-MAX_SEED = 2**32 - 1
-MAX_THREADS = 1024  # torch threads of the offline stage
 MAX_HOLD_PERIODS = 2**31 - 1  # case.jump_hold in periods: the C step counts them in a long (32 bits on a MCU)
 ECHO_MODES = ("off", "plant", "estimate")  # model.echo
 
@@ -356,11 +363,9 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig | ValidateModelConfig) ->
         return
     cfg = normalize(cfg)
     _check_finite(cfg, "")
-    _require(isinstance(cfg.seed, int) and 0 <= cfg.seed <= MAX_SEED, "seed", f"an integer in [0, {MAX_SEED}]",
-             cfg.seed)  # fmt: skip
-    _require(isinstance(cfg.threads, int) and 1 <= cfg.threads <= MAX_THREADS, "threads",
-             f"an integer in [1, {MAX_THREADS}] (torch threads of the offline stage)", cfg.threads)  # fmt: skip
-    _require(cfg.plant.Ts > 0, "plant.Ts", "> 0", cfg.plant.Ts)
+    _shared(arg.seed, cfg.seed, "seed")
+    _shared(arg.integer, cfg.threads, "threads", 1, MAX_THREADS)  # torch threads of the offline stage
+    _shared(arg.positive, cfg.plant.Ts, "plant.Ts")
     for key in ("load_step", "vin_step"):
         step = getattr(cfg.scenario, key)
         _require(step is None or (len(step) == 2 and step[0] >= 0 and step[1] > 0), f"scenario.{key}",
@@ -376,12 +381,10 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig | ValidateModelConfig) ->
             check_creatable(Path(cfg.cache_dir))
         except PermissionError as exc:
             raise ConfigError(f"cache_dir: {exc}") from exc
-    _require(
-        cfg.scenario.u_min < cfg.scenario.u_max,
-        "scenario.u_min",
-        f"< scenario.u_max = {cfg.scenario.u_max}",
-        cfg.scenario.u_min,
-    )
+    try:
+        arg.ordered(cfg.scenario.u_min, cfg.scenario.u_max, "scenario.u_min", "scenario.u_max")
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
     if isinstance(cfg, RunOnlineConfig):
         if cfg.offline_dir is not None and isinstance(cfg.case, Case3Cfg):
             offline_folder(cfg.offline_dir, "plant_model.pt and controller.pt")
@@ -394,10 +397,10 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig | ValidateModelConfig) ->
             _require(cfg.export.out_dir is None or bool(cfg.export.out_dir.strip()), "export.out_dir",
                      "a folder, or null for the run folder", cfg.export.out_dir)  # fmt: skip
         cfg = resolve(cfg)
-        _require(cfg.duration > 0, "duration", "> 0", cfg.duration)
-        _require(cfg.report_dt > 0, "report_dt", "> 0", cfg.report_dt)
-        _require(cfg.y_bound > 0, "y_bound", "> 0", cfg.y_bound)
-        _require(cfg.settle_s is None or cfg.settle_s >= 0, "settle_s", ">= 0 (or null)", cfg.settle_s)
+        for key in ("duration", "report_dt", "y_bound"):
+            _shared(arg.positive, getattr(cfg, key), key)
+        if cfg.settle_s is not None:
+            _shared(arg.nonnegative, cfg.settle_s, "settle_s")
         if isinstance(cfg.case, Case3Cfg) and not isinstance(cfg, ExportConfig):
             _require(cfg.case.soft_start < cfg.duration, "case.soft_start",
                      f"< duration = {cfg.duration:g} s (the target would not reach a jump of the reference within "

@@ -5,6 +5,8 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from typing import NamedTuple
 
+from .. import arguments as arg
+
 
 class Observation(NamedTuple):
     """What a digital controller knows at the start of period `k` (at `t_k = k Ts`).
@@ -31,9 +33,7 @@ class Controller(ABC):
     signal_names: tuple[str, ...] = ()
 
     def __init__(self, Ts: float) -> None:
-        if not Ts > 0:
-            raise ValueError(f"Ts must be > 0 (got {Ts})")
-        self.Ts = float(Ts)
+        self.Ts = arg.positive(Ts, "Ts")
 
     @abstractmethod
     def reset(self) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from .. import arguments as arg
 from .base import Controller, Observation
 
 PREMISES = ("i_L", "v_C", "y")
@@ -40,18 +41,14 @@ class TSFuzzyIntegral(Controller):
         premise_hi: float = 30.0,
     ) -> None:
         super().__init__(Ts)
-        if len(K1) != 2 or any(len(row) != 2 for row in K1):
-            raise ValueError(f"K1 must be 2 x 2: [i_L, v_C] gains for each of the two rules (got {K1})")
-        if len(K2) != 2:
-            raise ValueError(f"K2 must hold one integral gain per rule, 2 in all (got {K2})")
-        if premise not in PREMISES:
-            raise ValueError(f"premise must be one of {PREMISES} (got {premise!r})")
-        if not premise_lo < premise_hi:
-            raise ValueError(f"premise_lo must be < premise_hi (got {premise_lo}, {premise_hi})")
-        self.K1 = tuple(tuple(float(v) for v in row) for row in K1)
-        self.K2 = tuple(float(v) for v in K2)
-        self.premise = premise
-        self.lo, self.hi = float(premise_lo), float(premise_hi)
+        arg.require(isinstance(K1, Sequence) and len(K1) == 2, "K1", "2 x 2: [i_L, v_C] gains for each of the two "
+                    "rules", K1, TypeError)  # fmt: skip
+        self.K1 = tuple(arg.pair(row, f"K1[{i}]") for i, row in enumerate(K1))
+        self.K2 = arg.pair(K2, "K2")  # one integral gain per rule
+        self.premise = arg.choice(premise, "premise", PREMISES)
+        self.lo = arg.number(premise_lo, "premise_lo")
+        self.hi = arg.number(premise_hi, "premise_hi")
+        arg.require(self.lo < self.hi, "premise_lo", f"< premise_hi = {self.hi:g}", premise_lo)
         self.reset()
 
     def reset(self) -> None:

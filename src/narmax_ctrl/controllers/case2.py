@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+from .. import arguments as arg
 from .base import Controller, Observation
 
 
@@ -34,10 +35,8 @@ class SingleNeuron(Controller):
     def __init__(self, Ts: float, eta: float = 1.0, P2: float = 1200.0, a0: float = 1.0, b0: float = 1.0,
                  phi0: float = 0.0) -> None:  # fmt: skip
         super().__init__(Ts)
-        if not (eta > 0 and P2 > 0):
-            raise ValueError(f"eta and P2 must be > 0 (got {eta}, {P2})")
-        self.eta, self.P2 = float(eta), float(P2)
-        self.init = (float(a0), float(b0), float(phi0))
+        self.eta, self.P2 = arg.positive(eta, "eta"), arg.positive(P2, "P2")
+        self.init = (arg.number(a0, "a0"), arg.number(b0, "b0"), arg.number(phi0, "phi0"))
         self.reset()
 
     def reset(self) -> None:

@@ -13,6 +13,7 @@ aims at `t_{k+1}`, the instant its output sample is taken.
 
 from __future__ import annotations
 
+from .. import arguments as arg
 from ..plants import BuckConverter
 from ..signals import Reference
 from .base import Controller, Observation
@@ -25,6 +26,7 @@ class QuasiStaticInverse(Controller):
         super().__init__(Ts)
         if not isinstance(plant, BuckConverter):
             raise TypeError("case=oracle needs the buck converter plant (it inverts its known equations)")
+        arg.instance(reference, "reference", Reference, "a Reference (Sine, Step, Tabulated or a subclass)")
         self.plant, self.reference = plant, reference
         self.reset()
 

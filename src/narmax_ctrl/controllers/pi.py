@@ -6,6 +6,7 @@ and e_k would push further into the bound),   u_k = Kp e_k + I_k.
 
 from __future__ import annotations
 
+from .. import arguments as arg
 from .base import Controller, Observation
 
 
@@ -15,10 +16,8 @@ class DiscretePI(Controller):
     def __init__(self, Ts: float, Kp: float = 0.03, Ki: float = 100.0,
                  u_bounds: tuple[float, float] = (-1.0, 1.0)) -> None:  # fmt: skip
         super().__init__(Ts)
-        if not (Kp >= 0 and Ki >= 0):
-            raise ValueError(f"Kp and Ki must be >= 0 (got {Kp}, {Ki})")
-        self.Kp, self.Ki = float(Kp), float(Ki)
-        self.lo, self.hi = u_bounds
+        self.Kp, self.Ki = arg.nonnegative(Kp, "Kp"), arg.nonnegative(Ki, "Ki")
+        self.lo, self.hi = arg.bounds(u_bounds, "u_bounds")
         self.reset()
 
     def reset(self) -> None:

@@ -24,6 +24,8 @@ import torch
 from torch import nn
 from torch.nn.functional import softplus
 
+from .. import arguments as arg
+
 
 class FuzzyController(nn.Module):
     """Zero-order Takagi-Sugeno controller on linear projections of the data vector."""
@@ -41,16 +43,13 @@ class FuzzyController(nn.Module):
         generator: torch.Generator | None = None,
     ) -> None:
         super().__init__()
-        if p < 0 or q < 1 or n < 1 or M < 1:
-            raise ValueError(f"p, q, n, M must be >= 0, >= 1, >= 1, >= 1 (got p={p}, q={q}, n={n}, M={M})")
-        if not u_bounds[0] < u_bounds[1]:
-            raise ValueError(f"u_bounds must be increasing (got {u_bounds})")
-        if not width_floor > 0:
-            raise ValueError(f"width_floor must be > 0 (got {width_floor})")
-        self.p, self.q, self.n, self.M = p, q, n, M
-        self.S_u, self.S_y = float(S_u), float(S_y)
-        self.u_bounds = (float(u_bounds[0]), float(u_bounds[1]))
-        self.width_floor = float(width_floor)
+        self.p, self.q = arg.integer(p, "p", 0), arg.integer(q, "q", 1)
+        self.n, self.M = arg.integer(n, "n", 1), arg.integer(M, "M", 1)
+        self.S_u, self.S_y = arg.positive(S_u, "S_u"), arg.positive(S_y, "S_y")
+        self.u_bounds = arg.bounds(u_bounds, "u_bounds")
+        self.width_floor = arg.positive(width_floor, "width_floor")
+        arg.instance(generator, "generator", torch.Generator | None, "a torch.Generator or None")
+        p, q, n, M = self.p, self.q, self.n, self.M
         dim = p + 1 + q
         g = generator
         self.C = nn.Parameter(torch.randn(n, dim, generator=g) / math.sqrt(dim))  # (7): [c_i0..c_ip, cbar_i1..cbar_iq]

@@ -19,17 +19,22 @@ import numpy as np
 import torch
 from torch import nn
 
+from .. import arguments as arg
+
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "sigmoid": nn.Sigmoid}
 
 
 def check_regressors(u_lags: Sequence[int], y_lags: Sequence[int], S_u: float, S_y: float) -> None:
     """The regressor (28) a plant model of either kind is built on: lags and scalers in range."""
-    if not u_lags or min(u_lags) < 0 or len(set(u_lags)) != len(u_lags):
-        raise ValueError(f"u_lags must be distinct integers >= 0 (got {list(u_lags)})")
-    if not y_lags or min(y_lags) < 1 or len(set(y_lags)) != len(y_lags):
-        raise ValueError(f"y_lags must be distinct integers >= 1 (got {list(y_lags)})")
-    if not (S_u > 0 and S_y > 0):
-        raise ValueError(f"S_u and S_y must be > 0 (got {S_u}, {S_y})")
+    for name, lags, lo in (("u_lags", u_lags, 0), ("y_lags", y_lags, 1)):
+        arg.require(isinstance(lags, Sequence) and not isinstance(lags, str), name, "a sequence of integers", lags,
+                    TypeError)  # fmt: skip
+        for i, lag in enumerate(lags):
+            arg.integer(lag, f"{name}[{i}]")
+        if not lags or min(lags) < lo or len(set(lags)) != len(lags):
+            raise ValueError(f"{name} must be distinct integers >= {lo} (got {list(lags)})")
+    arg.positive(S_u, "S_u")
+    arg.positive(S_y, "S_y")
 
 
 class NarxPlant(nn.Module):
@@ -46,10 +51,8 @@ class NarxPlant(nn.Module):
     ) -> None:
         super().__init__()
         check_regressors(u_lags, y_lags, S_u, S_y)
-        if hidden < 1:
-            raise ValueError(f"hidden must be >= 1 (got {hidden})")
-        if activation not in ACTIVATIONS:
-            raise ValueError(f"activation must be one of {tuple(ACTIVATIONS)} (got {activation!r})")
+        arg.integer(hidden, "hidden", 1)
+        arg.choice(activation, "activation", tuple(ACTIVATIONS))
         self.u_lags, self.y_lags = tuple(int(i) for i in u_lags), tuple(int(j) for j in y_lags)
         self.S_u, self.S_y = float(S_u), float(S_y)
         self.activation = activation

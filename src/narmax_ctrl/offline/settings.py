@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from .. import arguments as arg
 from ..config import ControllerCfg, DataCfg, ExcitationCfg, ModelCfg
 
 
@@ -18,6 +19,15 @@ class OfflineSettings:
     seed: int = 0
     threads: int = 2  # torch threads of the training (TrainOfflineConfig.threads)
     progress: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "u_bounds", arg.bounds(self.u_bounds, "u_bounds"))
+        for name, cls in (("excitation", ExcitationCfg), ("data", DataCfg), ("model", ModelCfg),
+                          ("controller", ControllerCfg)):  # fmt: skip
+            arg.instance(getattr(self, name), name, cls, f"a {cls.__name__} (narmax_ctrl.config)")
+        arg.seed(self.seed)
+        arg.integer(self.threads, "threads", 1, arg.MAX_THREADS)
+        arg.flag(self.progress, "progress")
 
 
 MODEL_KINDS = ("polynomial", "network")

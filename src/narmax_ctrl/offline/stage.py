@@ -31,6 +31,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from .. import arguments as arg
 from .. import artifacts, build, checkpoint, data, limits, models, plots, rlo, tb, validation
 from ..config import ConfigError, StabilityCfg, check_poly
 from ..echo import Echo
@@ -367,9 +368,21 @@ def thread_limits(n: int) -> Iterator[None]:
         torch.set_num_threads(before)
 
 
+def folder_argument(out_dir: Any, name: str = "out_dir") -> Path:
+    """`out_dir` as a path: a non-empty string or a path-like (a `TypeError` or `ValueError` naming it)."""
+    arg.instance(out_dir, name, str | Path, "a folder (a str or a pathlib.Path)")
+    arg.require(bool(str(out_dir).strip()), name, "a folder (empty would write into the working directory)", out_dir)
+    return Path(out_dir)
+
+
 def train(plant: Plant, reference: Reference, settings: OfflineSettings, out_dir: Path | str,
           provenance: Provenance | None = None) -> OfflineResult:  # fmt: skip
     """Run the offline stage for `plant` and `reference`; checkpoints and outputs go to `out_dir`."""
+    arg.instance(plant, "plant", Plant, "a Plant (BuckConverter, HeatedTank or a subclass of narmax_ctrl.Plant)")
+    arg.instance(reference, "reference", Reference, "a Reference (Sine, Step, Tabulated or a subclass)")
+    arg.instance(settings, "settings", OfflineSettings, "an OfflineSettings")
+    out_dir = folder_argument(out_dir)
+    arg.instance(provenance, "provenance", Provenance | None, "a Provenance or None")
     with thread_limits(settings.threads):
         return _train(plant, reference, settings, Path(out_dir), provenance)
 

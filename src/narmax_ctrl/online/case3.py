@@ -37,9 +37,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import arguments as arg
 from ..controllers.base import Controller, Observation
 from ..echo import Echo
-from ..models import FuzzyController, PlantModel
+from ..models import FuzzyController, NarxPlant, PlantModel, PolyNarx
 from .echo import EchoFilter
 from .jacobians import FuzzyJacobian, plant_jacobian
 from .settings import Case3Settings
@@ -86,9 +87,13 @@ class AdaptivePredictive(Controller):
         echo: Echo | None = None,
     ) -> None:
         super().__init__(Ts)
+        arg.instance(model, "model", NarxPlant | PolyNarx, "a plant model (NarxPlant or PolyNarx)")
+        arg.instance(controller, "controller", FuzzyController, "a FuzzyController")
+        arg.instance(settings, "settings", Case3Settings, "a Case3Settings")
+        arg.instance(echo, "echo", Echo | None, "an Echo or None")
         settings.check()
-        if not (rmse_one_step > 0 and b0_offline > 0):
-            raise ValueError(f"need the offline one-step RMSE > 0 and b0 > 0 (got {rmse_one_step}, {b0_offline})")
+        u_bounds = arg.bounds(u_bounds, "u_bounds")
+        rmse_one_step, b0_offline = arg.positive(rmse_one_step, "rmse_one_step"), arg.positive(b0_offline, "b0_offline")
         if 0 not in model.u_lags:
             raise ValueError("the plant model must use u_k (u lag 0): the controller acts through it")
         self.s = settings
@@ -111,6 +116,11 @@ class AdaptivePredictive(Controller):
     ) -> AdaptivePredictive:
         """Case 3 around a trained offline stage (an `offline.OfflineResult`), at the period it was identified at
         unless `Ts` is given."""
+        arg.require(all(hasattr(offline, a) for a in ("model", "controller", "metrics", "Ts")), "offline",
+                    "an OfflineResult (what train_offline returns)", offline, TypeError)  # fmt: skip
+        if offline.controller is None:
+            raise ValueError("offline: a model identified from measured records has no controller; Case 3 needs "
+                             "an offline stage trained on a plant (train_offline)")  # fmt: skip
         m = offline.metrics
         period = Ts if Ts is not None else offline.Ts
         ctrl = cls(period, offline.model, offline.controller, settings or Case3Settings(), u_bounds,

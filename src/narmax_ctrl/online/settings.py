@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Any
+
+from .. import arguments as arg
 
 #: the paper's online stage as printed (configs/case/case3_paper.yaml): the P-type predictive term under the
 #: switch s, Theorems 2 and 3, no Theorem 4, no robust-learning protection
@@ -61,7 +63,20 @@ class Case3Settings:
         """The paper's online stage as printed (`case=case3_paper`), with `changes`."""
         return replace(cls(), **{**PAPER, **changes})
 
+    def __post_init__(self) -> None:
+        self.check()
+
     def check(self) -> None:
+        for f in fields(self):  # the kind of each value first: a string or a bool is no rate
+            v = getattr(self, f.name)
+            if f.type == "bool":
+                arg.flag(v, f.name)
+            elif f.type == "int":
+                arg.integer(v, f.name)
+            elif f.type == "float":
+                arg.number(v, f.name)
+            elif f.name == "b0_band":
+                arg.pair(v, f.name)
         for name in ("alpha_P", "alpha_C", "alpha_X"):
             v = getattr(self, name)
             if not 0.0 < v < 1.0:

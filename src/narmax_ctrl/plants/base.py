@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import arguments as arg
 from ..echo import DelaySchedule
 
 
@@ -47,8 +48,7 @@ MAX_HISTORY_PER_PERIOD = 10_000
 
 def history_points(Ts: float, history_dt: float) -> int:
     """The whole number of history points per period `Ts` for a spacing of at most `history_dt`."""
-    if not history_dt > 0:
-        raise ValueError(f"history_dt must be > 0 (got {history_dt})")
+    arg.positive(history_dt, "history_dt")
     n = max(1, math.ceil(Ts / history_dt - 1e-9))
     if n > MAX_HISTORY_PER_PERIOD:
         raise ValueError(
@@ -95,9 +95,7 @@ class Plant(ABC):
     noise_std: float = 0.0
 
     def __init__(self, Ts: float) -> None:
-        if not Ts > 0:
-            raise ValueError(f"Ts must be > 0 (got {Ts})")
-        self.Ts = float(Ts)
+        self.Ts = arg.positive(Ts, "Ts")
 
     @abstractmethod
     def reset(self) -> float:
@@ -128,7 +126,7 @@ class Plant(ABC):
 
     def simulate(self, u_sequence: np.ndarray, reset: bool = True) -> SimResult:
         """Apply `u_sequence` one period each (from rest when `reset`)."""
-        u = np.asarray(u_sequence, dtype=float).ravel()
+        u = arg.array(u_sequence, "u_sequence", min_size=0)
         if reset:
             self.reset()
         k0 = round(self.t / self.Ts)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import arguments as arg
 from ..echo import DelaySchedule
 from .base import Plant, history_points, history_size, measurement_rng
 from .delay import DelayedOutput, unrolled_terms
@@ -62,6 +63,8 @@ class BuckParams:
     tau_omega: float = 10.0  # [rad/s]
 
     def check(self) -> None:
+        for f in dataclasses.fields(self):
+            arg.number(getattr(self, f.name), f.name)
         for name in ("L", "C", "R_nom", "V_in", "delta_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0 (got {getattr(self, name)})")
@@ -107,13 +110,16 @@ class BuckConverter(Plant):
         **overrides: float,
     ) -> None:
         super().__init__(Ts)
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {INTEGRATORS} (got {integrator!r})")
-        if not noise_std >= 0:
-            raise ValueError(f"noise_std must be >= 0 (got {noise_std})")
-        if len(x0) != 2:
-            raise ValueError(f"x0 must have 2 entries [i_L, v_C] (got {list(x0)})")
-        params = params or BuckParams()
+        arg.choice(integrator, "integrator", INTEGRATORS)
+        uncertainty, delay = arg.flag(uncertainty, "uncertainty"), arg.flag(delay, "delay")
+        noise_std, seed = arg.nonnegative(noise_std, "noise_std"), arg.seed(seed, optional=True)
+        arg.positive(history_dt, "history_dt")
+        arg.within(delay_rtol, "delay_rtol", 0.0, 1.0, closed=(False, False))
+        x0 = arg.pair(x0, "x0")  # [i_L, v_C]
+        for name, tol in (("ivp_rtol", ivp_rtol), ("ivp_atol", ivp_atol)):
+            arg.positive(tol, name)
+        arg.instance(ivp_method, "ivp_method", str, "the name of a solve_ivp method")
+        params = arg.instance(params, "params", BuckParams | None, "a BuckParams or None") or BuckParams()
         unknown = set(overrides) - {f.name for f in dataclasses.fields(BuckParams)}
         if unknown:
             raise ValueError(f"unknown BuckConverter parameter(s): {sorted(unknown)}")
@@ -128,8 +134,9 @@ class BuckConverter(Plant):
         self.x0 = (float(x0[0]), float(x0[1]))
         # changes the identification data never saw (the mismatch scenario): (time, new value)
         for name, step in (("load_step", load_step), ("vin_step", vin_step)):
-            if step is not None and not (len(step) == 2 and step[0] >= 0 and step[1] > 0):
-                raise ValueError(f"{name} must be [time >= 0, value > 0] (got {list(step)})")
+            if step is not None:
+                at, value = arg.pair(step, name)
+                arg.require(at >= 0 and value > 0, name, "[time >= 0, value > 0]", list(step))
         self.load_step = None if load_step is None else (float(load_step[0]), float(load_step[1]))
         self.vin_step = None if vin_step is None else (float(vin_step[0]), float(vin_step[1]))
         self.ivp = {"method": ivp_method, "rtol": ivp_rtol, "atol": ivp_atol}

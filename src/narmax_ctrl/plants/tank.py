@@ -20,6 +20,7 @@ from collections import deque
 
 import numpy as np
 
+from .. import arguments as arg
 from .base import Plant, history_points, history_size, measurement_rng
 
 
@@ -41,13 +42,9 @@ class HeatedTank(Plant):
         seed: int | None = None,
     ) -> None:
         super().__init__(Ts)
-        for name, v in (("tau", tau), ("K", K)):
-            if not v > 0:
-                raise ValueError(f"{name} must be > 0 (got {v})")
-        if not (delay >= 0 and c >= 0 and noise_std >= 0):
-            raise ValueError(f"delay, c and noise_std must be >= 0 (got {delay}, {c}, {noise_std})")
-        self.tau, self.K, self.T_a, self.c, self.delay = float(tau), float(K), float(T_a), float(c), float(delay)
-        self.noise_std, self.seed = float(noise_std), seed
+        self.tau, self.K, self.T_a = arg.positive(tau, "tau"), arg.positive(K, "K"), arg.number(T_a, "T_a")
+        self.c, self.delay = arg.nonnegative(c, "c"), arg.nonnegative(delay, "delay")
+        self.noise_std, self.seed = arg.nonnegative(noise_std, "noise_std"), arg.seed(seed, optional=True)
         self.n_sub = history_points(self.Ts, history_dt)
         self.h = self.Ts / self.n_sub
         self._size = history_size(self.delay, self.Ts, history_dt, self.n_sub) + 3
