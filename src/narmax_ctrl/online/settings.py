@@ -88,8 +88,7 @@ class Case3Settings:
                    "ctrl_hist": ("applied", "u_F"), "plant_jacobian": ("backprop", "difference"),
                    "teach": ("integral", "u_X")}  # fmt: skip
         for name, allowed in choices.items():
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {allowed} (got {getattr(self, name)!r})")
+            arg.choice(getattr(self, name), name, allowed)
         if not (self.switch_k > 0 and self.switch_back_steps >= 1):
             raise ValueError(f"switch_k must be > 0 and switch_back_steps >= 1 (got {self.switch_k}, "
                              f"{self.switch_back_steps})")  # fmt: skip
