@@ -109,8 +109,9 @@ class IdentifiedModel:
             m = self.model
             return (f"y(k) = a {len(m.u_lags) + len(m.y_lags)}-{m.hidden.out_features}-1 {m.activation} network of "
                     f"u lags {list(m.u_lags)} and y lags {list(m.y_lags)}")  # fmt: skip
-        parts = [f"{c:+.6g}" + ("" if name == "1" else f" {name}") for name, c in self.terms()]
-        eq = "y(k) = " + " ".join(parts).lstrip("+")
+        parts = [f"{'-' if c < 0 else '+'} {abs(c):.6g}" + ("" if name == "1" else f" {name}")
+                 for name, c in self.terms()]  # fmt: skip
+        eq = "y(k) = " + " ".join(parts).removeprefix("+ ")
         if self.model.noise_lags:
             eq += f" + noise terms e(k-j), j in {list(self.model.noise_lags)}"
         if self.echo is not None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -136,3 +137,15 @@ def test_the_models_methods_refuse_bad_arrays_too(fitted, method):
         getattr(fitted, method)(np.zeros(100), np.zeros(90))
     with pytest.raises(ValueError, match="^y must hold finite numbers only"):
         getattr(fitted, method)(np.zeros(100), np.r_[np.zeros(99), np.nan])
+
+
+def test_the_python_api_docs_example_prints_what_the_docs_say(tmp_path, monkeypatch, capsys):
+    """docs/python_api.md's identification example, run as written, prints the numbers shown under it."""
+    doc = (Path(__file__).parents[2] / "docs" / "python_api.md").read_text()
+    section = doc.split("## Identify a model from arrays", 1)[1]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    shown = section.split("```text\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "python_api.md", "exec"), {})
+    assert capsys.readouterr().out == shown
+    assert (tmp_path / "outputs" / "identify" / "plant_model.pt").is_file()
