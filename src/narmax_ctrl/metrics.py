@@ -1,9 +1,10 @@
 """Tracking metrics on the reporting grid (DESIGN section 1).
 
 The headline is the paper's `sum_k |e_k|` (Fig. 5d) over the reporting
-samples in `(0, T]`. RMS and max `|e|` skip the first reference period (the
-start-up transient). A run that stopped early reports `None` for all three:
-a partial sum would flatter it.
+samples in `(0, T]`. RMS and max `|e|` skip the first `settle_s` seconds
+(the commands pass the first reference period: the start-up transient; none
+where the reference has no period). A run that stopped early reports `None`
+for all three: a partial sum would flatter it.
 """
 
 from __future__ import annotations
