@@ -8,6 +8,7 @@ Index convention as everywhere: `y[k]` is the output sampled at `t_{k+1}`, the f
 
 from __future__ import annotations
 
+import json
 import math
 import tempfile
 from dataclasses import dataclass, field
@@ -52,6 +53,15 @@ def identify(u: Any, y: Any, Ts: float, settings: OfflineSettings | None = None,
     return IdentifiedModel.from_offline(result)
 
 
+def record_period(folder: Path) -> float:
+    """The period of the record a train-offline folder's model was identified on (its `metrics.json`)."""
+    path = folder / "metrics.json"
+    try:
+        return float(json.loads(path.read_text())["records"][0]["Ts"])
+    except (OSError, ValueError, KeyError, IndexError, TypeError):
+        raise ValueError(f"Ts: {path} names no record period; give Ts, the model's sampling period [s]") from None
+
+
 @dataclass
 class IdentifiedModel:
     """A plant model (`PolyNarx` or `NarxPlant`, one step `y_k` from its lags) at the period `Ts`, carrying
@@ -60,8 +70,10 @@ class IdentifiedModel:
     model: PlantModel
     Ts: float
     echo: Echo | None = None
-    #: what the identification measured (`metrics.json`'s model part), where it ran here
+    #: what the identification measured (`metrics.json`'s model part), where known
     metrics: dict[str, Any] = field(default_factory=dict)
+    #: the run folder with its checkpoint (`plant_model.pt`), where it has one
+    folder: Path | None = None
 
     def __post_init__(self) -> None:
         arg.instance(self.model, "model", NarxPlant | PolyNarx, "a plant model (PolyNarx or NarxPlant)")
@@ -72,19 +84,19 @@ class IdentifiedModel:
     def from_offline(cls, result: OfflineResult) -> IdentifiedModel:
         """The plant model of an offline stage (`train_offline`'s or `identify`'s result)."""
         arg.instance(result, "result", OfflineResult, "an OfflineResult")
-        return cls(result.model.double(), result.Ts, result.echo, dict(result.metrics.get("model", {})))
+        model = dict(result.metrics.get("model", {}))
+        return cls(result.model.double(), result.Ts, result.echo, model, Path(result.cache_dir))
 
     @classmethod
-    def load(cls, folder: str | Path) -> IdentifiedModel:
-        """The plant model of a train-offline run folder (its `plant_model.pt`), as `validate-model` reads it."""
+    def load(cls, folder: str | Path, Ts: float | None = None) -> IdentifiedModel:
+        """The plant model of a train-offline run folder (its `plant_model.pt`), as `validate-model` reads it;
+        at the period `Ts` (default: its echo's, else its record's in `metrics.json`)."""
         folder = folder_argument(folder, "folder")
         model, echo = assess.load_model(folder)
-        Ts = echo.Ts if echo is not None else None
-        rng = assess.identification_range(folder)
-        metrics = {"identification_range": rng} if rng else {}
         if Ts is None:
-            raise ValueError(f"folder: {folder}'s checkpoint records no period; build IdentifiedModel(model, Ts)")
-        return cls(model, Ts, echo, metrics)
+            Ts = echo.Ts if echo is not None else record_period(folder)
+        rng = assess.identification_range(folder)
+        return cls(model, Ts, echo, {"identification_range": rng} if rng else {}, folder)
 
     # -- what it is ------------------------------------------------------------------------------------
     @property

@@ -67,6 +67,14 @@ def test_the_coefficients_of_a_linear_arx_system_are_recovered(fitted):
     assert fitted.describe().startswith("y(k) = ") and "y(k-2)" in fitted.describe()
 
 
+def test_a_run_folder_loads_the_same_model(fitted):
+    loaded = nc.IdentifiedModel.load(fitted.folder)
+    assert loaded.Ts == TS and loaded.terms() == fitted.terms()
+    u = np.random.default_rng(3).uniform(-1, 1, 100)
+    np.testing.assert_array_equal(loaded.simulate(u), fitted.simulate(u))
+    assert loaded.validate(u, arx(u))["extrapolation"] == fitted.validate(u, arx(u))["extrapolation"]
+
+
 def test_one_step_prediction_is_the_model_applied_by_hand(fitted):
     rng = np.random.default_rng(1)
     u, y = rng.uniform(-1, 1, 200), rng.normal(size=200)  # any record: the prediction uses its measured past
