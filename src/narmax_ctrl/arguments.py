@@ -95,10 +95,10 @@ def choice(value: Any, name: str, options: Sequence[str]) -> str:
     return value
 
 
-def pair(value: Any, name: str) -> tuple[float, float]:
-    """Two finite numbers (a tuple, list or array of two)."""
-    ok = isinstance(value, Sequence | np.ndarray) and not isinstance(value, str) and len(value) == 2
-    require(ok, name, "a pair of numbers (lo, hi)", value, TypeError)
+def pair(value: Any, name: str, what: str = "two numbers (lo, hi)") -> tuple[float, float]:
+    """Two finite numbers (a tuple, list or array of two; `what`: their meaning, for the message)."""
+    require(isinstance(value, Sequence | np.ndarray) and not isinstance(value, str), name, what, value, TypeError)
+    require(len(value) == 2, name, what, value)
     return number(value[0], f"{name}[0]"), number(value[1], f"{name}[1]")
 
 

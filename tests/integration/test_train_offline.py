@@ -73,7 +73,7 @@ def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path, stages):
     [
         ("model.rlo.rho=1.5", "model.rlo.rho must lie in [0, 1]"),
         ("model.rlo.particles=0", "model.rlo.particles, iterations, epochs must be >= 1"),
-        ("controller.M=0", "controller.M must be an integer >= 1 (got 0)"),
+        ("controller.M=0", "controller.M must be an integer >= 1 .got 0."),
         ("model.y_lags=[0]", "model.y_lags must be distinct integers >= 1"),
         ("excitation.kind=noise", "unknown excitation kind"),
         ("model.echo=on", "model.echo must be one of .'off', 'plant'."),

@@ -149,30 +149,30 @@ PAIRS = [
     ("AdaptivePredictive", "u_bounds"),
     ("run_closed_loop", "u_bounds"),
 ]
-BAD_PAIRS = [((1.0, -1.0), V), ((1.0, 1.0), V), ((NAN, 1.0), V), ((-1.0, INF), V), ((0.0, NAN), V), ((-1.0,), T),
-             ((-1.0, 0.0, 1.0), T), ("ab", T), (None, T), (1.0, T), (("-1", "1"), T), ((None, 1.0), T)]  # fmt: skip
+BAD_PAIRS = [((1.0, -1.0), V), ((1.0, 1.0), V), ((NAN, 1.0), V), ((-1.0, INF), V), ((0.0, NAN), V), ((-1.0,), V),
+             ((-1.0, 0.0, 1.0), V), ("ab", T), (None, T), (1.0, T), (("-1", "1"), T), ((None, 1.0), T)]  # fmt: skip
 #: other kinds: the argument, bad values and the error each raises
 OTHERS = [
     ("BuckConverter", "integrator", [("rk4", V), (None, T), (1, T)]),
     ("BuckConverter", "uncertainty", [(1, T), ("yes", T), (None, T)]),
     ("BuckConverter", "delay", [(0, T), ("no", T)]),
-    ("BuckConverter", "x0", [((0.0,), T), ((0.0, NAN), V), (("0", "0"), T), (None, T)]),
-    ("BuckConverter", "load_step", [((1.0, -4.0), V), ((-1.0, 4.0), V), ((1.0, NAN), V), ((1.0,), T)]),
+    ("BuckConverter", "x0", [((0.0,), V), ((0.0, NAN), V), (("0", "0"), T), (None, T)]),
+    ("BuckConverter", "load_step", [((1.0, -4.0), V), ((-1.0, 4.0), V), ((1.0, NAN), V), ((1.0,), V)]),
     ("BuckConverter", "params", [({"L": 1e-4}, T), ("default", T)]),
     ("TSFuzzyIntegral", "premise", [("u", V), (None, T), (0, T)]),
     (
         "TSFuzzyIntegral",
         "K1",
-        [(((1.0, 2.0),), T), (((1.0, 2.0), (1.0, NAN)), V), ((("a", 1.0), (1.0, 2.0)), T), (None, T)],
+        [(((1.0, 2.0),), V), (((1.0, 2.0), (1.0, NAN)), V), ((("a", 1.0), (1.0, 2.0)), T), (None, T)],
     ),
-    ("TSFuzzyIntegral", "K2", [((1.0,), T), ((1.0, INF), V), (None, T)]),
+    ("TSFuzzyIntegral", "K2", [((1.0,), V), ((1.0, INF), V), (None, T)]),
     ("QuasiStaticInverse", "reference", [(None, T), (lambda t: t, T), (12.0, T)]),
     ("QuasiStaticInverse", "plant", [(None, T), (nc.HeatedTank(), T)]),
     ("Tabulated", "t", [([0.0, NAN], V), ([1.0], V), ([[0.0, 1.0]], V), (["a", "b"], T), (None, T)]),
     ("Tabulated", "r", [([0.0, INF], V), ([0.0, 1.0, 2.0], V), ("ab", T)]),
     ("Case3Settings", "adapt", [(1, T), ("true", T), (None, T)]),
     ("Case3Settings", "predictive", [("pid", V), (None, T)]),
-    ("Case3Settings", "b0_band", [((2.0, 0.5), V), ((0.5,), T), (None, T)]),
+    ("Case3Settings", "b0_band", [((2.0, 0.5), V), ((0.5,), V), (None, T)]),
     ("OfflineSettings", "progress", [(1, T), ("no", T)]),
     ("OfflineSettings", "model", [({}, T), (None, T)]),
     ("OfflineSettings", "excitation", [("blocks", T)]),

@@ -13,7 +13,7 @@ RUN_ONLINE = [
     (["case=case9"], "Could not find 'case/case9'"),
     (["plant=boost"], "Could not find 'plant/boost'"),
     (["scenario=lunar"], "Could not find 'scenario/lunar'"),
-    (["case=case1", "case.K2=[1.0]"], "case.K2 must hold one integral gain per rule"),
+    (["case=case1", "case.K2=[1.0]"], "case.K2 must be two numbers: one integral gain per rule (got [1.0])"),
     (["report_dt=3e-5"], "integer multiples"),
     (["scenario.u_min=0"], "the reference is out of reach"),  # the paper's sine with u in [0, 1]
     (["duration=1e6"], "GiB of trajectory"),  # sizes are estimated before allocation

@@ -184,7 +184,7 @@ def test_uncertainty_changes_the_load():
         ({"L": -1.0}, "L must be > 0"),
         ({"zeta": 1.0}, "zeta must lie in"),
         ({"R_q": 1.0}, "unknown BuckConverter parameter"),
-        ({"x0": [1.0]}, "x0 must have 2 entries"),
+        ({"x0": [1.0]}, r"x0 must be two numbers \[i_L, v_C\]"),
     ],
 )
 def test_invalid_parameters_are_rejected(kwargs, match):

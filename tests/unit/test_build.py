@@ -77,7 +77,7 @@ def test_runtime_values_reach_only_constructors_that_ask():
 def test_constructor_errors_become_config_errors_naming_the_group():
     with pytest.raises(ConfigError, match=r"^plant\.integrator must be one of"):
         build.plant(BuckCfg(integrator="euler"), 1e-4, 0)
-    with pytest.raises(ConfigError, match=r"^case\.Kp and Ki must be >= 0"):
+    with pytest.raises(ConfigError, match=r"^case\.Kp must be >= 0 \(got -1\.0\)"):
         build.controller(PICfg(Kp=-1.0), 1e-4, (-1.0, 1.0))
     with pytest.raises(ConfigError, match="case.gain: DiscretePI takes no such argument"):
         build.controller(PluginCaseCfg(name="x", _target_="narmax_ctrl.controllers.DiscretePI", kwargs={"gain": 1}),

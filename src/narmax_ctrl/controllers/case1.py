@@ -41,10 +41,11 @@ class TSFuzzyIntegral(Controller):
         premise_hi: float = 30.0,
     ) -> None:
         super().__init__(Ts)
-        arg.require(isinstance(K1, Sequence) and len(K1) == 2, "K1", "2 x 2: [i_L, v_C] gains for each of the two "
-                    "rules", K1, TypeError)  # fmt: skip
-        self.K1 = tuple(arg.pair(row, f"K1[{i}]") for i, row in enumerate(K1))
-        self.K2 = arg.pair(K2, "K2")  # one integral gain per rule
+        rule = "2 x 2: [i_L, v_C] gains for each of the two rules"
+        arg.require(isinstance(K1, Sequence) and not isinstance(K1, str), "K1", rule, K1, TypeError)
+        arg.require(len(K1) == 2, "K1", rule, K1)
+        self.K1 = tuple(arg.pair(row, f"K1[{i}]", "two gains [i_L, v_C]") for i, row in enumerate(K1))
+        self.K2 = arg.pair(K2, "K2", "two numbers: one integral gain per rule")
         self.premise = arg.choice(premise, "premise", PREMISES)
         self.lo = arg.number(premise_lo, "premise_lo")
         self.hi = arg.number(premise_hi, "premise_hi")

@@ -76,7 +76,7 @@ class Case3Settings:
             elif f.type == "float":
                 arg.number(v, f.name)
             elif f.name == "b0_band":
-                arg.pair(v, f.name)
+                arg.pair(v, f.name, "two numbers [lo, hi]")
         for name in ("alpha_P", "alpha_C", "alpha_X"):
             v = getattr(self, name)
             if not 0.0 < v < 1.0:

@@ -115,7 +115,7 @@ class BuckConverter(Plant):
         noise_std, seed = arg.nonnegative(noise_std, "noise_std"), arg.seed(seed, optional=True)
         arg.positive(history_dt, "history_dt")
         arg.within(delay_rtol, "delay_rtol", 0.0, 1.0, closed=(False, False))
-        x0 = arg.pair(x0, "x0")  # [i_L, v_C]
+        x0 = arg.pair(x0, "x0", "two numbers [i_L, v_C]")
         for name, tol in (("ivp_rtol", ivp_rtol), ("ivp_atol", ivp_atol)):
             arg.positive(tol, name)
         arg.instance(ivp_method, "ivp_method", str, "the name of a solve_ivp method")
@@ -135,7 +135,7 @@ class BuckConverter(Plant):
         # changes the identification data never saw (the mismatch scenario): (time, new value)
         for name, step in (("load_step", load_step), ("vin_step", vin_step)):
             if step is not None:
-                at, value = arg.pair(step, name)
+                at, value = arg.pair(step, name, "[time >= 0, value > 0]")
                 arg.require(at >= 0 and value > 0, name, "[time >= 0, value > 0]", list(step))
         self.load_step = None if load_step is None else (float(load_step[0]), float(load_step[1]))
         self.vin_step = None if vin_step is None else (float(vin_step[0]), float(vin_step[1]))
