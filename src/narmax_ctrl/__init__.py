@@ -10,6 +10,12 @@ The Python API, without Hydra (a notebook's view of the pipeline)::
     controller = nc.AdaptivePredictive.from_offline(offline, nc.Case3Settings(), u_bounds=(-1.0, 1.0))
     traj = nc.run_closed_loop(nc.BuckConverter(1e-4), controller, reference, duration=1.0, u_bounds=(-1.0, 1.0))
     print(nc.tracking_metrics(traj, settle_s=reference.period, u_min=-1.0, u_max=1.0)["sum_abs_e"])
+
+    model = nc.identify(u, y, Ts)                            # a plant model from measured arrays
+    print(model.describe(), model.validate(u_new, y_new)["free_run_nrmse"])
+    traj = nc.run_closed_loop(model.as_plant(), nc.DiscretePI(Ts), nc.Step(final=1.0), duration=1.0)
+
+Every constructor and function checks its arguments first: a `TypeError` or `ValueError` naming the argument.
 """
 
 from typing import TYPE_CHECKING
@@ -28,11 +34,13 @@ _EXPORTS = {
     "DiscretePI": "controllers",
     "FuzzyController": "models",
     "HeatedTank": "plants",
+    "IdentifiedModel": "identified",
     "NarxPlant": "models",
     "Observation": "controllers",
     "OfflineResult": "offline",
     "OfflineSettings": "offline",
     "Plant": "plants",
+    "PolyNarx": "models",
     "QuasiStaticInverse": "controllers",
     "Reference": "signals",
     "SimResult": "plants",
@@ -43,6 +51,7 @@ _EXPORTS = {
     "Tabulated": "signals",
     "TimeGrid": "closed_loop",
     "Trajectory": "closed_loop",
+    "identify": "identified",
     "run_closed_loop": "closed_loop:simulate",
     "tracking_metrics": "metrics",
     "train_offline": "offline:train",
@@ -55,8 +64,9 @@ if TYPE_CHECKING:
     from .closed_loop import simulate as run_closed_loop
     from .config import ConfigError
     from .controllers import Controller, DiscretePI, Observation, QuasiStaticInverse, SingleNeuron, TSFuzzyIntegral
+    from .identified import IdentifiedModel, identify
     from .metrics import tracking_metrics
-    from .models import FuzzyController, NarxPlant
+    from .models import FuzzyController, NarxPlant, PolyNarx
     from .offline import OfflineResult, OfflineSettings
     from .offline import train as train_offline
     from .online import AdaptivePredictive, Case3Settings
@@ -72,11 +82,13 @@ __all__ = [
     "DiscretePI",
     "FuzzyController",
     "HeatedTank",
+    "IdentifiedModel",
     "NarxPlant",
     "Observation",
     "OfflineResult",
     "OfflineSettings",
     "Plant",
+    "PolyNarx",
     "QuasiStaticInverse",
     "Reference",
     "SimResult",
@@ -88,6 +100,7 @@ __all__ = [
     "TimeGrid",
     "Trajectory",
     "__version__",
+    "identify",
     "run_closed_loop",
     "tracking_metrics",
     "train_offline",

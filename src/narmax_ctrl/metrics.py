@@ -1,9 +1,10 @@
 """Tracking metrics on the reporting grid (DESIGN section 1).
 
 The headline is the paper's `sum_k |e_k|` (Fig. 5d) over the reporting
-samples in `(0, T]`. RMS and max `|e|` skip the first reference period (the
-start-up transient). A run that stopped early reports `None` for all three:
-a partial sum would flatter it.
+samples in `(0, T]`. RMS and max `|e|` skip the first `settle_s` seconds
+(the commands pass the first reference period: the start-up transient; none
+where the reference has no period). A run that stopped early reports `None`
+for all three: a partial sum would flatter it.
 """
 
 from __future__ import annotations
@@ -12,11 +13,20 @@ import math
 
 import numpy as np
 
+from . import arguments as arg
 from .closed_loop import Trajectory
 
 
-def tracking_metrics(traj: Trajectory, settle_s: float, u_min: float, u_max: float) -> dict[str, float | int | None]:
-    """Error and input statistics of a closed-loop run."""
+def tracking_metrics(traj: Trajectory, settle_s: float | None = None, u_min: float = -1.0,
+                     u_max: float = 1.0) -> dict[str, float | int | None]:  # fmt: skip
+    """Error and input statistics of a closed-loop run.
+
+    `settle_s`: RMS and max `|e|` are taken after it (the first reference period, `reference.period`, skips
+    the start-up); None (a reference without a period, such as a `Step`): over the whole run. `u_min`,
+    `u_max`: the input bounds the saturated fraction counts against."""
+    arg.instance(traj, "traj", Trajectory, "a Trajectory (what run_closed_loop returns)")
+    settle_s = 0.0 if settle_s is None else arg.nonnegative(settle_s, "settle_s")
+    u_min, u_max = arg.ordered(u_min, u_max, "u_min", "u_max")
     n = traj.n_valid
     complete = n == traj.t.size and traj.stop_reason is None
     e = traj.r[:n] - traj.y[:n]

@@ -13,7 +13,7 @@ RUN_ONLINE = [
     (["case=case9"], "Could not find 'case/case9'"),
     (["plant=boost"], "Could not find 'plant/boost'"),
     (["scenario=lunar"], "Could not find 'scenario/lunar'"),
-    (["case=case1", "case.K2=[1.0]"], "case.K2 must hold one integral gain per rule"),
+    (["case=case1", "case.K2=[1.0]"], "case.K2 must be two numbers: one integral gain per rule (got [1.0])"),
     (["report_dt=3e-5"], "integer multiples"),
     (["scenario.u_min=0"], "the reference is out of reach"),  # the paper's sine with u in [0, 1]
     (["duration=1e6"], "GiB of trajectory"),  # sizes are estimated before allocation
@@ -37,7 +37,7 @@ TRAIN_OFFLINE = [
     (["model.rlo.rho=1.5"], "model.rlo.rho must lie in [0, 1]"),
     (["model.rlo.particles=0"], "model.rlo.particles, iterations, epochs must be >= 1"),
     (["model.u_lags=[-1,0]"], "model.u_lags must be distinct integers >= 0"),
-    (["controller.M=0"], "controller.p, q, n, M must be"),
+    (["controller.M=0"], "controller.M must be an integer >= 1 (got 0)"),
     (["excitation.kind=noise"], "unknown excitation kind"),
     (["scenario.u_min=0"], "no excitation"),  # unreachable: said before any training
     (["data.batch_size=0"], "data.batch_size must be >= 1"),
