@@ -4,8 +4,8 @@ Every component is a class named by `_target_` (the shipped ones in their schema
 the user's YAML file) and built with Hydra's `instantiate` from the other keys. Values only the run
 knows (the period the plant is stepped at, the seed, the input bounds, the plant and the reference a
 controller may need) are passed to a constructor only when it asks for them by name. A constructor's
-`ValueError` / `TypeError` (a value out of range, an argument it does not take) becomes a one-line
-`ConfigError` that names the configuration group.
+`ValueError` / `TypeError` (a value out of range, an argument it does not take), or any other exception a
+plug-in's constructor raises, becomes a one-line `ConfigError` that names the configuration group.
 """
 
 from __future__ import annotations
@@ -88,6 +88,8 @@ def component(group: str, cls: type, kwargs: dict[str, Any], runtime: dict[str, 
         return make(**extra)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"{group}.{exc}") from exc
+    except Exception as exc:  # a plug-in's constructor (or what it calls, such as its reset) failed otherwise
+        raise ConfigError(f"{group}: building {cls.__name__} raised {type(exc).__name__}: {exc}") from exc
 
 
 def plant(cfg: PlantCfg, Ts: float, seed: int, scenario: ScenarioCfg | None = None) -> Plant:
@@ -130,8 +132,15 @@ def controller(cfg: CaseCfg, Ts: float, u_bounds: tuple[float, float], plant: Pl
     if isinstance(cfg, Case3Cfg):
         raise ConfigError("case=case3 is built around its offline stage (narmax_ctrl.experiment.case3)")
     target, kwargs = target_and_kwargs(cfg)
+    cls = locate("case", target, Controller)
+    reads = tuple(cls.reads_state)
+    if reads and plant is not None and tuple(plant.state_names) != reads:
+        has = f"the state {tuple(plant.state_names)}" if plant.state_names else "no named state"
+        raise ConfigError(f"case={cfg.name}: {cls.__name__} feeds back the plant state {reads}; plant "
+                          f"{type(plant).__name__} has {has}. Choose a case that reads only the output "
+                          "(such as case=pi)")  # fmt: skip
     runtime = {"Ts": Ts, "u_bounds": u_bounds, "plant": plant, "reference": ref}
-    return component("case", locate("case", target, Controller), kwargs, runtime)
+    return component("case", cls, kwargs, runtime)
 
 
 def case3_settings(c: Case3Cfg) -> Case3Settings:

@@ -28,6 +28,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from .artifacts import REFUSED, CheckpointError, check_creatable
 from .config import ConfigError, composition_message, given_unused, register_configs, unused_keys, validate
+from .plants.guard import PlantError
 
 if TYPE_CHECKING:
     from .offline import OfflineResult
@@ -43,6 +44,7 @@ register_configs()
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 EXIT_USAGE = 2  # a mistake in the configuration or a part not available
+EXIT_PLANT = 3  # run-online: the plant failed mid-run (a method raised or returned an unusable value); partial results
 EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
 EXIT_TERMINATED = 143  # SIGTERM (what SLURM and `timeout` send), as a shell reports it
 
@@ -128,7 +130,9 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
         _warn_unused(c)
         validate(c)  # as the pipeline starts, before it is imported
         return out, fn(c, out)
-    except (ConfigError, CheckpointError, OSError) as exc:  # OSError: a full disk, a folder that cannot be written
+    # OSError: a full disk, a folder that cannot be written; PlantError: the plant failed before the loop (the
+    # offline stage's probe or excitation run; the loop keeps its partial run itself)
+    except (ConfigError, CheckpointError, PlantError, OSError) as exc:
         log.error("%s", exc)
         # noted in the folder, so that an older run's results there are not taken for this one's (compare
         # skips the folder); in a sweep the other jobs go on and the refusals are reported at the end
@@ -154,6 +158,10 @@ def run_online(cfg: DictConfig) -> float | None:
     # Ctrl-C inside the loop is handled there (it saves the partial run); this catches the rest
     out, m = _call(cfg, go, "interrupted before the loop started or while writing results in %s")
     if m is None:  # refused inside a sweep
+        return None
+    if m["plant_failed"]:  # the line naming the fault and the results folder is logged (experiment.run_online)
+        if HydraConfig.get().mode != RunMode.MULTIRUN:
+            sys.exit(EXIT_PLANT)
         return None
     stopped = "interrupted" if m["interrupted"] else "diverged"
     sae = f"n/a ({stopped})" if m["sum_abs_e"] is None else f"{m['sum_abs_e']:.6g}"

@@ -18,6 +18,7 @@ from tqdm.auto import tqdm
 
 from .controllers import Controller, Observation
 from .plants import Plant
+from .plants.guard import Guarded, PlantError
 from .signals import Reference
 
 log = logging.getLogger(__name__)
@@ -96,6 +97,7 @@ class Trajectory:
     steps_completed: int = 0  # controller steps
     diverged: bool = False
     interrupted: bool = False
+    plant_failed: bool = False  # a plant's method raised or returned an unusable value (`plants.guard`)
     stop_reason: str | None = None
     wall_s: float = 0.0  # the loop alone
 
@@ -117,7 +119,8 @@ def run(
     y_bound: float,
     progress: bool = False,
 ) -> Trajectory:
-    """Run the loop for `grid.duration`; stops early on divergence or Ctrl-C, keeping what it has."""
+    """Run the loop for `grid.duration`; stops early on divergence, a plant's fault (`PlantError`) or Ctrl-C,
+    keeping what it has."""
     if abs(plant.Ts - grid.sim_dt) > 1e-12 * grid.sim_dt:
         raise ValueError(f"plant.Ts = {plant.Ts:g} must equal the loop's plant step {grid.sim_dt:g}")
     n_rep, n_sim = grid.n_report, grid.n_sim
@@ -140,13 +143,15 @@ def run(
         signal_names=controller.signal_names,
     )
 
-    y = plant.reset()
+    plant = Guarded(plant)
+    record_x = bool(plant.state_names)  # a plant that names no states records none
     controller.reset()
     u = u_raw = 0.0
-    k = j = 0
+    i = k = j = 0
     bar = tqdm(total=n_sim, disable=None if progress else True, unit="step", mininterval=0.5, leave=False)
     t0 = time.perf_counter()
     try:
+        y = plant.reset()
         for i in range(n_sim):
             if i % ctrl_every == 0:
                 k = i // ctrl_every
@@ -161,7 +166,8 @@ def run(
             if (i + 1) % report_every == 0:
                 j = (i + 1) // report_every - 1
                 traj.y[j], traj.u[j], traj.u_raw[j] = y, u, u_raw
-                traj.x[j] = plant.state
+                if record_x:
+                    traj.x[j] = plant.state
                 traj.signals[j] = controller.signals()
                 traj.n_valid = j + 1
             if not (abs(y) <= y_bound):  # also catches NaN
@@ -171,14 +177,18 @@ def run(
                 break
             if i % 2000 == 1999:
                 bar.update(2000)
+    except PlantError as exc:
+        traj.plant_failed = True
+        traj.steps_completed = i // ctrl_every  # the controller steps whose plant steps all ended
+        traj.stop_reason = f"{exc} at step {k} (t = {i * grid.sim_dt:.6g} s)"
     except KeyboardInterrupt:
         traj.interrupted = True
         traj.stop_reason = f"interrupted at step {k} (t = {k * grid.Ts:.6g} s)"
     finally:
         traj.wall_s = time.perf_counter() - t0
         bar.close()
-    traj.diverged = traj.stop_reason is not None and not traj.interrupted
-    if traj.stop_reason:
+    traj.diverged = traj.stop_reason is not None and not (traj.interrupted or traj.plant_failed)
+    if traj.stop_reason and not traj.plant_failed:  # a plant's fault is reported by the caller, with the results
         log.warning("run stopped: %s", traj.stop_reason)
     return traj
 

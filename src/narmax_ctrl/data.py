@@ -27,6 +27,7 @@ import torch
 from torch.utils.data import BatchSampler, DataLoader, RandomSampler, TensorDataset
 
 from .plants.base import Plant
+from .plants.guard import Guarded
 
 log = logging.getLogger(__name__)
 
@@ -45,18 +46,16 @@ def _record(u: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def collect(plant: Plant, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Simulate `plant` from rest under the input sequence `u`; return the record `(u, y)`."""
+    """Simulate `plant` from rest under the input sequence `u`; return the record `(u, y)`.
+
+    A fault of the plant (a method that raises, an output that is not a finite number) is a `PlantError`."""
     u = np.asarray(u, dtype=float).ravel()
     if u.size == 0:
         raise ValueError("the excitation is empty")
     if not np.all(np.isfinite(u)):
         raise ValueError("the excitation holds non-finite values")
-    res = plant.simulate(u, reset=True)
+    res = Guarded(plant, ", under the offline stage's excitation").simulate(u, reset=True)
     y = np.asarray(res.y, dtype=float)
-    if not np.all(np.isfinite(y)):
-        raise ValueError(
-            f"the plant's output became non-finite under the excitation (first at k = {np.argmin(np.isfinite(y))})"
-        )
     log.info("collected %d samples: u in [%.4g, %.4g], y in [%.4g, %.4g]", u.size, u.min(), u.max(), y.min(), y.max())
     return np.array(res.u, dtype=float), y
 

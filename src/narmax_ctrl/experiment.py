@@ -21,6 +21,7 @@ from .metrics import tracking_metrics
 from .offline import load_checkpoints, load_or_train
 from .online import AdaptivePredictive
 from .plants import Plant
+from .plants.guard import Guarded
 from .signals import Reference, Tabulated
 
 log = logging.getLogger(__name__)
@@ -85,7 +86,7 @@ def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, f
     try:
         t = np.arange(1, round(min(duration, reference.period or duration) / dt) + 1) * dt
         with np.errstate(all="ignore"):  # a reference far out of range overflows: refused below, not warned
-            need = np.asarray(plant.steady_input(reference(t)), dtype=float)
+            need = np.asarray(Guarded(plant).steady_input(reference(t)), dtype=float)
     except NotImplementedError:
         return  # a plant without a steady-state inverse: nothing to check against
     lo, hi = u_bounds
@@ -224,6 +225,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "realtime_factor": simulated / traj.wall_s if traj.wall_s > 0 else None,
         "diverged": traj.diverged,
         "interrupted": traj.interrupted,
+        "plant_failed": traj.plant_failed,
         "stop_reason": traj.stop_reason,
         "steps_completed": traj.steps_completed,
         "backend": backend,  # the step that ran (online.backend=auto chooses)
@@ -233,6 +235,8 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "version": __version__,
     }
     write_results(out_dir, cfg, traj, metrics)
+    if traj.plant_failed:
+        log.error("run stopped: %s; the %d samples before it are in %s", traj.stop_reason, traj.n_valid, out_dir)
     return metrics
 
 

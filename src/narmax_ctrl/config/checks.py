@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from hydra.errors import OverrideParseException
+from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from ..artifacts import check_creatable
@@ -104,11 +105,29 @@ def _plugin(group: str, node: Any, cls: type) -> Any:
     return cls(_target_=target, kwargs=d, **common)
 
 
+def _reference(node: Any) -> Any:
+    """A scenario's reference typed: a built-in kind (a mapping without `_target_`, as a user's scenario file
+    writes it: `{kind: sine, amplitude: 2}`) as a `ReferenceCfg`, a plug-in (with `_target_`) as its own."""
+    if node is None:
+        return ReferenceCfg()
+    if not isinstance(node, dict) or "_target_" in node:
+        return _plugin("scenario.reference", node, PluginReferenceCfg)
+    keys = {f.name for f in fields(ReferenceCfg)}
+    unknown = sorted(set(node) - keys)
+    if unknown:
+        raise ConfigError(f"scenario.reference.{unknown[0]}: a built-in reference has no such key (it has "
+                          f"{', '.join(sorted(keys))}); a plug-in reference names its class with _target_: "
+                          "module.Class")  # fmt: skip
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ReferenceCfg), node))
+    except OmegaConfBaseException as exc:
+        raise ConfigError(f"scenario.reference.{composition_message(exc)}") from exc
+
+
 def normalize(cfg: Any) -> Any:
-    """The configuration with every plug-in node typed and a missing reference set to its default."""
+    """The configuration with every plug-in node typed and the reference typed (its default where missing)."""
     changes: dict[str, Any] = {"plant": _plugin("plant", cfg.plant, PluginPlantCfg)}
-    ref = cfg.scenario.reference
-    ref = ReferenceCfg() if ref is None else _plugin("scenario.reference", ref, PluginReferenceCfg)
+    ref = _reference(cfg.scenario.reference)
     changes["scenario"] = dataclasses.replace(cfg.scenario, reference=ref)
     if hasattr(cfg, "case"):
         changes["case"] = _plugin("case", cfg.case, PluginCaseCfg)

@@ -29,6 +29,9 @@ class Controller(ABC):
 
     #: names of the internal signals recorded after every step (see `signals`)
     signal_names: tuple[str, ...] = ()
+    #: the plant state `obs.x` this controller reads, by name and in order (the plant's `state_names` must be
+    #: these; `build.controller` refuses another plant before the run); () for a controller that reads none
+    reads_state: tuple[str, ...] = ()
 
     def __init__(self, Ts: float) -> None:
         if not Ts > 0:

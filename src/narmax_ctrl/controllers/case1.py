@@ -29,6 +29,7 @@ class TSFuzzyIntegral(Controller):
     """Two-rule Takagi-Sugeno state feedback with integral action (Case 1)."""
 
     signal_names = ("integral", "h1")
+    reads_state = ("i_L", "v_C")
 
     def __init__(
         self,

@@ -15,6 +15,7 @@ from .. import data, excitation, limits, validation
 from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..echo import Echo, estimate_zeta
 from ..plants import Plant
+from ..plants.guard import Guarded
 from ..records import Record, despike
 from ..signals import Reference
 from . import echo_estimate, scales
@@ -86,7 +87,7 @@ def reference_period(reference: Reference, Ts: float, n_samples: int) -> np.ndar
 def needed_inputs(plant: Plant, r: np.ndarray) -> np.ndarray | None:
     """The steady inputs the reference needs, or None for a plant without a steady-state inverse."""
     try:
-        return np.asarray(plant.steady_input(r), dtype=float)
+        return np.asarray(Guarded(plant).steady_input(r), dtype=float)
     except NotImplementedError:
         return None
 

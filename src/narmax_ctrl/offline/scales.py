@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import ExcitationCfg, ModelCfg
+from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..plants import Plant
+from ..plants.guard import Guarded
 from ..records import Record
 
 log = logging.getLogger(__name__)
@@ -65,15 +66,16 @@ def model_scalers(c: ModelCfg, s: Scales) -> ModelCfg:
 
 def settling_time(plant: Plant, u0: float, u1: float, steps: int = PROBE_STEPS, hold: int = PROBE_STEPS) -> float:
     """2 % settling time [s] of the output after a step from `u0` (held `hold` periods from rest) to `u1`
-    (held `steps` periods)."""
-    y0 = plant.reset()
-    res = plant.simulate(np.r_[np.full(hold, u0), np.full(steps, u1)], reset=False)
+    (held `steps` periods). A fault of the plant is a `PlantError`."""
+    probe = Guarded(plant, f", in the offline stage's step probe from u = {u0:g} to {u1:g}")
+    y0 = probe.reset()
+    res = probe.simulate(np.r_[np.full(hold, u0), np.full(steps, u1)], reset=False)
     y = res.y[hold - 1 :] if hold > 0 else np.r_[y0, res.y]
     final = float(np.mean(y[-max(1, steps // 20) :]))
     size = abs(final - y[0])
-    if not np.all(np.isfinite(y)) or size == 0:
-        raise ValueError(f"the step probe from u = {u0:g} to {u1:g} gave no usable response; set the "
-                         "excitation's durations in seconds (excitation.block_s, ...)")  # fmt: skip
+    if size == 0:
+        raise ConfigError(f"plant {type(plant).__name__}: the step probe from u = {u0:g} to {u1:g} gave a constant "
+                          "output; set the excitation's durations in seconds (excitation.block_s, ...)")  # fmt: skip
     outside = np.flatnonzero(np.abs(y - final) > SETTLE_BAND * size)
     k = int(outside[-1]) + 1 if outside.size else 1
     if k >= steps - steps // 20:
