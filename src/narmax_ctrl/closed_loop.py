@@ -145,6 +145,7 @@ def run(
 
     plant = Guarded(plant)
     record_x = bool(plant.state_names)  # a plant that names no states records none
+    x: tuple[float, ...] = ()
     controller.reset()
     u = u_raw = 0.0
     i = k = j = 0
@@ -152,10 +153,11 @@ def run(
     t0 = time.perf_counter()
     try:
         y = plant.reset()
+        x = plant.state
         for i in range(n_sim):
             if i % ctrl_every == 0:
                 k = i // ctrl_every
-                obs = Observation(k, t_ctrl[k], r_at_ctrl[k + 1], r_at_ctrl[k], y, plant.state, u)
+                obs = Observation(k, t_ctrl[k], r_at_ctrl[k + 1], r_at_ctrl[k], y, x, u)
                 u_raw = controller.step(obs)
                 if not math.isfinite(u_raw):
                     traj.stop_reason = f"non-finite control u = {u_raw} at step {k} (t = {t_ctrl[k]:.6g} s)"
@@ -163,11 +165,13 @@ def run(
                 u = min(max(u_raw, u_min), u_max)
                 traj.steps_completed = k + 1
             y = plant.step(u)
+            if (i + 1) % ctrl_every == 0 or (i + 1) % report_every == 0:  # the state is read once per step
+                x = plant.state
             if (i + 1) % report_every == 0:
                 j = (i + 1) // report_every - 1
                 traj.y[j], traj.u[j], traj.u_raw[j] = y, u, u_raw
                 if record_x:
-                    traj.x[j] = plant.state
+                    traj.x[j] = x
                 traj.signals[j] = controller.signals()
                 traj.n_valid = j + 1
             if not (abs(y) <= y_bound):  # also catches NaN

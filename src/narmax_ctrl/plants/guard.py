@@ -89,7 +89,10 @@ class Guarded(Plant):
         return y
 
     def step(self, u: float) -> float:
-        y = self._call("step", self.plant.step, u)
+        try:
+            y = self.plant.step(u)
+        except Exception as exc:
+            raise self._raised(exc, "step") from exc
         return y if type(y) is float and math.isfinite(y) else self._output("step", y)
 
     @property
@@ -101,7 +104,15 @@ class Guarded(Plant):
 
     @property
     def state(self) -> tuple[float, ...]:
-        x = self._call("state", lambda: self.plant.state)
+        try:
+            x = self.plant.state
+        except Exception as exc:
+            raise self._raised(exc, "state") from exc
+        try:  # the common case first: a tuple of finite floats of the right length
+            if type(x) is tuple and len(x) == self.n_states and all(map(math.isfinite, x)):
+                return x
+        except TypeError:
+            pass
         try:
             values = tuple(_number(v) for v in x)
         except TypeError:
