@@ -110,7 +110,12 @@ def _reference(node: Any) -> Any:
     writes it: `{kind: sine, amplitude: 2}`) as a `ReferenceCfg`, a plug-in (with `_target_`) as its own."""
     if node is None:
         return ReferenceCfg()
-    if not isinstance(node, dict) or "_target_" in node:
+    if isinstance(node, ReferenceCfg | PluginReferenceCfg):
+        return node
+    if not isinstance(node, dict):
+        raise ConfigError(f"scenario.reference must be a mapping: kind: sine | step | table | file with its keys, or "
+                          f"a plug-in's _target_: module.Class with its arguments (got {node!r})")  # fmt: skip
+    if "_target_" in node:
         return _plugin("scenario.reference", node, PluginReferenceCfg)
     keys = {f.name for f in fields(ReferenceCfg)}
     unknown = sorted(set(node) - keys)
