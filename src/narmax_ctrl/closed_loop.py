@@ -174,7 +174,7 @@ def run(
                     traj.x[j] = x
                 traj.signals[j] = controller.signals()
                 traj.n_valid = j + 1
-            if not (abs(y) <= y_bound):  # also catches NaN
+            if not abs(y) <= y_bound:
                 traj.stop_reason = (
                     f"output y = {y:.6g} beyond y_bound = {y_bound:g} at step {k} (t = {(i + 1) * grid.sim_dt:.6g} s)"
                 )

@@ -47,6 +47,8 @@ FAULTY = textwrap.dedent("""
             self.x = self.a * self.x + (1 - self.a) * 2.0 * u
             if self.firing("step_raises"):
                 raise ValueError("boom")
+            if self.firing("flat"):
+                return 0.0
             return BAD_OUTPUT[self.fault] if self.firing("step_") else self.x
 
         @property
@@ -184,6 +186,7 @@ OFFLINE = [
     ("faulty", "step_nan", 7000, [], "plant Faulty.step returned a non-finite output y = nan"),
     ("faulty", "state_raises", 1, [], "plant Faulty.state raised KeyError: 'x'"),
     ("faulty", "reset_raises", 1, [], "plant Faulty.reset raised RuntimeError: no reset"),
+    ("faulty", "flat", 1, [], "plant Faulty: the step probe from u = 0.25 to 0.75 gave a constant output"),
     ("faulty", "step_none", 1, NO_PROBE, "plant Faulty.step returned None, not one real number"),
     ("faulty", "step_array", 3000, NO_PROBE, "plant Faulty.step returned an array of shape (2,)"),
     ("own_simulate", "simulate_short", 1, NO_PROBE, "plant OwnSimulate.simulate returned outputs of shape (5999,) "
@@ -199,7 +202,7 @@ def test_train_offline_refuses_a_plant_fault_in_one_line(tmp_path, plant, fault,
             f"cache_dir={cache}", f"hydra.run.dir={tmp_path / 'off'}", plant=plant)  # fmt: skip
     assert p.returncode == 2, p.stdout + p.stderr
     line = assert_one_line(p, words)
-    assert ("under the offline stage's excitation" if overrides else "in the offline stage's step probe") in line
+    assert ("under the offline stage's excitation" if overrides else "step probe") in line
     assert not cache.exists() or not [e for e in cache.iterdir() if e.is_dir()]  # no entry, whole or partial
     assert not (tmp_path / "off" / "metrics.json").exists() and not list((tmp_path / "off").glob("*.pt"))
 

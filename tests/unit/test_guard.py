@@ -142,3 +142,9 @@ def test_steady_input_keeps_not_implemented_and_checks_the_shape():
     assert Guarded(Echo(steady=[0.1, 0.2])).steady_input(np.zeros(2)).tolist() == [0.1, 0.2]
     with pytest.raises(PlantError, match=r"steady_input returned shape \(2,\) for outputs of shape \(3,\)"):
         Guarded(Echo(steady=[0.1, 0.2])).steady_input(np.zeros(3))
+
+
+def test_a_guarded_plant_is_not_guarded_twice():
+    inner = Echo(out=None)
+    with pytest.raises(PlantError, match=r"^plant Echo\.step returned None"):
+        Guarded(Guarded(inner)).step(0.0)

@@ -48,6 +48,7 @@ class Guarded(Plant):
     `during`: where the plant is driven, for the message (", in the step probe")."""
 
     def __init__(self, plant: Plant, during: str = "") -> None:
+        plant = plant.plant if isinstance(plant, Guarded) else plant
         super().__init__(plant.Ts)
         self.plant, self.during = plant, during
         self.name = type(plant).__name__
