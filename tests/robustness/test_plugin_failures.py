@@ -51,6 +51,13 @@ FAULTY = textwrap.dedent("""
                 return 0.0
             return BAD_OUTPUT[self.fault] if self.firing("step_") else self.x
 
+        def steady_input(self, y):
+            if self.fault == "steady_raises":
+                return 1 / 0  # a plug-in's own bug
+            if self.fault == "steady_shape":
+                return np.zeros(3)
+            raise NotImplementedError
+
         @property
         def t(self):
             return self.n * self.Ts
@@ -232,3 +239,19 @@ def test_case3_after_a_refused_stage_trains_and_keeps_a_faulty_runs_steps(tmp_pa
     check_partial(run_dir, 39, "plant Faulty.step raised ValueError: boom")
     trigger.unlink()
     check_normal_run(tmp_path, run_dir, *online)
+
+
+@pytest.mark.parametrize("command", ["run-online", "train-offline"])
+@pytest.mark.parametrize(
+    "fault,words",
+    [("steady_raises", "plant Faulty.steady_input raised ZeroDivisionError: division by zero (faulty.py:"),
+     ("steady_shape", "plant Faulty.steady_input returned shape (3,) for outputs of shape")],
+)  # fmt: skip
+def test_a_faulty_steady_input_is_refused_before_any_work(tmp_path, command, fault, words):
+    run_dir = tmp_path / "run"
+    args = ["case=pi"] if command == "run-online" else [*SMALL, f"cache_dir={tmp_path / 'cache'}"]
+    p = run(tmp_path, command, *args, f"plant.fault={fault}", f"hydra.run.dir={run_dir}")
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert_one_line(p, words)
+    cache = tmp_path / "cache"
+    assert not (run_dir / "metrics.json").exists() and not (cache.exists() and any(cache.iterdir()))
