@@ -109,11 +109,12 @@ class Guarded(Plant):
             x = self.plant.state
         except Exception as exc:
             raise self._raised(exc, "state") from exc
-        try:  # the common case first: a tuple of finite floats of the right length
-            if type(x) is tuple and len(x) == self.n_states and all(map(math.isfinite, x)):
+        if type(x) is tuple and len(x) == self.n_states:  # the common case first: a tuple of finite floats
+            for v in x:
+                if type(v) is not float or not math.isfinite(v):
+                    break
+            else:
                 return x
-        except TypeError:
-            pass
         try:
             values = tuple(_number(v) for v in x)
         except TypeError:
