@@ -84,7 +84,7 @@ def one_step_rms(rec: Lagged, fit: np.ndarray, rows: np.ndarray, schedule: Delay
 
 def free_run_nrmse(rec: Lagged, fit: np.ndarray, check: np.ndarray, echo: Echo | None) -> float:
     """The free run (30) over the rows `check` (ascending, contiguous) of the least-squares ARX on `rec`'s lags
-    fitted on `fit`, from the measured samples before: of `y` itself, or with `echo` of the undelayed output
+    fitted on `fit`, started from the measured samples: of `y` itself, or with `echo` of the undelayed output
     `w = y - zeta y(t - tau(t))`, the echo taken from the run's own outputs. Its RMS error over the output's
     spread on `check`; inf where the run leaves `DIVERGED` spreads of the record's mean or is not finite."""
     w = rec.y if echo is None else echo.remove(rec.y, rec.t)
