@@ -142,3 +142,15 @@ def test_a_free_run_that_leaves_the_record_is_infinite():
     stable = np.arange(m + 1, n)
     assert free_run_nrmse(rec, stable, stable, None) < 1e-9
     assert free_run_nrmse(rec, np.arange(1, m), stable, None) == math.inf
+
+
+def test_a_noise_free_record_without_an_echo_answers_none():
+    """A linear second-order plant, no echo, no noise: the residuals are near rounding, so any candidate
+    lowers them by a large fraction; the gain it gets (about 1e-16) says there is none."""
+    rng = np.random.default_rng(1)
+    n = 6000
+    u, y = np.repeat(rng.normal(size=n // 20), 20), np.zeros(n)
+    for i in range(2, n):
+        y[i] = 1.5 * y[i - 1] - 0.7 * y[i - 2] + 0.5 * u[i] + 0.2 * u[i - 1]
+    est = run(u, y)
+    assert est.echo is None and not est.report["found"]

@@ -348,6 +348,7 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     _require(ee.min_cycles < ee.max_cycles, "model.echo_estimate.max_cycles", "> min_cycles", ee.max_cycles)
     _require(len(ee.simplex) == 4 and len(ee.fine_simplex) == 4, "model.echo_estimate.simplex / fine_simplex",
              "four steps [tau0, tau1 / tau0, omega, phi]", [ee.simplex, ee.fine_simplex])  # fmt: skip
+    _require(0 <= ee.min_zeta < 1, "model.echo_estimate.min_zeta", "in [0, 1)", ee.min_zeta)
     if cfg.model.kind == "polynomial":
         try:
             check_poly(cfg.model.poly)

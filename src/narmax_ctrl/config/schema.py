@@ -437,6 +437,9 @@ class EchoEstimateCfg:
     #: kept where the validation part's one-step residual or free run falls by at least this fraction against
     #: the least-squares ARX without an echo; otherwise "no echo found" and the model describes `y`
     min_gain: float = 0.1
+    #: an echo whose gain is below this in magnitude is none (on a noise-free record the search's gains are
+    #: relative to residuals near rounding)
+    min_zeta: float = 0.01
     #: the periodic schedule instead of a fixed delay only where it lowers that residual by this fraction more
     min_gain_periodic: float = 0.05
 

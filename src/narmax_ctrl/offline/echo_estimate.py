@@ -308,7 +308,7 @@ def estimate(u: np.ndarray, y: np.ndarray, t: np.ndarray, Ts: float, fit: np.nda
         "candidates": [{"law": law, **_sched_dict(s), "val_one_step_rms": r}
                        for law, (r, s) in zip(("fixed", "periodic"), tried, strict=True)],
     }  # fmt: skip
-    if max(gain, free_gain) < c.min_gain:
+    if max(gain, free_gain) < c.min_gain or (echo is not None and abs(echo.zeta) < c.min_zeta):
         echo = None
     if echo is not None:
         report |= {"found": True, **_sched_dict(sched), "zeta": echo.zeta}
