@@ -92,6 +92,8 @@ class Trajectory:
     signals: np.ndarray  # (n, n_signals) controller internals
     state_names: tuple[str, ...]
     signal_names: tuple[str, ...]
+    #: the output before its measurement noise, where the plant adds noise (`Plant.noise_free_output`)
+    y_noise_free: np.ndarray | None = None
     n_valid: int = 0
     steps_completed: int = 0  # controller steps
     diverged: bool = False
@@ -103,6 +105,8 @@ class Trajectory:
     def arrays(self) -> dict[str, np.ndarray]:
         """Named arrays for saving; one column per state and per internal signal."""
         out = {"t": self.t, "r": self.r, "y": self.y, "u": self.u, "u_raw": self.u_raw, "e": self.r - self.y}
+        if self.y_noise_free is not None:
+            out["y_noise_free"] = self.y_noise_free
         out |= {f"x_{n}": self.x[:, i] for i, n in enumerate(self.state_names)}
         out |= {f"ctrl_{n}": self.signals[:, i] for i, n in enumerate(self.signal_names)}
         return out
@@ -144,6 +148,7 @@ def run(
         signals=np.full((n_rep, len(controller.signal_names)), np.nan),
         state_names=plant.state_names,
         signal_names=controller.signal_names,
+        y_noise_free=nan.copy() if plant.noise_std else None,
     )
 
     plant = Guarded(plant)
@@ -173,6 +178,9 @@ def run(
             if (i + 1) % report_every == 0:
                 j = (i + 1) // report_every - 1
                 traj.y[j], traj.u[j], traj.u_raw[j] = y, u, u_raw
+                if traj.y_noise_free is not None:
+                    y_true = plant.noise_free_output
+                    traj.y_noise_free[j] = np.nan if y_true is None else y_true
                 if record_x:
                     traj.x[j] = x
                 traj.signals[j] = controller.signals()

@@ -221,6 +221,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "duration_s": cfg.duration,
         "n_steps": traj.n_valid,
         **tracking_metrics(traj, settle, cfg.scenario.u_min, cfg.scenario.u_max),
+        **noise_free_metrics(traj, settle),
         "settle_s": settle,
         "wall_s": traj.wall_s,
         "realtime_factor": simulated / traj.wall_s if traj.wall_s > 0 else None,
@@ -288,3 +289,12 @@ def export(cfg: ExportConfig, out_dir: Path, run_dir: Path | None = None) -> dic
     report = export_c.export(ctrl, out_dir, cfg.export.dtype)
     artifacts.write_json(out_dir / "export.json", report)
     return report
+
+
+def noise_free_metrics(traj: closed_loop.Trajectory, settle: float | None) -> dict[str, float | None]:
+    """Where the plant adds measurement noise: `sum_abs_e` and `rms_e` of its output before the noise (what the
+    loop achieves, not what the sensor shows); nothing otherwise."""
+    if traj.y_noise_free is None:
+        return {}
+    m = tracking_metrics(dataclasses.replace(traj, y=traj.y_noise_free), settle)
+    return {"sum_abs_e_noise_free": m["sum_abs_e"], "rms_e_noise_free": m["rms_e"]}

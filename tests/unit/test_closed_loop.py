@@ -5,10 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from narmax_ctrl.closed_loop import TimeGrid, run
-from narmax_ctrl.controllers import Controller, Observation
+from narmax_ctrl.closed_loop import TimeGrid, run, simulate
+from narmax_ctrl.controllers import Controller, Observation, QuasiStaticInverse
+from narmax_ctrl.experiment import noise_free_metrics
 from narmax_ctrl.metrics import tracking_metrics
-from narmax_ctrl.plants import Plant
+from narmax_ctrl.plants import BuckConverter, Plant
 from narmax_ctrl.signals import Sine, Step
 
 
@@ -125,3 +126,20 @@ def test_metrics_by_hand():
     assert m["sum_abs_e"] == pytest.approx(np.sum(np.abs(r)))
     assert m["rms_e"] == pytest.approx(np.sqrt(np.mean(r[after] ** 2)))
     assert m["max_abs_e_after_first_period"] == pytest.approx(np.max(np.abs(r[after])))
+
+
+def test_the_noise_free_output_is_the_plant_driven_by_the_same_inputs_without_noise():
+    """With measurement noise the loop records the output before it: the same applied inputs on the same plant
+    without noise give it exactly; the noise is the difference, of its standard deviation."""
+    ref = Sine(amplitude=12.0, omega=30.0)
+    noisy = BuckConverter(1e-4, noise_std=0.05, seed=3)
+    traj = simulate(noisy, QuasiStaticInverse(1e-4, BuckConverter(1e-4), ref), ref, 0.05)
+    clean = BuckConverter(1e-4)
+    clean.reset()
+    y_clean = np.array([clean.step(u) for u in traj.u])
+    np.testing.assert_allclose(traj.y_noise_free, y_clean, rtol=0, atol=1e-12)
+    assert np.std(traj.y - traj.y_noise_free) == pytest.approx(0.05, rel=0.1)
+    m = noise_free_metrics(traj, None)
+    assert m["sum_abs_e_noise_free"] == pytest.approx(np.abs(traj.r - y_clean).sum())
+    quiet = simulate(BuckConverter(1e-4), QuasiStaticInverse(1e-4, BuckConverter(1e-4), ref), ref, 0.01)
+    assert quiet.y_noise_free is None and "y_noise_free" not in quiet.arrays() and noise_free_metrics(quiet, None) == {}

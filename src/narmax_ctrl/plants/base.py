@@ -93,6 +93,8 @@ class Plant(ABC):
     #: the standard deviation of the measurement noise on the output, where the plant adds it (the offline
     #: stage then estimates by output error: `model.poly.output_error: null`)
     noise_std: float = 0.0
+    #: the last output before its measurement noise, where the plant adds noise (None: the output is noise-free)
+    noise_free_output: float | None = None
 
     def __init__(self, Ts: float) -> None:
         self.Ts = arg.positive(Ts, "Ts")

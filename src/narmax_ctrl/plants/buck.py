@@ -255,7 +255,10 @@ class BuckConverter(Plant):
         return self._measure(v)
 
     def _measure(self, v: float) -> float:
-        return v + self.noise_std * float(self._rng.standard_normal()) if self.noise_std else v
+        if not self.noise_std:
+            return v
+        self.noise_free_output = v
+        return v + self.noise_std * float(self._rng.standard_normal())
 
     def _step_ivp(self, u: float) -> None:
         """Reference step: `solve_ivp` with continuous `R(t)` and dense output."""

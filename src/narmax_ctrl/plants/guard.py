@@ -97,6 +97,12 @@ class Guarded(Plant):
         return y if type(y) is float and math.isfinite(y) else self._output("step", y)
 
     @property
+    def noise_free_output(self) -> float | None:  # type: ignore[override]
+        """The plant's output before its measurement noise, where it gives one as a finite number."""
+        v = _number(getattr(self.plant, "noise_free_output", None))
+        return v if v is not None and math.isfinite(v) else None
+
+    @property
     def t(self) -> float:
         t = _number(self._call("t", lambda: self.plant.t))
         if t is None or not math.isfinite(t):

@@ -94,4 +94,7 @@ class HeatedTank(Plant):
         return self._measure(y)
 
     def _measure(self, v: float) -> float:
-        return v + self.noise_std * float(self._rng.standard_normal()) if self.noise_std else v
+        if not self.noise_std:
+            return v
+        self.noise_free_output = v
+        return v + self.noise_std * float(self._rng.standard_normal())
