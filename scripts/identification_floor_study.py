@@ -40,11 +40,11 @@ from omegaconf import OmegaConf
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl import data, models, offline, validation
+from narmax_ctrl.models.kinds import PolynomialKind
 from narmax_ctrl.models.polynomial import PolyNarx, features, free_run_poly
 from narmax_ctrl.offline import OfflineSettings, structure
 from narmax_ctrl.offline.cache import objects
 from narmax_ctrl.offline.evaluation import segments
-from narmax_ctrl.offline.stage import fit_polynomial
 from narmax_ctrl.plants import BuckConverter
 
 PLANTS = {"full": [], "delay_only": ["plant.uncertainty=false"], "drift_only": ["plant.delay=false"]}
@@ -65,8 +65,8 @@ def records(seed: int, overrides: list[str]) -> tuple[BuckConverter, OfflineSett
 def identified(seed: int, overrides: list[str]) -> tuple[PolyNarx, offline.IdentificationData]:
     """The polynomial model of one seed's records (as `records`), and the records."""
     _, settings, d = records(seed, overrides)
-    res, d, _ = fit_polynomial(settings, d)
-    return res.model, d
+    fit = PolynomialKind().fit(settings, d, None)
+    return fit.model, fit.data
 
 
 def echo(y: np.ndarray, k: int, a: float) -> tuple[float, float]:
@@ -100,7 +100,7 @@ def with_known_echo(seed: int) -> float:
     dw = dataclasses.replace(d, y=w, X=X, Y=Y, k=k_all, parts=parts,
                              Xs=offline.identification.tensors({p: X[sl] for p, sl in parts.items()}),
                              Ys=offline.identification.tensors({p: Y[sl] for p, sl in parts.items()}))  # fmt: skip
-    model = fit_polynomial(settings, dw)[0].model
+    model = PolynomialKind().fit(settings, dw, None).model
     k_test = k_all[parts["test"]]
     a, m = int(k_test[0]), model.max_lag
     with np.errstate(all="ignore"):

@@ -31,15 +31,16 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from . import artifacts, build, plots, rlo
+from . import artifacts, build, plots
 from .config import ConfigError, TsAnalysisConfig, normalize, validate
 from .controllers import DiscretePI
-from .offline import identification_data, narx_problem
+from .models.kinds import kind_of
+from .offline import identification_data
 from .offline.cache import objects
 from .offline.evaluation import test_metrics
 from .offline.identification import check_data_size, model_lags, undelayed
 from .offline.settings import identification_only
-from .offline.stage import fit_polynomial, thread_limits
+from .offline.stage import thread_limits
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)
@@ -172,11 +173,10 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
             d = undelayed(identification_data(plant, reference, settings, np.random.default_rng(c.seed)), plant,
                           settings)  # fmt: skip
             with thread_limits(c.threads):
-                if settings.model.kind == "polynomial":
-                    res, d, _ = fit_polynomial(settings, d)
-                else:
-                    res = rlo.train(narx_problem(settings, d), build.rlo_settings(c.model.rlo, c.seed, "model.rlo"))
-                m = test_metrics(res.model, d)
+                model_rlo = build.rlo_settings(c.model.rlo, c.seed, "model.rlo")
+                fit = kind_of(settings.model.kind).fit(settings, d, model_rlo)
+                d = fit.data
+                m = test_metrics(fit.model, d)
             row |= {k: v for k, v in m.items() if not k.startswith("_")}
             row["mean_abs_emod_test"] = m["sum_abs_emod_test"] / d.k[d.parts["test"]].size
         except Exception as exc:  # a period at which identification fails is a result too

@@ -20,7 +20,7 @@ from torch import nn
 
 from . import __version__
 from .artifacts import CheckpointError, _atomic
-from .models import from_structure
+from .models.kinds import DEFAULT_KIND, from_structure
 
 FORMAT_VERSION = 1
 
@@ -73,7 +73,7 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
     if ck.get("kind") != kind:
         raise CheckpointError(f"{path} holds a {ck.get('kind')!r}, not a {kind!r}")
     if structure is not None:
-        recorded = {"kind": "network", **ck["structure"]}  # a network's structure names no kind (`models`)
+        recorded = {"kind": DEFAULT_KIND, **ck["structure"]}  # a network's structure names no kind
         for key, want in structure.items():
             have = recorded.get(key)
             if have != want:
@@ -89,7 +89,7 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
 
 
 def rebuild(ck: dict, where: str = "the checkpoint") -> nn.Module:
-    """The plant model a checkpoint's recorded structure describes (network or polynomial), not yet loaded."""
+    """The plant model a checkpoint's recorded structure describes (of its kind, `models.kinds`), not yet loaded."""
     try:
         return from_structure(ck["structure"])
     except (TypeError, ValueError, KeyError) as exc:

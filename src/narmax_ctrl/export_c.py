@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 
 from .controllers.base import Controller, Observation
-from .models import PolyNarx
+from .models.kinds import model_kind
 from .online.case3 import SIGNALS, AdaptivePredictive, summarize
-from .online.jacobians import FuzzyJacobian, plant_jacobian
+from .online.jacobians import FuzzyJacobian
 
 log = logging.getLogger(__name__)
 
@@ -71,22 +71,18 @@ def _array(values: np.ndarray, fmt: str, suffix: str) -> str:
     return "{\n    " + ",\n    ".join(rows) + "\n}"
 
 
-def _row(values: np.ndarray) -> str:
-    return "{" + ", ".join(str(int(v)) for v in values) + "}"
-
-
 def _config_header(ctrl: AdaptivePredictive, dtype: str) -> tuple[str, str]:
     """The generated `narmax_ctrl_config.h` (sizes, options, settings, math, signal slots) and
     `narmax_ctrl_weights.h` (the lags, the offline weights and the settings' initial values)."""
     s, P, C = ctrl.s, ctrl.model0, ctrl.ctrl0
-    Pj, Cj = plant_jacobian(P), FuzzyJacobian(C)
-    poly = isinstance(P, PolyNarx)
+    kind = model_kind(P)
+    Pj, Cj, terms = kind.jacobian(P), FuzzyJacobian(C), kind.c_terms(P)
     nu, ny = len(P.u_lags), len(P.y_lags)
     L = max(max(C.q, max(P.u_lags)), max(P.y_lags), C.p)
     single = dtype == "float"
     lit, fmt, suffix = ("{:.9e}f", ".9e", "f") if single else ("{:.17g}", ".17g", "")
     consts = {
-        "NH": 1 if poly else P.hidden.out_features, "ND": P.index.shape[1] if poly else 1,
+        "NH": terms.hidden, "ND": terms.factors,
         "NIN": nu + ny, "NU": nu, "NY": ny, "NP": Pj.theta.size,
         "NR": C.n, "NM": C.M, "DIM": C.dim, "CP": C.p, "CQ": C.q, "NC": Cj.theta.size, "L": L,
         "IU0": P.u_lags.index(0), "NSIG": len(SIGNALS), "NSET": len(RUNTIME),
@@ -98,7 +94,7 @@ def _config_header(ctrl: AdaptivePredictive, dtype: str) -> tuple[str, str]:
         "ADAPT_MODEL": s.adapt_model, "ADAPT_CONTROLLER": s.adapt_controller, "PREDICTIVE_PI": s.predictive == "pi",
         "SWITCH_S": s.switch_s, "ERROR_PLANT": s.controller_error == "plant", "HIST_APPLIED": s.ctrl_hist == "applied",
         "JAC_DIFFERENCE": s.plant_jacobian == "difference", "THEOREM4": s.theorem4, "MODEL_SWITCH": s.model_switch,
-        "POLY": poly, "B0_GUARD": s.b0_guard, "ADAPT": s.adapt, "TEACH_INTEGRAL": s.teach == "integral",
+        "POLY": terms.poly, "B0_GUARD": s.b0_guard, "ADAPT": s.adapt, "TEACH_INTEGRAL": s.teach == "integral",
         "ECHO": echo is not None,
     }  # fmt: skip
     reals = {"TS": ctrl.Ts, "S_U": P.S_u, "S_Y": P.S_y, "U_LO": ctrl.u_lo, "U_HI": ctrl.u_hi,
@@ -126,7 +122,7 @@ def _config_header(ctrl: AdaptivePredictive, dtype: str) -> tuple[str, str]:
         f"static const int U_LAGS[NC_NU] = {{{', '.join(str(i) for i in P.u_lags)}}};",
         f"static const int Y_LAGS[NC_NY] = {{{', '.join(str(j) for j in P.y_lags)}}};",
         f"static const real THETA_P0[NC_NP] = {_array(Pj.theta, fmt, suffix)};",
-        *([f"static const int TERMS[NC_NP][NC_ND] = {{{', '.join(_row(r) for r in P.index)}}};"] if poly else []),
+        *terms.weights,
         f"static const real THETA_C0[NC_NC] = {_array(Cj.theta, fmt, suffix)};",
         f"static const real SET0[NC_NSET] = {_array(np.array(runtime_values(ctrl)), fmt, suffix)};", "",
     ])  # fmt: skip

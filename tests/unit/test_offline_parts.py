@@ -7,6 +7,7 @@ import torch
 from narmax_ctrl import data
 from narmax_ctrl.config import DataCfg, ModelCfg
 from narmax_ctrl.models import FuzzyController, NarxPlant
+from narmax_ctrl.models.kinds import kind_of
 from narmax_ctrl.offline import LinearARX, OfflineSettings, inverse_structure
 from narmax_ctrl.offline.evaluation import free_run_rows, segments
 from narmax_ctrl.offline.identification import record_data
@@ -157,7 +158,7 @@ def test_specialized_inverse_on_the_polynomial_matches_the_model_route():
     def make(g=None):
         return FuzzyController(generator=g).double()
 
-    problem = SpecializedInverseProblem(make, (-1.0, 1.0), model, D, X, Y, 16, seed=3)
+    problem = SpecializedInverseProblem(make, (-1.0, 1.0), model, kind_of(model.kind), D, X, Y, 16, seed=3)
     models = rlo.StackedModules([make(torch.Generator().manual_seed(i)) for i in range(3)])
     err = problem.errors(models, D["val"], problem.rows["val"], Y["val"])
     x = X["val"].expand(3, -1, -1).clone()

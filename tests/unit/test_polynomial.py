@@ -10,7 +10,8 @@ from test_export_c import lockstep
 
 from narmax_ctrl import checkpoint, data, export_c
 from narmax_ctrl.config import PolyCfg
-from narmax_ctrl.models import FuzzyController, PolyNarx, from_structure, one_step
+from narmax_ctrl.models import FuzzyController, PolyNarx, one_step
+from narmax_ctrl.models.kinds import from_structure
 from narmax_ctrl.models.polynomial import features, term_index
 from narmax_ctrl.offline import structure
 from narmax_ctrl.offline.identification import split_parts

@@ -228,6 +228,12 @@ def _validate_reference(ref: Any) -> None:
 
 #: `model.poly.selection` (`offline.crossval`, `offline.structure`)
 POLY_SELECTIONS = ("auto", "validation", "cv")
+#: the `model` keys each plant-model kind (`models.kinds`) alone reads, and why under it the others' are unused
+MODEL_KIND_KEYS: dict[str, tuple[tuple[str, ...], str]] = {
+    "network": (("u_lags", "y_lags", "hidden", "activation", "val_free_run", "rlo"),
+                "the plant model is the network (model.kind)"),
+    "polynomial": (("poly",), "the plant model is the polynomial (model.kind): its terms are searched with model.poly"),
+}  # fmt: skip
 
 
 def check_poly(cfg: PolyCfg) -> None:
@@ -317,7 +323,7 @@ def _validate_offline_inputs(cfg: RunOnlineConfig | TrainOfflineConfig) -> None:
     _require(ee.min_cycles < ee.max_cycles, "model.echo_estimate.max_cycles", "> min_cycles", ee.max_cycles)
     _require(len(ee.simplex) == 4 and len(ee.fine_simplex) == 4, "model.echo_estimate.simplex / fine_simplex",
              "four steps [tau0, tau1 / tau0, omega, phi]", [ee.simplex, ee.fine_simplex])  # fmt: skip
-    if cfg.model.kind == "polynomial":
+    if "poly" in MODEL_KIND_KEYS.get(cfg.model.kind, ((), ""))[0]:
         try:
             check_poly(cfg.model.poly)
         except ValueError as exc:
@@ -419,10 +425,8 @@ def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]
         why = "data.path identifies the plant model from the record: no excitation, no controller"
         out |= {"excitation": why, "controller": why}
         if cfg.model.echo != "estimate":
-            out["model.echo"] = (
-                "a measured record has no plant to give the delay schedule (model.echo=estimate "
-                "looks for it in the record)"
-            )
+            out["model.echo"] = ("a measured record has no plant to give the delay schedule (model.echo=estimate "
+                                 "looks for it in the record)")  # fmt: skip
     else:
         why = "data.path is null: the plant is simulated"
         out |= {f"data.{k}": why for k in ("columns", "Ts", "min_samples", "despike")}
@@ -431,14 +435,10 @@ def _offline_unused(cfg: TrainOfflineConfig | RunOnlineConfig) -> dict[str, str]
                 for ks in EXCITATION_KEYS.values() for k in ks if k not in EXCITATION_KEYS.get(kind, ks)}  # fmt: skip
     if cfg.model.echo != "estimate":
         out["model.echo_estimate"] = f"model.echo={cfg.model.echo} does not look for the echo in the record"
-    kind = cfg.model.kind
-    if kind == "network":
-        out["model.poly"] = "the plant model is the network (model.kind)"
-    elif kind == "polynomial":
-        why = "the plant model is the polynomial (model.kind): its terms are searched with model.poly"
-        out |= {f"model.{k}": why for k in ("u_lags", "y_lags", "hidden", "activation", "val_free_run", "rlo")}
-        if cfg.data.path or isinstance(cfg, TsAnalysisConfig):
-            out["model.poly.max_zero"] = "no controller is trained on this model, so it need not be invertible"
+    reads, why = MODEL_KIND_KEYS.get(cfg.model.kind, (None, ""))  # a plug-in kind's keys: its own business
+    out |= {f"model.{k}": why for ks, _ in MODEL_KIND_KEYS.values() for k in ks if reads is not None and k not in reads}
+    if "poly" in (reads or ()) and (cfg.data.path or isinstance(cfg, TsAnalysisConfig)):
+        out["model.poly.max_zero"] = "no controller is trained on this model, so it need not be invertible"
     return out
 
 

@@ -35,6 +35,9 @@ def check_regressors(u_lags: Sequence[int], y_lags: Sequence[int], S_u: float, S
 class NarxPlant(nn.Module):
     """One-step NARX predictor `yhat_k = P(x_k)` (eq. 28)."""
 
+    kind = "network"
+    output_error = False  # trained on one-step errors
+
     def __init__(
         self,
         u_lags: Sequence[int] = (0, 1, 3),
@@ -75,6 +78,11 @@ class NarxPlant(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """`(..., n_in)` scaled regressors -> `(...)` predictions `y_k` in plant units."""
         return self.out(self.act(self.hidden(x))).squeeze(-1) / self.S_y
+
+    def one_step(self, X: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """One-step predictions (28) on the regressor rows `X` (`y`, the measured outputs, unused); float64."""
+        with torch.no_grad():
+            return self(torch.as_tensor(X, dtype=next(self.parameters()).dtype)).double().numpy()
 
     def free_run(self, u: np.ndarray, y_init: np.ndarray) -> np.ndarray:
         """Parallel simulation (30) from the measured `y_init` (newest last, at least `max_lag` of them);

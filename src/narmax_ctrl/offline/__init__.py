@@ -27,7 +27,7 @@ _EXPORTS = {
     "load_checkpoints": "cache",
     "load_or_train": "cache",
     "model_metrics": "evaluation",
-    "narx_problem": "stage",
+    "narx_problem": "problems",
     "train": "stage",
     "train_configured": "cache",
 }
@@ -38,8 +38,9 @@ if TYPE_CHECKING:
     from .cache import config_hash, load_cached, load_checkpoints, load_or_train, train_configured
     from .evaluation import LinearARX, inverse_structure, model_metrics
     from .identification import IdentificationData, identification_data
+    from .problems import narx_problem
     from .settings import OfflineSettings
-    from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, narx_problem, train
+    from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, train
 
 __all__ = ["CONTROLLER", "PLANT_MODEL", "IdentificationData", "LinearARX", "OfflineResult", "OfflineSettings",
            "Provenance", "config_hash", "identification_data", "inverse_structure", "load_cached", "load_checkpoints",

@@ -22,6 +22,7 @@ from .. import artifacts, build, checkpoint
 from ..config import ConfigError, DataCfg, TrainOfflineConfig, normalize, unused_keys, validate
 from ..config.checks import offline_period
 from ..echo import Echo
+from ..models.kinds import kind_of
 from ..plants import Plant
 from ..records import Record, RecordError, load_records
 from ..signals import Reference
@@ -126,12 +127,9 @@ def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
     plant, _, s = objects(cfg)
     ctrl = build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
     files = {kind: folder / f"{kind}.pt" for kind in (PLANT_MODEL, CONTROLLER)}
-    if s.model.kind == "polynomial":  # its terms come from the data: the checkpoint says which
-        ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, {"kind": "polynomial"}, h)
-        model = checkpoint.rebuild(ck_m, str(files[PLANT_MODEL]))
-    else:
-        model = build.narx_model(s.model)
-        ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, {"kind": "network", **model.structure()}, h)
+    # what the configuration fixes of the model's structure (the polynomial's terms come from the data)
+    ck_m = checkpoint.load(files[PLANT_MODEL], PLANT_MODEL, kind_of(s.model.kind).expected_structure(s.model), h)
+    model = checkpoint.rebuild(ck_m, str(files[PLANT_MODEL]))
     ck_c = checkpoint.load(files[CONTROLLER], CONTROLLER, ctrl.structure(), h)
     mfile = folder / "metrics.json"
     if mfile.exists() and not mfile.is_file():

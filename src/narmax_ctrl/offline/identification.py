@@ -14,6 +14,7 @@ import torch
 from .. import data, excitation, limits, validation
 from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..echo import Echo, estimate_zeta
+from ..models.kinds import kind_of
 from ..plants import Plant
 from ..records import Record, despike
 from ..signals import Reference
@@ -26,10 +27,8 @@ PARTS = ("train", "val", "test")
 
 
 def model_lags(c: ModelCfg) -> data.Lags:
-    """The regressors Step 1 builds: the network's lags, or every candidate lag of the polynomial search."""
-    if c.kind == "polynomial":
-        return data.Lags(tuple(range(c.poly.max_u_lag + 1)), tuple(range(1, c.poly.max_y_lag + 1)))
-    return data.Lags(tuple(c.u_lags), tuple(c.y_lags))
+    """The regressors Step 1 builds for the model of `c.kind` (`PlantKind.lags`)."""
+    return kind_of(c.kind).lags(c)
 
 
 def check_data_size(n_samples: float, lags: data.Lags, what: str, advice: str) -> None:

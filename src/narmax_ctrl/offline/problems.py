@@ -8,9 +8,9 @@ from torch import nn
 
 from .. import build, data, rlo
 from ..config import ModelCfg
-from ..models import PlantModel, PolyNarx
+from ..models import PlantModel
 from ..models.narx import free_run_stacked
-from ..models.polynomial import polyval
+from .evaluation import segments
 
 
 def _seeded(make, generator: torch.Generator) -> nn.Module:
@@ -56,6 +56,14 @@ class NarxProblem(rlo.Problem):
         return (models(self.X[part]) - self.Y[part]).abs().mean(-1)
 
 
+def narx_problem(s, d) -> NarxProblem:
+    """The network's Step 2 as an RLO problem on `d` (`IdentificationData`) under `s` (`OfflineSettings`):
+    shuffled training pairs, validation free run."""
+    loader = data.make_loader(d.X[d.parts["train"]], d.Y[d.parts["train"]], s.data.batch_size, s.seed)
+    runs = [(d.u[a:b], d.y[a:b]) for a, b in segments(d.k[d.parts["val"]], d.lags.max_lag)]
+    return NarxProblem(s.model, d.Xs, d.Ys, loader, runs if s.model.val_free_run else None)
+
+
 class DirectInverseProblem(rlo.Problem):
     """The paper's inverse fit (29): `u_k` from `[y_k, ..., y_{k-p}, u_{k-1}, ..., u_{k-q}]`."""
 
@@ -99,26 +107,20 @@ class SpecializedInverseProblem(rlo.Problem):
     in the direct fit (29) shrinks `du/dy_k` (errors in variables). Errors in
     volts.
 
-    The polynomial model's prediction is a polynomial in `u_k` whose coefficients depend on the row alone
-    (`PolyNarx.in_column`): they are computed once, and a step back-propagates through the controller and a
-    Horner sum instead of the model. The training rows are shuffled as `data.make_loader`'s.
+    The model's kind (`models.kinds.PlantKind`: `inverse_rows`, `with_input`) says what it needs of each
+    row, computed once (the polynomial's coefficients in `u_k`, so a step back-propagates through the controller
+    and a Horner sum instead of the model). The training rows are shuffled as `data.make_loader`'s.
     """
 
-    def __init__(self, make_ctrl, h_bounds, model: PlantModel, D: dict[str, torch.Tensor], X: dict[str, torch.Tensor],
-                 Y: dict[str, torch.Tensor], batch_size: int, seed: int) -> None:  # fmt: skip
-        self.make_ctrl, self.h_bounds, self.model = make_ctrl, h_bounds, model
+    def __init__(self, make_ctrl, h_bounds, model: PlantModel, kind, D: dict[str, torch.Tensor],
+                 X: dict[str, torch.Tensor], Y: dict[str, torch.Tensor], batch_size: int,
+                 seed: int) -> None:  # fmt: skip
+        self.make_ctrl, self.h_bounds, self.model, self.kind = make_ctrl, h_bounds, model, kind
         for p in model.parameters():
             p.requires_grad_(False)
-        self.i_u0 = model.u_lags.index(0)
-        self.poly = isinstance(model, PolyNarx)
-        #: what the model needs of each row: the coefficients in u_k (polynomial) or the regressor (network)
-        self.rows = {p: self._coefficients(x) for p, x in X.items()} if self.poly else X
+        self.rows = {p: kind.inverse_rows(model, x) for p, x in X.items()}
         self.D, self.Y = D, Y
         self.loader = data.shuffled_batches((D["train"], self.rows["train"], Y["train"]), batch_size, seed)
-
-    @torch.no_grad()
-    def _coefficients(self, x: torch.Tensor) -> torch.Tensor:
-        return self.model.in_column(x.double(), self.i_u0).to(x.dtype)
 
     def make(self, generator: torch.Generator) -> nn.Module:
         return self.make_ctrl(generator)
@@ -131,12 +133,7 @@ class SpecializedInverseProblem(rlo.Problem):
 
     def errors(self, models: rlo.StackedModules, d: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """The model's misses `(H, B)` with each controller's `u_k`; `x`: rows of `self.rows`."""
-        u = models(d)  # (H, B)
-        if self.poly:
-            return polyval(x, u * self.model.S_u) - y
-        x = x.expand(models.H, *x.shape).clone()
-        x[..., self.i_u0] = u * self.model.S_u
-        return self.model(x) - y
+        return self.kind.with_input(self.model, x, models(d) * self.model.S_u) - y
 
     def loss(self, models: rlo.StackedModules, batch) -> torch.Tensor:
         return (self.errors(models, *batch) * self.model.S_y).pow(2).mean(-1)

@@ -20,15 +20,6 @@ class OfflineSettings:
     progress: bool = True
 
 
-MODEL_KINDS = ("polynomial", "network")
-
-
-def check_model_kind(s: OfflineSettings) -> None:
-    """`model.kind` is one of `MODEL_KINDS` (a `ValueError` otherwise)."""
-    if s.model.kind not in MODEL_KINDS:
-        raise ValueError(f"model.kind must be one of {MODEL_KINDS} (got {s.model.kind!r})")
-
-
 def identification_only(s: OfflineSettings) -> OfflineSettings:
     """The settings of a stage that trains no controller (a measured record, `ts-analysis`): the model is
     the product, so it need not be invertible (`model.poly.max_zero` off; it costs the full plant's free

@@ -3,8 +3,9 @@
 `train(plant, reference, settings, out_dir)`:
 
 1. excite the plant and check condition (27) and the input coverage (`identification`);
-2. fit `NarxPlant` (28) by RLO on series-parallel regressors, evaluate it one-step and free-run (30)
-   on the test part, beside a least-squares ARX (`evaluation`);
+2. fit the plant model of `model.kind` (`models.kinds`: `NarxPlant` (28) by RLO, `PolyNarx` by forward
+   selection) on series-parallel regressors, evaluate it one-step and free-run (30) on the test part,
+   beside a least-squares ARX (`evaluation`);
 3. fit `FuzzyController` (6a) as an inverse by RLO, `direct` on the exchanged pairs (29) or
    `specialized` through the frozen model, and check its structure;
 4. write checkpoints, metrics, figures and TensorBoard events into `out_dir`.
@@ -31,15 +32,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from .. import artifacts, build, checkpoint, data, limits, models, plots, rlo, tb, validation
-from ..config import ConfigError, StabilityCfg, check_poly
+from .. import artifacts, build, checkpoint, data, models, plots, rlo, tb, validation
+from ..config import ConfigError, StabilityCfg
 from ..echo import Echo
-from ..models import FuzzyController, NarxPlant
+from ..models import FuzzyController, PlantModel
+from ..models.kinds import Fit, kind_of
 from ..plants import Plant
 from ..records import Record
 from ..signals import Reference
-from . import crossval, scales, structure
-from .evaluation import LinearARX, inverse_structure, segments, test_metrics
+from . import scales
+from .evaluation import LinearARX, inverse_structure, test_metrics
 from .identification import (
     IdentificationData,
     identification_data,
@@ -50,8 +52,8 @@ from .identification import (
     undelayed,
 )
 from .loop import LoopCheck
-from .problems import DirectInverseProblem, NarxProblem, SpecializedInverseProblem
-from .settings import OfflineSettings, check_model_kind, identification_only
+from .problems import DirectInverseProblem, SpecializedInverseProblem
+from .settings import OfflineSettings, identification_only
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +64,7 @@ FIGURE_DPI = 120
 
 @dataclass
 class OfflineResult:
-    model: NarxPlant
+    model: PlantModel
     controller: FuzzyController | None  # None: a model identified from measured records only
     metrics: dict[str, Any]
     cache_dir: Path  # the folder its checkpoints are in
@@ -111,9 +113,9 @@ def with_selection(model: Any, auto: str) -> Any:
 
 
 def check_kind(settings: OfflineSettings) -> None:
-    """`check_model_kind`, a bad kind a `ConfigError`."""
+    """`model.kind` names a kind of `models.kinds` (a `ConfigError` otherwise)."""
     try:
-        check_model_kind(settings)
+        kind_of(settings.model.kind)
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
 
@@ -127,12 +129,7 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
         raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
     if s.controller.fallback not in (*TRAININGS, None):  # also refused with the configuration (config.checks)
         raise ConfigError(f"controller.fallback must be one of {TRAININGS} or null (got {s.controller.fallback!r})")
-    build.narx_model(s.model)
-    if s.model.kind == "polynomial":
-        try:
-            check_poly(s.model.poly)
-        except ValueError as exc:
-            raise ConfigError(f"model.{exc}") from exc
+    kind_of(s.model.kind).check(s.model)
     build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
     try:
         data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
@@ -142,14 +139,7 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
     return model_rlo, ctrl_rlo
 
 
-def narx_problem(s: OfflineSettings, d: IdentificationData) -> NarxProblem:
-    """Step 2 as an RLO problem: shuffled training pairs, validation free run."""
-    loader = data.make_loader(d.X[d.parts["train"]], d.Y[d.parts["train"]], s.data.batch_size, s.seed)
-    runs = [(d.u[a:b], d.y[a:b]) for a, b in segments(d.k[d.parts["val"]], d.lags.max_lag)]
-    return NarxProblem(s.model, d.Xs, d.Ys, loader, runs if s.model.val_free_run else None)
-
-
-def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant,
+def inverse_problem(s: OfflineSettings, d: IdentificationData, model: PlantModel,
                     training: str | None = None,
                     ) -> tuple[rlo.Problem, Any, tuple[torch.Tensor, torch.Tensor]]:  # fmt: skip
     """Step 3 as an RLO problem (by `training`, default `controller.training`); also the test part's data
@@ -174,20 +164,23 @@ def inverse_problem(s: OfflineSettings, d: IdentificationData, model: NarxPlant,
         loader = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
         problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
     else:
-        problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, Dt, Xt, Yt, s.data.batch_size, s.seed)
+        problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, kind_of(s.model.kind), Dt, Xt, Yt,
+                                            s.data.batch_size, s.seed)  # fmt: skip
     return problem, (Ds["test"], Uk[dparts["test"]], kd[dparts["test"]]), (Xt["test"], Dt["test"])
 
 
 @dataclass
 class ModelFit:
-    """Step 2's outcome: the model, its RLO run, its test metrics beside the ARX's, the validation report."""
+    """Step 2's outcome: the fit (`models.kinds.Fit`), its test metrics beside the ARX's, the validation report."""
 
-    model: NarxPlant
-    rlo: rlo.RLOResult
+    fit: Fit
     metrics: dict[str, Any]
     arx: dict[str, Any]
     validation: dict[str, Any]
-    selection: dict[str, Any] | None = None  # the polynomial's terms and how they were chosen
+
+    @property
+    def model(self) -> PlantModel:
+        return self.fit.model
 
     def public(self) -> dict[str, Any]:
         """The metrics that go into metrics.json (beside the controller's)."""
@@ -196,26 +189,25 @@ class ModelFit:
                 "one_step_nrmse": mm["one_step_nrmse"], "free_run_nrmse": mm["free_run_nrmse"],
                 "free_run_diverged_at": mm.get("free_run_diverged_at"),
                 "fit_percent": self.validation["fit_percent"], "sum_abs_emod_test": mm["sum_abs_emod_test"],
-                "model_fit_s": self.rlo.fit_s, "model_fitness": self.rlo.fitness,
-                "model_pso_history": self.rlo.history,
-                **({"model_selection": self.selection} if self.selection else {})}  # fmt: skip
+                "model_fit_s": self.fit.fit_s, "model_fitness": self.fit.fitness,
+                "model_pso_history": self.fit.history,
+                **({"model_selection": self.fit.selection} if self.fit.selection else {})}  # fmt: skip
 
 
 def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSettings, prov: Provenance,
               out_dir: Path) -> tuple[ModelFit, IdentificationData]:  # fmt: skip
-    """Step 2: the network by RLO (or the polynomial by forward selection) on the series-parallel
-    regressors; test metrics, the ARX baseline, the correlation tests. Also the data with the model's
-    own regressors (the polynomial keeps only the lags it chose)."""
+    """Step 2: the model of `model.kind` fitted on the series-parallel regressors (`PlantKind.fit`); test
+    metrics, the ARX baseline, the correlation tests. Also the data with the model's own regressors (the
+    polynomial keeps only the lags it chose)."""
     u_test = d.u[d.k[d.parts["test"]]]
     if u_test.size and np.ptp(u_test) == 0:  # the correlation tests (and any judgement of the fit) need a varying input
         raise ConfigError(f"the identification data's test part holds one input value ({u_test[0]:.4g} over "
                           f"{u_test.size} samples): nothing to validate the model on; give a longer or richer "
                           "record (excitation.n_samples, data.split)")  # fmt: skip
-    selection = None
-    if s.model.kind == "polynomial":
-        res, d, selection = fit_polynomial(s, d)
-    else:
-        res = fit_network(s, d, model_rlo, prov, out_dir)
+    res = kind_of(s.model.kind).fit(s, d, model_rlo)
+    if res.rlo is not None and res.rlo.interrupted:
+        _save_partial(out_dir, prov, {"model": res.rlo}, {PLANT_MODEL: res.model})
+    d = res.data
     test = d.k[d.parts["test"]]
     mm = test_metrics(res.model, d)
     arx = LinearARX(d.X[d.parts["train"]], d.Y[d.parts["train"]], res.model)
@@ -232,45 +224,7 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
         report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"],
                                               residuals=models.residuals(res.model))  # fmt: skip
     report["free_run_diverged_at"] = mm["free_run_diverged_at"] = diverged
-    return ModelFit(res.model, res, mm, am, report, selection), d
-
-
-def fit_network(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSettings, prov: Provenance,
-                out_dir: Path) -> rlo.RLOResult:  # fmt: skip
-    """`NarxPlant` by RLO (PSO seeding, back-propagation)."""
-    # the largest arrays RLO allocates: every particle's hidden drive over the validation free run (float64),
-    # and the full-batch activations and their gradients of the final L-BFGS (float32)
-    n_val, n_train = d.parts["val"].stop - d.parts["val"].start, d.parts["train"].stop - d.parts["train"].start
-    need = max(8.0 * n_val * model_rlo.particles * s.model.hidden, 3 * 4.0 * n_train * s.model.hidden)
-    what = f"model.hidden = {s.model.hidden} with {model_rlo.particles} particles on {n_train + n_val} rows"
-    limits.check_memory(need, what, "training arrays", "Lower model.hidden or model.rlo.particles")
-    log.info("plant model: RLO with %d particles x %d iterations", model_rlo.particles, model_rlo.iterations)
-    res = rlo.train(narx_problem(s, d), model_rlo, s.progress, "plant model")
-    if res.interrupted:
-        _save_partial(out_dir, prov, {"model": res}, {PLANT_MODEL: res.model})
-    return res
-
-
-def fit_polynomial(s: OfflineSettings, d: IdentificationData) -> tuple[rlo.RLOResult, IdentificationData, dict]:
-    """`PolyNarx` by forward selection and (extended) least squares (`structure`); the data narrowed to
-    the regressors of the lags it kept, and the selection's report. No swarm: no fitness history."""
-    t0 = time.perf_counter()
-    n_cand = structure.n_candidates(d.X.shape[1], s.model.poly.degree)
-    limits.check_memory(3 * 8.0 * (d.parts["train"].stop - d.parts["train"].start) * n_cand,
-                        f"model.poly with {n_cand} candidate terms", "candidate matrices",
-                        "Lower model.poly.degree, max_u_lag or max_y_lag")  # fmt: skip
-    select = crossval.select if s.model.poly.selection == "cv" else structure.select
-    try:
-        with np.errstate(all="ignore"):  # a diverging candidate's free run saturates; the selection reports it
-            model, report, cols = select(d.X, d.Y, d.k, d.parts, d.u, d.y, d.lags, s.model.poly, s.model.S_u,
-                                         s.model.S_y)  # fmt: skip
-    except ValueError as exc:
-        raise ConfigError(f"model.{exc}") from exc
-    X = d.X[:, cols]
-    d = dataclasses.replace(d, lags=data.Lags(model.u_lags, model.y_lags), X=X,
-                            Xs=tensors({p: X[sl] for p, sl in d.parts.items()}))  # fmt: skip
-    best = min((v for v in report["val_free_run_nrmse_by_size"] if v is not None), default=math.inf)
-    return rlo.RLOResult(model, 1.0 / (best + 0.01), [], [], time.perf_counter() - t0), d, report
+    return ModelFit(res, mm, am, report), d
 
 
 def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: int, progress: bool, model: nn.Module,
@@ -326,10 +280,10 @@ def _loop_text(structure: dict[str, Any]) -> str:
     return "" if radius is None else f", loop radius = {radius:.3f}"
 
 
-def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult], prov: Provenance,
+def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult | None], prov: Provenance,
                   metrics: dict[str, Any], report: dict[str, Any]) -> None:  # fmt: skip
     """metrics.json (first: it survives a full disk), validation.json, figures, TensorBoard (each figure drawn
-    once, for its PNG file and TensorBoard)."""
+    once, for its PNG file and TensorBoard; `results`: the RLO runs, None for a model no swarm trained)."""
     figs = figs | {"correlation": validation.correlation_figure(report)}
     images = functools.cache(lambda: {name: plots.render(fig, FIGURE_DPI) for name, fig in figs.items()})
 
@@ -343,7 +297,7 @@ def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RL
             "validation.json": lambda: artifacts.write_json(out_dir / "validation.json",
                                                             validation.report_to_json(report)),
             "figures": figures,
-            "tb": lambda: tb.write_offline(out_dir / "tb", results, images(), tb.flatten(prov.config), metrics),
+            "tb": lambda: tb.write_offline(out_dir / "tb", runs(results), images(), tb.flatten(prov.config), metrics),
         })  # fmt: skip
     finally:
         for fig in figs.values():
@@ -398,8 +352,8 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     loop = None if c.max_loop_radius is None else LoopCheck(X_loop, D_loop, plant.Ts, c.max_loop_radius)
 
     def interrupted(res: rlo.RLOResult) -> None:
-        _save_partial(out_dir, prov, {"model": fit.rlo, "controller": res}, {PLANT_MODEL: model, CONTROLLER: res.model},
-                      {"model": fit.metrics, "arx": fit.arx})  # fmt: skip
+        _save_partial(out_dir, prov, {"model": fit.fit.rlo, "controller": res},
+                      {PLANT_MODEL: model, CONTROLLER: res.model}, {"model": fit.metrics, "arx": fit.arx})  # fmt: skip
 
     res_c, structure, attempts = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
                                                   d.Xs["test"], interrupted, loop)  # fmt: skip
@@ -441,9 +395,9 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     figs = {
         "model_fit": plots.model_fit_figure(t[test], d.measured()[test], mm["_one_step"], mm["_free_run"]),
         "controller_fit": plots.inverse_fit_figure(t[k_ctrl], u_test, u_fit, training),
-        "fitness": plots.fitness_figure({"plant model": fit.rlo.history, "controller": res_c.history}),
+        "fitness": plots.fitness_figure({"plant model": fit.fit.history, "controller": res_c.history}),
     }
-    write_outputs(out_dir, figs, {"model": fit.rlo, "controller": res_c}, prov, metrics, fit.validation)
+    write_outputs(out_dir, figs, {"model": fit.fit.rlo, "controller": res_c}, prov, metrics, fit.validation)
     return result
 
 
@@ -481,9 +435,9 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
     mm = fit.metrics
     figs = {"model_fit": plots.model_fit_figure((test + 1) * records[0].Ts, d.y[test], mm["_one_step"],
                                                 mm["_free_run"])}  # fmt: skip
-    if fit.rlo.history:  # a network's swarm (the polynomial has none)
-        figs["fitness"] = plots.fitness_figure({"plant model": fit.rlo.history})
-    write_outputs(out_dir, figs, {"model": fit.rlo}, prov, metrics, fit.validation)
+    if fit.fit.history:  # a swarm's (the polynomial has none)
+        figs["fitness"] = plots.fitness_figure({"plant model": fit.fit.history})
+    write_outputs(out_dir, figs, {"model": fit.fit.rlo}, prov, metrics, fit.validation)
     log.info("identified from %d record(s): fit %.1f %% (free run, test part); no controller: a measured record "
              "gives no reference to track. Case 3 trains its controller on a simulated plant, whose reference sets "
              "the target range: plant=... scenario=... (your own plant and reference as plug-ins: README, 'Bring "
@@ -501,18 +455,23 @@ def save(folder: Path, result: OfflineResult, prov: Provenance) -> None:
     artifacts.write_json(folder / "metrics.json", result.metrics)
 
 
-def _save_partial(out_dir: Path, prov: Provenance, results: dict[str, rlo.RLOResult], models: dict[str, nn.Module],
-                  metrics: dict[str, Any] | None = None) -> None:  # fmt: skip
+def runs(results: dict[str, rlo.RLOResult | None]) -> dict[str, rlo.RLOResult]:
+    """The RLO runs among `results` (a model fitted without a swarm has none)."""
+    return {k: r for k, r in results.items() if r is not None}
+
+
+def _save_partial(out_dir: Path, prov: Provenance, results: dict[str, rlo.RLOResult | None],
+                  models: dict[str, nn.Module], metrics: dict[str, Any] | None = None) -> None:  # fmt: skip
     """Ctrl-C: keep what was trained (best so far) in the run folder, never in the cache; then stop."""
     for kind, m in models.items():
         checkpoint.save(out_dir / f"{kind}.pt", kind, m, m.structure(), prov.config, prov.config_hash,
                         {"interrupted": True})  # fmt: skip
     partial = {"interrupted": True, "config_hash": prov.config_hash,
-               "finished": [k for k, r in results.items() if not r.interrupted],
-               "pso_history": {k: r.history for k, r in results.items()}}  # fmt: skip
+               "finished": [k for k, r in results.items() if r is None or not r.interrupted],
+               "pso_history": {k: [] if r is None else r.history for k, r in results.items()}}  # fmt: skip
     for part, m in (metrics or {}).items():
         partial[part] = {k: v for k, v in m.items() if not k.startswith("_")}
-    tb.write_offline(out_dir / "tb", results, {}, tb.flatten(prov.config), None)
+    tb.write_offline(out_dir / "tb", runs(results), {}, tb.flatten(prov.config), None)
     artifacts.write_json(out_dir / "metrics.json", partial)
     log.warning("interrupted: the partial offline stage is in %s (not cached)", out_dir.resolve())
     raise KeyboardInterrupt

@@ -40,8 +40,9 @@ import numpy as np
 from ..controllers.base import Controller, Observation
 from ..echo import Echo
 from ..models import FuzzyController, PlantModel
+from ..models.kinds import model_kind
 from .echo import EchoFilter
-from .jacobians import FuzzyJacobian, plant_jacobian
+from .jacobians import FuzzyJacobian
 from .settings import Case3Settings
 
 SIGNALS = (
@@ -120,7 +121,7 @@ class AdaptivePredictive(Controller):
 
     # -- state ---------------------------------------------------------------------------------------
     def reset(self) -> None:
-        self.P = plant_jacobian(self.model0)
+        self.P = model_kind(self.model0).jacobian(self.model0)
         self.echo_filter = EchoFilter(self.echo) if self.echo is not None else None
         self.C = FuzzyJacobian(self.ctrl0)
         P, C = self.P, self.C

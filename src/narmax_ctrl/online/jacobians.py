@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..models import FuzzyController, NarxPlant, PlantModel, PolyNarx
+from ..models import FuzzyController, NarxPlant, PolyNarx
 from . import kernels
 
 
@@ -77,11 +77,6 @@ class PolyJacobian:
     def value_and_gain(self, x: np.ndarray, col: int) -> tuple[float, float]:
         """`(yhat, d yhat / d x[col])` from one pass."""
         return kernels.poly_value_gain(self.index, self.theta, self.S_y, x, col)
-
-
-def plant_jacobian(model: PlantModel) -> NarxJacobian | PolyJacobian:
-    """The closed-form evaluator of a plant model of either kind."""
-    return PolyJacobian(model) if isinstance(model, PolyNarx) else NarxJacobian(model)
 
 
 class FuzzyJacobian:
