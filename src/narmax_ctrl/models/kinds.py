@@ -98,7 +98,9 @@ class PlantKind:
         return self.model_class(**structure)
 
     def jacobian(self, model: PlantModel) -> Any:
-        """The closed-form evaluator of `online.jacobians` (value, input and parameter derivatives)."""
+        """The closed-form evaluator the online loop steps (as `online.jacobians.NarxJacobian`): `u_lags`,
+        `y_lags`, `S_u`, `S_y`, the flat parameters `theta` (updated in place), `__call__(x)`, `grads(x)`
+        (value, input and parameter derivatives) and `value_and_gain(x, col)`."""
         raise ValueError(f"the online loop has no closed-form Jacobians of a {self.name} model")
 
     def c_terms(self, model: PlantModel) -> CTerms:
