@@ -42,7 +42,7 @@ import narmax_ctrl.cli  # noqa: F401  registers the schemas
 from narmax_ctrl import data, models, offline, validation
 from narmax_ctrl.models.kinds import PolynomialKind
 from narmax_ctrl.models.polynomial import PolyNarx, features, free_run_poly
-from narmax_ctrl.offline import OfflineSettings, structure
+from narmax_ctrl.offline import OfflineSettings, estimation
 from narmax_ctrl.offline.cache import objects
 from narmax_ctrl.offline.evaluation import segments
 from narmax_ctrl.plants import BuckConverter
@@ -119,9 +119,9 @@ def test_nrmse(model: PolyNarx, d: offline.IdentificationData) -> float:
 
 
 def refined_by_simulation_error(model: PolyNarx, d: offline.IdentificationData) -> float:
-    """Test NRMSE after fitting the coefficients to the training part's free run (`structure.output_error`)."""
+    """Test NRMSE after fitting the coefficients to the training part's free run (`estimation.output_error`)."""
     lags = data.Lags(model.u_lags, model.y_lags)
-    theta = structure.output_error(model.theta.detach().numpy(), model.index, d.u, d.y, d.k[d.parts["train"]], lags,
+    theta = estimation.output_error(model.theta.detach().numpy(), model.index, d.u, d.y, d.k[d.parts["train"]], lags,
                                    model.S_u, model.S_y, SIM_ERROR_EVALUATIONS)  # fmt: skip
     with torch.no_grad():
         model.theta.copy_(torch.as_tensor(theta))

@@ -13,7 +13,7 @@ from narmax_ctrl.config import PolyCfg
 from narmax_ctrl.models import FuzzyController, PolyNarx, one_step
 from narmax_ctrl.models.kinds import from_structure
 from narmax_ctrl.models.polynomial import features, term_index
-from narmax_ctrl.offline import structure
+from narmax_ctrl.offline import estimation, structure, zeros
 from narmax_ctrl.offline.identification import split_parts
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
 from narmax_ctrl.online.jacobians import PolyJacobian
@@ -58,7 +58,7 @@ def test_extended_least_squares_removes_the_bias_of_coloured_noise():
     Phi = np.column_stack([y[k - 1], y[k - 2], u[k], u[k - 1] * y[k - 1]])
     true = np.array([0.5, -0.2, 0.8, 0.4])
     ls = np.linalg.lstsq(Phi, y[k], rcond=None)[0]
-    theta, c, _ = structure.els(Phi, y[k], k, [1], 10)
+    theta, c, _ = estimation.els(Phi, y[k], k, [1], 10)
     assert np.max(np.abs(ls - true)) > 0.1  # measured: 0.18 on y(k-1)
     assert np.max(np.abs(theta - true)) < 0.02
     assert c[0] == pytest.approx(0.8, abs=0.05)
@@ -70,7 +70,7 @@ def test_extended_least_squares_estimates_the_input_times_noise_terms():
     u, y = simulate(20000, np.random.default_rng(5), noise=0.3, ma=0.6, ma_u=0.5)
     k = np.arange(2, len(y))
     Phi = np.column_stack([y[k - 1], y[k - 2], u[k], u[k - 1] * y[k - 1]])
-    theta, c, e = structure.els(Phi, y[k], k, [1], 10, u[k][:, None])
+    theta, c, e = estimation.els(Phi, y[k], k, [1], 10, u[k][:, None])
     np.testing.assert_allclose(theta, [0.5, -0.2, 0.8, 0.4], atol=0.02)
     np.testing.assert_allclose(c, [0.6, 0.5], atol=0.05)
     assert np.std(e) == pytest.approx(0.3, rel=0.02)  # the residuals are the white innovations
@@ -103,7 +103,7 @@ def test_output_error_removes_the_bias_of_sensor_noise():
     true = np.array([0.5, -0.2, 0.8, 0.4])
     ls = np.linalg.lstsq(np.column_stack([y[k - 1], y[k - 2], u[k], u[k - 1] * y[k - 1]]), y[k], rcond=None)[0]
     index = term_index([[2], [3], [0], [1, 2]], 4)  # the same terms over the columns u_k, u_{k-1}, y_{k-1}, y_{k-2}
-    theta = structure.output_error(ls, index, u, y, k, data.Lags((0, 1), (1, 2)), 1.0, 1.0, 30)
+    theta = estimation.output_error(ls, index, u, y, k, data.Lags((0, 1), (1, 2)), 1.0, 1.0, 30)
     assert np.max(np.abs(ls - true)) > 0.05  # measured: 0.076 on y(k-1)
     assert np.max(np.abs(theta - true)) < 0.01
 
@@ -162,7 +162,7 @@ def test_output_error_is_on_where_the_plant_adds_measurement_noise():
 def test_noise_columns_follow_the_model_order_and_stop_at_breaks():
     k = np.array([0, 1, 2, 10, 11])  # a record break between samples 2 and 10
     e, f = np.array([1.0, 2.0, 3.0, 4.0, 5.0]), np.array([[10.0], [20.0], [30.0], [40.0], [50.0]])
-    E = structure.noise_columns(e, k, [1, 2], f)
+    E = estimation.noise_columns(e, k, [1, 2], f)
     np.testing.assert_array_equal(E[:, :2], [[0, 0], [1, 0], [2, 1], [0, 0], [4, 0]])  # e_{k-1}, e_{k-2}
     np.testing.assert_array_equal(E[:, 2:], E[:, :2] * f)  # then u e, lag by lag
 
@@ -285,7 +285,7 @@ def test_candidate_count_without_building_them():
 def test_noise_columns_stop_at_record_breaks():
     k = np.array([3, 4, 5, 9, 10, 11])  # two records: samples 3-5 and 9-11
     e = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-    np.testing.assert_array_equal(structure.noise_columns(e, k, [1, 2]),
+    np.testing.assert_array_equal(estimation.noise_columns(e, k, [1, 2]),
                                   [[0, 0], [1, 0], [2, 1], [0, 0], [4, 0], [5, 4]])  # fmt: skip
 
 
@@ -310,22 +310,22 @@ def test_input_zeros_against_autograd_and_roots():
         m.theta.copy_(torch.as_tensor(theta))
     X = rng.uniform(-1, 1, (200, n_in))
     P = features(X, term_index(cands, n_in))
-    B = structure.input_polynomial(P, structure.gradient_map(cands, n_u), cols, theta, n_u)
+    B = zeros.input_polynomial(P, zeros.gradient_map(cands, n_u), cols, theta, n_u)
     Xt = torch.as_tensor(X).requires_grad_(True)
     (J,) = torch.autograd.grad(m(Xt).sum(), Xt)
     np.testing.assert_allclose(B, J[:, :n_u].numpy(), rtol=1e-12, atol=1e-12)
     radius = max_zero_by_autograd(m, X)
     for rho in (0.3, 0.7, 1.0, 2.0):
-        np.testing.assert_array_equal(structure.zeros_within(B, rho), radius < rho)
-    np.testing.assert_allclose(structure.zero_radius(B), radius, rtol=1e-9)
+        np.testing.assert_array_equal(zeros.zeros_within(B, rho), radius < rho)
+    np.testing.assert_allclose(zeros.zero_radius(B), radius, rtol=1e-9)
     assert 0 < (radius < 1.0).mean() < 1  # both outcomes occur
 
 
 def test_zero_radius_of_degenerate_input_polynomials():
     """`b = b_0` alone has no zero; `b_0 = 0` has one at infinity (no inverse); `b = 1 - 0.5 z^-1`: 0.5."""
     B = np.array([[2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, -0.5, 0.0], [1.0, 0.0, -0.25]])
-    np.testing.assert_allclose(structure.zero_radius(B), [0.0, np.inf, 0.5, 0.5])
-    np.testing.assert_allclose(structure.zero_radius(B[:1, :1]), [0.0])
+    np.testing.assert_allclose(zeros.zero_radius(B), [0.0, np.inf, 0.5, 0.5])
+    np.testing.assert_allclose(zeros.zero_radius(B[:1, :1]), [0.0])
 
 
 def test_selection_keeps_the_inverse_stable():

@@ -80,7 +80,7 @@ class PolyNarx(nn.Module):
                              f"(got {list(noise_u_lags)} with noise_lags {list(noise_lags)})")  # fmt: skip
         if output_error and noise_lags:
             raise ValueError("an output-error model has no noise terms (noise_lags must be empty)")
-        #: the coefficients minimise the free-run error (`offline.structure.output_error`): the model's
+        #: the coefficients minimise the free-run error (`offline.estimation.output_error`): the model's
         #: prediction errors, which validation tests, are its free-run residuals
         self.output_error = bool(output_error)
         self.noise_lags = tuple(int(j) for j in noise_lags)

@@ -32,7 +32,8 @@ from .. import data
 from ..config import PolyCfg, check_poly
 from ..models.polynomial import PolyNarx
 from . import stability
-from .structure import Search, els, finish
+from .estimation import els
+from .structure import Search, finish
 
 log = logging.getLogger(__name__)
 

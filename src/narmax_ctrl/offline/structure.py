@@ -16,7 +16,7 @@
    part at least as well as plain least squares.
 
 Output error (`output_error`, for sensor noise): process coefficients by the training part's free-run
-error (`output_error`, below), the noise model dropped. Output noise biases the equation-error
+error (`estimation.output_error`), the noise model dropped. Output noise biases the equation-error
 estimates that steps 2-3 rest on, and with them the invertibility test, which then turns away terms
 the noise-free model keeps. So the candidates refined are the chosen model and every
 `output_error_step`-th prefix of the order selected without the bound; a refinement that leaves the
@@ -51,21 +51,21 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 from itertools import combinations_with_replacement
+from typing import NamedTuple
 
 import numpy as np
 import torch
-from scipy.optimize import least_squares
 
 from .. import data, validation
 from ..config import PolyCfg, check_poly
 from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
 from . import stability
+from .estimation import els, noise_columns, output_error
 from .evaluation import segments
+from .zeros import gradient_map, input_polynomial, zero_radius, zeros_within
 
 log = logging.getLogger(__name__)
 
-#: forward-difference step of the output-error Jacobian, relative to |theta| (at least the floor)
-FD_STEP, FD_FLOOR = 1e-7, 1e-3
 #: halvings of the way back from an output-error estimate beyond `max_zero` (to 2^-12 of it)
 BISECTIONS = 12
 
@@ -106,116 +106,6 @@ def frols(P: np.ndarray, y: np.ndarray, n_terms: int,
         q = W[:, j] / np.sqrt(norms[j])
         W -= np.outer(q, q @ W)
     return chosen, errs
-
-
-def gradient_map(cands: Sequence[tuple[int, ...]], n_u: int) -> list[list[tuple[int, int]]]:
-    """For each candidate, its derivatives by the input columns `0..n_u-1` as `(column, candidate)` pairs:
-    d(x_a x_b ...)/dx_i is a lower-degree candidate (the product without one factor `i`), once per factor."""
-    pos = {c: j for j, c in enumerate(cands)}
-    return [[(i, pos[c[:p] + c[p + 1 :]]) for p, i in enumerate(c) if i < n_u] for c in cands]
-
-
-def input_polynomial(P: np.ndarray, grads: list[list[tuple[int, int]]], cols: Sequence[int], theta: np.ndarray,
-                     n_u: int) -> np.ndarray:  # fmt: skip
-    """`(rows, n_u)` coefficients `b_i = d yhat / d u_{k-i}` of the model `theta` on the candidates `cols`,
-    at each row of the candidate features `P`."""
-    M = np.zeros((P.shape[1], n_u))
-    for j, th in zip(cols, theta, strict=True):
-        for i, rest in grads[j]:
-            M[rest, i] += th
-    used = np.flatnonzero(M.any(1))
-    return P[:, used] @ M[used]
-
-
-def zeros_within(B: np.ndarray, rho: float) -> np.ndarray:
-    """Per row: do all zeros of `b(z) = sum_i B_i z^-i` lie strictly within radius `rho`? The Schur-Cohn
-    step-down test on `B_i rho^-i`. A row with `B_0 = 0` fails: the controller's gain is zero there."""
-    nz = np.flatnonzero(B.any(0))
-    if nz.size == 0 or nz[-1] == 0:
-        return np.ones(len(B), dtype=bool)
-    c = B[:, : nz[-1] + 1] * rho ** -np.arange(nz[-1] + 1)
-    ok = c[:, 0] != 0
-    with np.errstate(all="ignore"):
-        a = c / c[:, :1]
-        for m in range(c.shape[1] - 1, 0, -1):
-            k = a[:, m : m + 1]
-            ok &= np.abs(k[:, 0]) < 1
-            a = (a[:, :m] - k * a[:, m:0:-1]) / (1 - k * k)
-    return ok
-
-
-def zero_radius(B: np.ndarray) -> np.ndarray:
-    """Per row, the largest |zero| of `b(z) = sum_i B_i z^-i` (the companion matrix's eigenvalues; `inf`
-    where `B_0 = 0`, which no inverse survives): the radius of the inverse controller's poles. Reported once
-    per model; the selection's many tests use `zeros_within` (Schur-Cohn, about 20x faster on 12,000 rows)."""
-    n = int(np.flatnonzero(B.any(0))[-1]) if B.any() else 0
-    ok = B[:, 0] != 0
-    out = np.where(ok, 0.0, np.inf)
-    if n and ok.any():
-        comp = np.zeros((int(ok.sum()), n, n))
-        comp[:, 0, :] = -B[ok, 1 : n + 1] / B[ok, :1]
-        comp[:, np.arange(1, n), np.arange(n - 1)] = 1.0
-        out[ok] = np.abs(np.linalg.eigvals(comp)).max(-1)
-    return out
-
-
-def noise_columns(e: np.ndarray, k: np.ndarray, noise_lags: Sequence[int],
-                  factors: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
-    """`(rows, n_noise)` past residuals `e_{k-j}` of each row (`k` ascending), zero where the lag
-    crosses a record break (no row holds sample `k - j`); then the same times each column of `factors`
-    (`(rows, m)`: the scaled inputs `S_u u_{k-i}` of `noise_u_lags`), in `PolyNarx.noise` order."""
-    E = np.zeros((len(k), len(noise_lags)))
-    for c, j in enumerate(noise_lags):
-        src = np.minimum(np.searchsorted(k, k - j), len(k) - 1)
-        ok = k[src] == k - j
-        E[ok, c] = e[src[ok]]
-    if factors is None or not factors.shape[1]:
-        return E
-    return np.hstack([E, *(E * factors[:, i : i + 1] for i in range(factors.shape[1]))])
-
-
-def els(Phi: np.ndarray, Y: np.ndarray, k: np.ndarray, noise_lags: Sequence[int], iterations: int,
-        factors: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """Extended least squares: the process coefficients `theta` and the noise coefficients `c`, fitted
-    together on the residuals of the previous pass (the first pass: plain least squares); and the last
-    residuals `e`. `factors` as in `noise_columns`."""
-    theta = np.linalg.lstsq(Phi, Y, rcond=None)[0]
-    c = np.zeros(0)
-    e = Y - Phi @ theta
-    for _ in range(iterations if noise_lags else 0):
-        E = noise_columns(e, k, noise_lags, factors)
-        sol = np.linalg.lstsq(np.hstack([Phi, E]), Y, rcond=None)[0]
-        theta, c = sol[: Phi.shape[1]], sol[Phi.shape[1] :]
-        e = Y - Phi @ theta - E @ c
-    return theta, c, e
-
-
-def output_error(theta: np.ndarray, index: np.ndarray, u: np.ndarray, y: np.ndarray, k: np.ndarray,
-                 lags: data.Lags, S_u: float, S_y: float, max_evaluations: int) -> np.ndarray:  # fmt: skip
-    """The coefficients of the terms `index` (over the regressors of `lags`) that minimise the free-run
-    error on the rows `k` (one simulation per contiguous run, from its measured first outputs), from
-    `theta`: trust-region least squares (scipy's `least_squares`), the Jacobian by forward differences
-    with every perturbed model simulated at once. For output (sensor) noise the free-run error of an
-    exact model is the noise itself, so this estimate is consistent where equation-error least squares
-    is biased by the noise in the lagged outputs."""
-    m = lags.max_lag
-    runs = segments(k, m)
-
-    def errors(thetas: np.ndarray) -> np.ndarray:
-        out = []
-        for a, b in runs:
-            with np.errstate(all="ignore"):
-                out.append(free_run_poly(thetas, index, u[a:b], y[a : a + m], lags.u, lags.y, S_u, S_y) - y[a + m : b])
-        return np.concatenate(out, -1)  # a diverging model saturates (free_run_poly's bound): finite
-
-    def jacobian(th: np.ndarray) -> np.ndarray:
-        h = FD_STEP * np.maximum(np.abs(th), FD_FLOOR)
-        r = errors(np.vstack([th, th + np.diag(h)]))
-        return ((r[1:] - r[0]) / h[:, None]).T
-
-    fit = least_squares(lambda th: errors(th[None])[0], np.asarray(theta, dtype=float), jac=jacobian,
-                        x_scale="jac", max_nfev=max_evaluations)  # fmt: skip
-    return fit.x
 
 
 @dataclasses.dataclass
@@ -305,9 +195,32 @@ class Search:
         return np.sqrt(sq / max(count, 1)) / float(np.std(y[self.k_val])), us, es
 
 
-#: a model the output-error step considered: (order, errs, size, theta, validation free run, within
-#: max_zero, validation residual tests passed)
-Refined = tuple[list[int], list[float], int, np.ndarray, float, bool, bool]
+class Refined(NamedTuple):
+    """A model the output-error step considered: the terms `order[:size]` (candidate numbers, error-reduction
+    ratios `errs`) with coefficients `theta`, its validation free run, whether it is within `max_zero`, and
+    whether its validation residuals pass the correlation tests."""
+
+    order: list[int]
+    errs: list[float]
+    size: int
+    theta: np.ndarray
+    val: float
+    within: bool
+    white: bool
+
+
+class Choice(NamedTuple):
+    """`choose_size`'s model: the terms `order[:n]`, process and noise coefficients, the output-error step's
+    validation free run (None: not kept) and report, and the validation figures (with `n_terms_ls`)."""
+
+    order: list[int]
+    errs: list[float]
+    n: int
+    theta: np.ndarray
+    noise: np.ndarray
+    val_oe: float | None
+    oe_sizes: dict
+    vals: dict
 
 
 def output_error_search(sr: Search, order: list[int], errs: list[float], n: int, theta: np.ndarray,
@@ -321,15 +234,15 @@ def output_error_search(sr: Search, order: list[int], errs: list[float], n: int,
     free = sr.forward(False) if sr.constrained else (order, errs)
     th_free = sr.prefixes(free[0])
     refined: dict[str, Refined] = {}
-    unbounded: list[tuple[float, tuple]] = []  # (validation free run, (order, errs, size, theta)) as refined
+    unbounded: list[Refined] = []  # as refined, before any bound
 
     def refine(name: str, o: list[int], er: list[float], size: int, th0: np.ndarray) -> None:
         """Output error from `th0`; beyond the bound, back along the way to the last point within it."""
         th_oe = output_error(th0, sr.index[o[:size]], sr.u, sr.y, sr.k_train, sr.lags, sr.S_u, sr.S_y,
                              cfg.output_error_evaluations)  # fmt: skip
         v, white = sr.validation_tests(sr.full(o[:size], th_oe))
-        unbounded.append((v, (o, er, size, th_oe)))
         within = sr.invertible(o[:size], th_oe)
+        unbounded.append(Refined(o, er, size, th_oe, v, within, white))
         if not within and sr.invertible(o[:size], th0):
             lo, hi = 0.0, 1.0  # th0 + t (th_oe - th0) is within the bound at t = lo, beyond it at hi
             for _ in range(BISECTIONS):
@@ -337,18 +250,18 @@ def output_error_search(sr: Search, order: list[int], errs: list[float], n: int,
                 lo, hi = (mid, hi) if sr.invertible(o[:size], th0 + mid * (th_oe - th0)) else (lo, mid)
             consider(name, o, er, size, th0 + lo * (th_oe - th0))
         else:
-            refined[name] = o, er, size, th_oe, v, within, white
+            refined[name] = unbounded[-1]
 
     def consider(name: str, o: list[int], er: list[float], size: int, th: np.ndarray) -> None:
         v, white = sr.validation_tests(sr.full(o[:size], th))
-        refined[name] = o, er, size, th, v, sr.invertible(o[:size], th), white
+        refined[name] = Refined(o, er, size, th, v, sr.invertible(o[:size], th), white)
 
     refine(f"chosen {n}", order, errs, n, theta)
     for size in range(cfg.output_error_step, len(free[0]) + 1, cfg.output_error_step):
         if sr.constrained or size != n:
             refine(f"unconstrained {size}", *free, size, th_free[size - 1, free[0][:size]])
-    surrogate = min(unbounded, key=lambda r: r[0])[1]
-    if not sr.invertible(surrogate[0][: surrogate[2]], surrogate[3]):
+    surrogate = min(unbounded, key=lambda r: r.val)
+    if not surrogate.within:
         # beyond the bound: its free run is the record with the noise out, on which to select within it
         o, er, th0 = denoised(surrogate, sr)
         if o:
@@ -356,17 +269,17 @@ def output_error_search(sr: Search, order: list[int], errs: list[float], n: int,
             refine(f"denoised {len(o)}, refined", o, er, len(o), th0)
     # first those whose validation residuals pass the correlation tests, then the best validation free
     # run (under output noise that is mostly the noise: a margin would hide model errors of its size)
-    picked = min((r for r in refined.values() if r[5] and r[4] <= chosen_val * (1 + cfg.parsimony)),
-                 key=lambda r: (not r[6], r[4]), default=None)  # fmt: skip
+    picked = min((r for r in refined.values() if r.within and r.val <= chosen_val * (1 + cfg.parsimony)),
+                 key=lambda r: (not r.white, r.val), default=None)  # fmt: skip
     return picked, refined
 
 
-def denoised(surrogate: tuple, sr: Search) -> tuple[list[int], list[float], np.ndarray]:
+def denoised(surrogate: Refined, sr: Search) -> tuple[list[int], list[float], np.ndarray]:
     """The terms (candidate numbers, in order), error-reduction ratios and least-squares coefficients that
     the selection within `max_zero` chooses on the free run of `surrogate` (an output-error model beyond
     the bound, as in `output_error_search`): a record as the plant would give it without the output noise,
     on which the invertibility test is no longer misled. Empty where no term is admissible."""
-    order, _, size, theta = surrogate[:4]
+    order, size, theta = surrogate.order, surrogate.size, surrogate.theta
     u, y, k, lags, m = sr.u, sr.y, sr.k, sr.lags, sr.lags.max_lag
     y_sim = np.array(y, dtype=float)  # each contiguous run from its measured first outputs
     for a, b in segments(k, m):
@@ -406,12 +319,12 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
             raise ValueError("poly.stability: no size of the selected model simulates the record within the bound "
                              f"{checker.describe()}; lower poly.max_terms or poly.degree")  # fmt: skip
         picked = choose_size(sr, order, errs, thetas, val)
-        o, n, theta, c = picked[0], picked[2], picked[3], picked[4]
-        hit = checker.first_exit(sr, o[:n], theta)
+        hit = checker.first_exit(sr, picked.order[: picked.n], picked.theta)
         if hit is None:
             break
-        checker.reject({"n_terms": n, "noise": bool(c.size), "output_error": picked[5] is not None}, hit)
-        val[picked[7]["n_terms_ls"] - 1] = np.inf  # the size of `order` it came from: not to be chosen again
+        checker.reject({"n_terms": picked.n, "noise": bool(picked.noise.size), "output_error": picked.val_oe
+                        is not None}, hit)  # fmt: skip
+        val[picked.vals["n_terms_ls"] - 1] = np.inf  # the size of `order` it came from: not to be chosen again
     order, errs, n, theta, c, val_oe, oe_sizes, vals = picked
     vals.pop("n_terms_ls")
     return finish(sr, order, errs, n, theta, c, vals | {"output_error": val_oe is not None,
@@ -419,11 +332,10 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
                   "stability": checker.report()})  # fmt: skip
 
 
-def choose_size(sr: Search, order: list[int], errs: list[float], thetas: np.ndarray, val: np.ndarray) -> tuple:
+def choose_size(sr: Search, order: list[int], errs: list[float], thetas: np.ndarray, val: np.ndarray) -> Choice:
     """Steps 3-4 (and the output-error step) by the validation part's free run `val` of each prefix
-    (`inf`: a size not to choose): `(order, errs, n, theta, noise coefficients, output-error validation
-    free run or None, the output-error report, the validation figures)`; the validation figures hold the size
-    of `order` chosen before the output-error step (`n_terms_ls`)."""
+    (`inf`: a size not to choose); the validation figures hold the size of `order` chosen before the
+    output-error step (`n_terms_ls`)."""
     cfg = sr.cfg
     best = float(np.min(val))
     n = int(np.flatnonzero(val <= best * (1 + cfg.parsimony))[0]) + 1
@@ -439,19 +351,19 @@ def choose_size(sr: Search, order: list[int], errs: list[float], thetas: np.ndar
     by_size = val
     if cfg.output_error:
         picked, refined = output_error_search(sr, order, errs, n, theta, chosen_val)
-        oe_sizes = {name: {"val_free_run_nrmse": r[4], "within_max_zero": r[5], "validation_tests_passed": r[6]}
+        oe_sizes = {name: {"val_free_run_nrmse": r.val, "within_max_zero": r.within, "validation_tests_passed": r.white}
                     for name, r in refined.items()}  # fmt: skip
         if picked is None:
             log.info("polynomial model: output error not kept (no refined model within poly.max_zero simulates "
                      "the validation part within parsimony of %.4g)", chosen_val)  # fmt: skip
         else:
-            by_size = sr.validation_nrmse(sr.prefixes(picked[0])) if picked[0] is not order else val
-            order, errs, n, theta, val_oe = picked[:5]
+            by_size = sr.validation_nrmse(sr.prefixes(picked.order)) if picked.order is not order else val
+            order, errs, n, theta, val_oe = picked.order, picked.errs, picked.size, picked.theta, picked.val
             c = np.zeros(0)
     vals = {"val_free_run_nrmse_by_size": [float(v) if np.isfinite(v) else None for v in by_size],
             "val_free_run_nrmse_ls": float(by_size[n - 1]), "val_free_run_nrmse_els": val_els,
             "n_terms_ls": n_ls}  # fmt: skip
-    return order, errs, n, theta, c, val_oe, oe_sizes, vals
+    return Choice(order, errs, n, theta, c, val_oe, oe_sizes, vals)
 
 
 def finish(sr: Search, order: list[int], errs: list[float], n: int, theta: np.ndarray, c: np.ndarray,
