@@ -111,7 +111,7 @@ def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, 
     every attempt's check recorded, the kept controller the one the rule names (with `radii`, the loop
     check on at a bound of 0.97)."""
     from narmax_ctrl import rlo
-    from narmax_ctrl.offline import stage
+    from narmax_ctrl.offline import inverse
     from narmax_ctrl.offline.loop import LoopCheck
 
     seeds: list[int] = []
@@ -128,10 +128,10 @@ def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, 
         return {"sum_past_u_sensitivity": 0.1, "du_dy": ratio, "b0": 1.0, "inverse_gain_ratio": ratio,
                 "loop_radius": radius, "accepted": 0.5 <= ratio <= 2.0 and damped}  # fmt: skip
 
-    monkeypatch.setattr(stage.rlo, "train", train)
-    monkeypatch.setattr(stage, "inverse_structure", structure)
+    monkeypatch.setattr(inverse.rlo, "train", train)
+    monkeypatch.setattr(inverse, "inverse_structure", structure)
     loop = LoopCheck(torch.zeros(0), torch.zeros(0), 1.0, 0.97) if radii else None
-    res, chosen, attempts = stage.train_controller(None, rlo.RLOSettings(seed=7), 2, False, None, None, None, None,
+    res, chosen, attempts = inverse.train_controller(None, rlo.RLOSettings(seed=7), 2, False, None, None, None, None,
                                                    loop)  # fmt: skip
     assert len(attempts) == n_trained and seeds[0] == 7 and len(set(seeds)) == n_trained
     assert [a["inverse_gain_ratio"] for a in attempts] == ratios[:n_trained]

@@ -3,6 +3,7 @@
 - `settings`: what the stage is told (`OfflineSettings`); `scales`: the plant's scales;
 - `identification`: Step 1 (excitation, condition (27), regressors);
 - `problems`: the RLO training problems; `evaluation`: metrics, the ARX baseline, the inverse's structure;
+- `inverse`: Step 3 (the inverse controller and its structure check);
 - `stage`: the pipeline on built objects (`train`);
 - `cache`: the stage of a configuration, kept by its hash (`train_configured`, `load_or_train`).
 """

@@ -7,7 +7,7 @@
    selection) on series-parallel regressors, evaluate it one-step and free-run (30) on the test part,
    beside a least-squares ARX (`evaluation`);
 3. fit `FuzzyController` (6a) as an inverse by RLO, `direct` on the exchanged pairs (29) or
-   `specialized` through the frozen model, and check its structure;
+   `specialized` through the frozen model, and check its structure (`inverse`);
 4. write checkpoints, metrics, figures and TensorBoard events into `out_dir`.
 
 The configuration-level cache (`offline.cache`) calls this and keeps a copy by configuration hash.
@@ -21,9 +21,8 @@ import functools
 import hashlib
 import json
 import logging
-import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,24 +40,21 @@ from ..plants import Plant
 from ..records import Record
 from ..signals import Reference
 from . import scales
-from .evaluation import LinearARX, inverse_structure, test_metrics
+from .evaluation import LinearARX, test_metrics
 from .identification import (
     IdentificationData,
     identification_data,
     record_data,
     reference_period,
-    split_parts,
-    tensors,
     undelayed,
 )
+from .inverse import TRAININGS, inverse_problem, train_controller
 from .loop import LoopCheck
-from .problems import DirectInverseProblem, SpecializedInverseProblem
 from .settings import OfflineSettings, identification_only
 
 log = logging.getLogger(__name__)
 
 PLANT_MODEL, CONTROLLER = "plant_model", "controller"
-TRAININGS = ("direct", "specialized")
 FIGURE_DPI = 120
 
 
@@ -139,36 +135,6 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
     return model_rlo, ctrl_rlo
 
 
-def inverse_problem(s: OfflineSettings, d: IdentificationData, model: PlantModel,
-                    training: str | None = None,
-                    ) -> tuple[rlo.Problem, Any, tuple[torch.Tensor, torch.Tensor]]:  # fmt: skip
-    """Step 3 as an RLO problem (by `training`, default `controller.training`); also the test part's data
-    vectors, targets and sample indices; and the test part's model regressors and data vectors on the same
-    rows (`loop.LoopCheck`)."""
-    c, S_u, S_y = s.controller, s.model.S_u, s.model.S_y
-    training = training or c.training
-
-    def new_ctrl(generator: torch.Generator | None = None) -> FuzzyController:
-        return build.fuzzy_controller(c, S_u, S_y, s.u_bounds, generator)
-
-    h_bounds = (s.u_bounds[0] * S_u, s.u_bounds[1] * S_u)  # the consequents' range (u = h / S_u)
-    D, Uk, kd = data.inverse_pairs(d.u, d.y, c.p, c.q, S_u, S_y)
-    dparts = split_parts(len(kd), s.data.split)
-    Ds, Us = tensors({p: D[sl] for p, sl in dparts.items()}), tensors({p: Uk[sl] for p, sl in dparts.items()})
-    # the controller's data vectors aligned with the model's regressors on the same k
-    k_common = np.intersect1d(d.k, kd)
-    Dc, Xc, Yc = D[np.searchsorted(kd, k_common)], d.X[np.searchsorted(d.k, k_common)], d.y[k_common]
-    cparts = split_parts(len(k_common), s.data.split)
-    Dt, Xt, Yt = (tensors({p: A[sl] for p, sl in cparts.items()}) for A in (Dc, Xc, Yc))
-    if training == "direct":
-        loader = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
-        problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
-    else:
-        problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, kind_of(s.model.kind), Dt, Xt, Yt,
-                                            s.data.batch_size, s.seed)  # fmt: skip
-    return problem, (Ds["test"], Uk[dparts["test"]], kd[dparts["test"]]), (Xt["test"], Dt["test"])
-
-
 @dataclass
 class ModelFit:
     """Step 2's outcome: the fit (`models.kinds.Fit`), its test metrics beside the ARX's, the validation report."""
@@ -181,6 +147,11 @@ class ModelFit:
     @property
     def model(self) -> PlantModel:
         return self.fit.model
+
+    @property
+    def rlo(self) -> rlo.RLOResult | None:
+        """The swarm's run (None: no swarm trained the model)."""
+        return self.fit.rlo
 
     def public(self) -> dict[str, Any]:
         """The metrics that go into metrics.json (beside the controller's)."""
@@ -225,59 +196,6 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
                                               residuals=models.residuals(res.model))  # fmt: skip
     report["free_run_diverged_at"] = mm["free_run_diverged_at"] = diverged
     return ModelFit(res, mm, am, report), d
-
-
-def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: int, progress: bool, model: nn.Module,
-                     D_test: torch.Tensor, X_test: torch.Tensor, interrupted: Callable[[rlo.RLOResult], None],
-                     loop: LoopCheck | None = None,
-                     ) -> tuple[rlo.RLOResult, dict[str, Any], list[dict[str, Any]]]:  # fmt: skip
-    """Step 3: the inverse controller by RLO and its structure check (`inverse_structure`, on the test part);
-    while the check fails, again from a seed derived from the configured one and the attempt, at most `retries`
-    times. The first accepted controller is kept, else the nearest to accepted; also every attempt's check."""
-    attempts: list[dict[str, Any]] = []
-    kept: tuple[rlo.RLOResult, dict[str, Any]] | None = None
-    for attempt in range(retries + 1):
-        seed = (
-            ctrl_rlo.seed
-            if attempt == 0
-            else int(np.random.SeedSequence([ctrl_rlo.seed, attempt]).generate_state(1)[0])
-        )
-        log.info("controller: RLO with %d particles x %d iterations (seed %d)", ctrl_rlo.particles,
-                 ctrl_rlo.iterations, seed)  # fmt: skip
-        res = rlo.train(problem, dataclasses.replace(ctrl_rlo, seed=seed), progress, "controller")
-        if res.interrupted:
-            interrupted(res)
-        structure = inverse_structure(res.model, model, D_test, X_test, loop) | {"seed": seed}
-        attempts.append(structure | {"fit_s": res.fit_s})
-        accepted = structure["accepted"]
-        log.info("controller: S = %.3f, du/dy = %.4g /V, 1/b0 = %.4g /V%s -> %s", structure["sum_past_u_sensitivity"],
-                 structure["du_dy"], 1 / structure["b0"], _loop_text(structure),
-                 "accepted" if accepted else "NOT accepted")  # fmt: skip
-        if kept is None or _rejection(structure, loop) < _rejection(kept[1], loop):
-            kept = res, structure
-        if accepted:
-            break
-        if attempt < retries:
-            log.warning("controller: the structure check failed (b0 du/dy = %.3g, S = %.3g%s); training it again "
-                        "from another seed (%d of controller.retries = %d)", structure["inverse_gain_ratio"],
-                        structure["sum_past_u_sensitivity"], _loop_text(structure), attempt + 1, retries)  # fmt: skip
-    assert kept is not None
-    return kept[0], kept[1], attempts
-
-
-def _rejection(structure: dict[str, Any], loop: LoopCheck | None) -> tuple[bool, float, float, float]:
-    """How far a controller is from accepted (smaller is nearer): `S >= 1` first, then how far `b0 du/dy`
-    lies outside [0.5, 2], then how far the loop's radius lies beyond its bound, then `|log(b0 du/dy)|`.
-    (Without a loop failure the order is the medians' alone, as before the loop check.)"""
-    ratio, radius = structure["inverse_gain_ratio"], structure["loop_radius"]
-    off = abs(math.log(ratio)) if ratio > 0 else math.inf
-    beyond = max(0.0, radius - loop.max_radius) if loop is not None and radius is not None else 0.0
-    return structure["sum_past_u_sensitivity"] >= 1.0, max(0.0, off - math.log(2.0)), beyond, off
-
-
-def _loop_text(structure: dict[str, Any]) -> str:
-    radius = structure["loop_radius"]
-    return "" if radius is None else f", loop radius = {radius:.3f}"
 
 
 def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult | None], prov: Provenance,
@@ -352,7 +270,7 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
     loop = None if c.max_loop_radius is None else LoopCheck(X_loop, D_loop, plant.Ts, c.max_loop_radius)
 
     def interrupted(res: rlo.RLOResult) -> None:
-        _save_partial(out_dir, prov, {"model": fit.fit.rlo, "controller": res},
+        _save_partial(out_dir, prov, {"model": fit.rlo, "controller": res},
                       {PLANT_MODEL: model, CONTROLLER: res.model}, {"model": fit.metrics, "arx": fit.arx})  # fmt: skip
 
     res_c, structure, attempts = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
@@ -397,7 +315,7 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
         "controller_fit": plots.inverse_fit_figure(t[k_ctrl], u_test, u_fit, training),
         "fitness": plots.fitness_figure({"plant model": fit.fit.history, "controller": res_c.history}),
     }
-    write_outputs(out_dir, figs, {"model": fit.fit.rlo, "controller": res_c}, prov, metrics, fit.validation)
+    write_outputs(out_dir, figs, {"model": fit.rlo, "controller": res_c}, prov, metrics, fit.validation)
     return result
 
 
@@ -437,7 +355,7 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
                                                 mm["_free_run"])}  # fmt: skip
     if fit.fit.history:  # a swarm's (the polynomial has none)
         figs["fitness"] = plots.fitness_figure({"plant model": fit.fit.history})
-    write_outputs(out_dir, figs, {"model": fit.fit.rlo}, prov, metrics, fit.validation)
+    write_outputs(out_dir, figs, {"model": fit.rlo}, prov, metrics, fit.validation)
     log.info("identified from %d record(s): fit %.1f %% (free run, test part); no controller: a measured record "
              "gives no reference to track. Case 3 trains its controller on a simulated plant, whose reference sets "
              "the target range: plant=... scenario=... (your own plant and reference as plug-ins: README, 'Bring "
