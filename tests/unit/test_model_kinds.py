@@ -10,7 +10,7 @@ import torch
 from torch import nn
 
 from narmax_ctrl import checkpoint, rlo
-from narmax_ctrl.config import ModelCfg
+from narmax_ctrl.config import ConfigError, ModelCfg
 from narmax_ctrl.config.checks import MODEL_KIND_KEYS
 from narmax_ctrl.models import FuzzyController, NarxPlant, PolyNarx
 from narmax_ctrl.models.kinds import KINDS, Fit, PlantKind, from_structure, kind_of, model_kind
@@ -191,7 +191,7 @@ def test_the_shipped_kinds_and_their_dispatch():
     assert model_kind(net) is KINDS["network"] and model_kind(poly) is KINDS["polynomial"]
     assert type(from_structure(net.structure())) is NarxPlant  # a structure without `kind`: the network
     assert from_structure(poly.structure()).structure() == poly.structure()
-    with pytest.raises(ValueError, match=r"model.kind must be one of \('polynomial', 'network'\) \(got 'arx'\)"):
+    with pytest.raises(ConfigError, match=r"model.kind must be one of \('polynomial', 'network'\) \(got 'arx'\)"):
         kind_of("arx")
     with pytest.raises(ValueError, match="unknown plant model kind 'arx'"):
         from_structure({"kind": "arx"})

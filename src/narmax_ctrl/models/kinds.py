@@ -214,9 +214,9 @@ def register(kind: PlantKind) -> PlantKind:
 
 
 def kind_of(name: str) -> PlantKind:
-    """The kind named `name` (a `ValueError` naming the kinds otherwise)."""
+    """The kind named `name` (a `ConfigError` naming the kinds otherwise)."""
     if name not in KINDS:
-        raise ValueError(f"model.kind must be one of {tuple(KINDS)} (got {name!r})")
+        raise ConfigError(f"model.kind must be one of {tuple(KINDS)} (got {name!r})")
     return KINDS[name]
 
 

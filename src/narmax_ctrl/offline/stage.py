@@ -110,10 +110,7 @@ def with_selection(model: Any, auto: str) -> Any:
 
 def check_kind(settings: OfflineSettings) -> None:
     """`model.kind` names a kind of `models.kinds` (a `ConfigError` otherwise)."""
-    try:
-        kind_of(settings.model.kind)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from exc
+    kind_of(settings.model.kind)
 
 
 def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
