@@ -123,9 +123,6 @@ class NetworkKind(PlantKind):
 
     name, model_class = "network", NarxPlant
 
-    def check(self, c: Any) -> None:
-        build.narx_model(c)
-
     def fit(self, s: Any, d: Any, model_rlo: rlo.RLOSettings) -> Fit:
         """By RLO (PSO seeding, back-propagation); an interrupted run's best so far (`fit.rlo.interrupted`)."""
         # the largest arrays RLO allocates: every particle's hidden drive over the validation free run (float64),

@@ -122,6 +122,7 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
         raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
     if s.controller.fallback not in (*TRAININGS, None):  # also refused with the configuration (config.checks)
         raise ConfigError(f"controller.fallback must be one of {TRAININGS} or null (got {s.controller.fallback!r})")
+    build.narx_model(s.model)  # the lags, scalers, width and activation in range, whatever the kind
     kind_of(s.model.kind).check(s.model)
     build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
     try:
