@@ -24,7 +24,7 @@ import numpy as np
 from . import artifacts, checkpoint, data, models, plots, validation
 from .config import ConfigError, ValidateModelConfig, offline_folder, validate
 from .echo import Echo
-from .models import PlantModel
+from .models import PlantModel, kinds
 from .offline.cache import measured_records
 from .offline.stage import PLANT_MODEL
 from .records import Record
@@ -42,7 +42,7 @@ def load_model(folder: Path) -> tuple[PlantModel, Echo | None]:
         echo = Echo.from_dict(echo) if echo else None
     except (KeyError, TypeError, ValueError) as exc:
         raise checkpoint.CheckpointError(f"{path}: its echo is corrupt ({exc})") from exc
-    return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double(), echo
+    return checkpoint.restore(kinds.rebuild(ck, str(path)), ck, str(path)).double(), echo
 
 
 def identification_range(folder: Path) -> dict[str, Any] | None:

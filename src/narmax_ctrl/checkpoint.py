@@ -20,7 +20,9 @@ from torch import nn
 
 from ._version import __version__
 from .artifacts import CheckpointError, _atomic
-from .models import from_structure
+
+#: the plant-model kind of a recorded structure that names none (a network's)
+DEFAULT_KIND = "network"
 
 FORMAT_VERSION = 1
 
@@ -73,7 +75,7 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
     if ck.get("kind") != kind:
         raise CheckpointError(f"{path} holds a {ck.get('kind')!r}, not a {kind!r}")
     if structure is not None:
-        recorded = {"kind": "network", **ck["structure"]}  # a network's structure names no kind (`models`)
+        recorded = {"kind": DEFAULT_KIND, **ck["structure"]}  # a network's structure names no kind
         for key, want in structure.items():
             have = recorded.get(key)
             if have != want:
@@ -86,14 +88,6 @@ def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_
             f"expected {config_hash}): retrain with train-offline or point to the matching checkpoint"
         )
     return ck
-
-
-def rebuild(ck: dict, where: str = "the checkpoint") -> nn.Module:
-    """The plant model a checkpoint's recorded structure describes (network or polynomial), not yet loaded."""
-    try:
-        return from_structure(ck["structure"])
-    except (TypeError, ValueError, KeyError) as exc:
-        raise CheckpointError(f"{where}: its recorded structure is unusable ({exc})") from exc
 
 
 def restore(model: nn.Module, ck: dict, where: str = "the checkpoint") -> nn.Module:

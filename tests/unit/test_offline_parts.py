@@ -7,6 +7,7 @@ import torch
 from narmax_ctrl import data
 from narmax_ctrl.config import DataCfg, ModelCfg
 from narmax_ctrl.models import FuzzyController, NarxPlant
+from narmax_ctrl.models.kinds import kind_of
 from narmax_ctrl.offline import LinearARX, OfflineSettings, inverse_structure
 from narmax_ctrl.offline.evaluation import free_run_rows, segments
 from narmax_ctrl.offline.identification import record_data
@@ -110,7 +111,7 @@ def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, 
     every attempt's check recorded, the kept controller the one the rule names (with `radii`, the loop
     check on at a bound of 0.97)."""
     from narmax_ctrl import rlo
-    from narmax_ctrl.offline import stage
+    from narmax_ctrl.offline import inverse
     from narmax_ctrl.offline.loop import LoopCheck
 
     seeds: list[int] = []
@@ -127,10 +128,10 @@ def test_controller_retries_keep_the_first_accepted_or_the_nearest(monkeypatch, 
         return {"sum_past_u_sensitivity": 0.1, "du_dy": ratio, "b0": 1.0, "inverse_gain_ratio": ratio,
                 "loop_radius": radius, "accepted": 0.5 <= ratio <= 2.0 and damped}  # fmt: skip
 
-    monkeypatch.setattr(stage.rlo, "train", train)
-    monkeypatch.setattr(stage, "inverse_structure", structure)
+    monkeypatch.setattr(inverse.rlo, "train", train)
+    monkeypatch.setattr(inverse, "inverse_structure", structure)
     loop = LoopCheck(torch.zeros(0), torch.zeros(0), 1.0, 0.97) if radii else None
-    res, chosen, attempts = stage.train_controller(None, rlo.RLOSettings(seed=7), 2, False, None, None, None, None,
+    res, chosen, attempts = inverse.train_controller(None, rlo.RLOSettings(seed=7), 2, False, None, None, None, None,
                                                    loop)  # fmt: skip
     assert len(attempts) == n_trained and seeds[0] == 7 and len(set(seeds)) == n_trained
     assert [a["inverse_gain_ratio"] for a in attempts] == ratios[:n_trained]
@@ -157,7 +158,7 @@ def test_specialized_inverse_on_the_polynomial_matches_the_model_route():
     def make(g=None):
         return FuzzyController(generator=g).double()
 
-    problem = SpecializedInverseProblem(make, (-1.0, 1.0), model, D, X, Y, 16, seed=3)
+    problem = SpecializedInverseProblem(make, (-1.0, 1.0), model, kind_of(model.kind), D, X, Y, 16, seed=3)
     models = rlo.StackedModules([make(torch.Generator().manual_seed(i)) for i in range(3)])
     err = problem.errors(models, D["val"], problem.rows["val"], Y["val"])
     x = X["val"].expand(3, -1, -1).clone()

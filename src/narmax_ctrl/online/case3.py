@@ -40,9 +40,10 @@ import numpy as np
 from .. import arguments as arg
 from ..controllers.base import Controller, Observation
 from ..echo import Echo
-from ..models import FuzzyController, NarxPlant, PlantModel, PolyNarx
+from ..models import FuzzyController, PlantModel
+from ..models.kinds import KINDS, is_model, model_kind
 from .echo import EchoFilter
-from .jacobians import FuzzyJacobian, plant_jacobian
+from .jacobians import FuzzyJacobian
 from .settings import Case3Settings
 
 SIGNALS = (
@@ -71,7 +72,7 @@ def summarize(counts: dict[str, int]) -> dict[str, float | int]:
 
 
 class AdaptivePredictive(Controller):
-    """The paper's Case 3 controller around a trained plant model (`NarxPlant` or `PolyNarx`) and `FuzzyController`."""
+    """The paper's Case 3 controller around a trained plant model (a kind of `models.kinds`) and `FuzzyController`."""
 
     signal_names = SIGNALS
 
@@ -87,7 +88,9 @@ class AdaptivePredictive(Controller):
         echo: Echo | None = None,
     ) -> None:
         super().__init__(Ts)
-        arg.instance(model, "model", NarxPlant | PolyNarx, "a plant model (NarxPlant or PolyNarx)")
+        if not is_model(model):
+            raise TypeError(f"model must be a plant model of a registered kind ({', '.join(KINDS)}); got "
+                            f"{type(model).__name__}")  # fmt: skip
         arg.instance(controller, "controller", FuzzyController, "a FuzzyController")
         arg.instance(settings, "settings", Case3Settings, "a Case3Settings")
         arg.instance(echo, "echo", Echo | None, "an Echo or None")
@@ -130,7 +133,7 @@ class AdaptivePredictive(Controller):
 
     # -- state ---------------------------------------------------------------------------------------
     def reset(self) -> None:
-        self.P = plant_jacobian(self.model0)
+        self.P = model_kind(self.model0).jacobian(self.model0)
         self.echo_filter = EchoFilter(self.echo) if self.echo is not None else None
         self.C = FuzzyJacobian(self.ctrl0)
         P, C = self.P, self.C
