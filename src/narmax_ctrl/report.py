@@ -48,9 +48,11 @@ class Run:
 
     @property
     def sort_key(self) -> tuple[int, float]:
+        """Finished runs by `sum_abs_e`; a diverged, stopped or sum-less run after every one of them."""
         s = self.metrics.get("sum_abs_e")
-        ok = isinstance(s, int | float) and not isinstance(s, bool) and math.isfinite(s)  # NaN, missing: diverged
-        return (0, s) if ok else (1, math.inf)
+        if self.metrics.get("diverged") or s is None:
+            return (1, math.inf)
+        return (0, s)
 
 
 def _overrides(folder: Path) -> list[str]:
@@ -65,6 +67,23 @@ FIGURE_ARRAYS = {"case3": ("ctrl_W_P_sum", "ctrl_W_C_sum", "ctrl_yhat", "ctrl_u_
                  "case2": ("ctrl_phi", "ctrl_a", "ctrl_b")}  # fmt: skip
 
 
+#: the metrics that are sums, norms or fractions of magnitudes: a negative one is not a run's
+NON_NEGATIVE = ("duration_s", "sum_abs_e", "rms_e", "max_abs_e_after_first_period", "u_saturated_fraction",
+                "realtime_factor")  # fmt: skip
+#: the error metrics: one that is not finite (JSON's Infinity or NaN) is a run that diverged
+ERROR_METRICS = ("sum_abs_e", "rms_e", "max_abs_e_after_first_period")
+
+
+def _diverged_where(m: dict) -> dict:
+    """The metrics of a run that diverged, or whose error metrics are infinite or NaN, as those of a diverged
+    run: `diverged` true, no `sum_abs_e` (a partial or infinite sum is no result to rank), the non-finite
+    ones null."""
+    bad = [k for k in ERROR_METRICS if isinstance(m.get(k), float) and not math.isfinite(m[k])]
+    if not bad and not m.get("diverged"):
+        return m
+    return m | dict.fromkeys(bad) | {"sum_abs_e": None, "diverged": True}
+
+
 def _check_run(m: object, traj: dict[str, np.ndarray]) -> None:
     """Raise `ValueError` naming the field when `metrics.json` or `trajectory.npz` is not a run's."""
     if not isinstance(m, dict) or not {"case", "Ts"} <= set(m) or not {"t", "r", "y"} <= set(traj):
@@ -77,6 +96,10 @@ def _check_run(m: object, traj: dict[str, np.ndarray]) -> None:
             continue
         if isinstance(v, bool) or not isinstance(v, int | float) or (key == "Ts" and not v > 0):
             raise ValueError(f"metrics.json: {key} is {v!r}, not a number" + (" > 0" if key == "Ts" else ""))
+        if key in NON_NEGATIVE and v < 0:  # NaN and inf pass here: a run that diverged (`_diverged_where`)
+            raise ValueError(f"metrics.json: {key} is {v!r}; it cannot be negative")
+    if not (m.get("diverged") is None or isinstance(m["diverged"], bool)):
+        raise ValueError(f"metrics.json: diverged is {m['diverged']!r}, not true or false")
     n = traj["t"].shape
     for key, a in traj.items():
         if a.ndim != 1 or a.shape != n or not np.issubdtype(a.dtype, np.number) or np.iscomplexobj(a):
@@ -114,6 +137,7 @@ def find_runs(folders: list[Path]) -> list[Run]:
                 with np.load(folder / "trajectory.npz", allow_pickle=False) as z:
                     traj = {k: np.asarray(z[k]) for k in z.files}
                 _check_run(m, traj)
+                m = _diverged_where(m)
                 overrides = _overrides(folder)
             except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # UnicodeDecodeError is a ValueError
                 log.warning("skipping %s: unreadable run (%s)", folder, str(exc).splitlines()[0] if str(exc) else exc)
