@@ -23,11 +23,15 @@ import math
 import sys
 import time
 from datetime import datetime
+from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from hydra import compose, initialize_config_module
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import ChoiceSweep, Override, RangeSweep
+from hydra.errors import OverrideParseException
 from omegaconf import OmegaConf
 from tqdm.auto import tqdm
 
@@ -39,6 +43,7 @@ from .config import (
     ConfigError,
     RunOnlineConfig,
     composition_message,
+    in_schema,
     register_configs,
     resolve,
     validate,
@@ -183,29 +188,60 @@ def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[s
 MAX_COMBINATIONS = 100_000
 
 
+def _sweep_size(o: Override) -> int:
+    """How many values a parsed override stands for: a long range counted from its bounds (never listed), a
+    short one as Hydra lists it (its decimal steps decide the last value)."""
+    v = o.value()
+    if isinstance(v, RangeSweep):
+        start, stop, step = (Decimal(x) for x in (v.start, v.stop, v.step))  # as Hydra's FloatRange steps
+        if step == 0:
+            raise ConfigError(f"{o.input_line}: a range with step 0 never ends; give a step != 0")
+        n = max(0, math.ceil((stop - start) / step))
+        return n if n > MAX_COMBINATIONS else sum(1 for _ in o.sweep_string_iterator())
+    if isinstance(v, ChoiceSweep):
+        return len(v.list)
+    if o.is_sweep_override():
+        raise ConfigError(f"{o.input_line}: run-batch sweeps lists (a,b,c), choice(...) and range(...) only")
+    return 1
+
+
 def axes(overrides: list[str]) -> list[list[str]]:
-    """Hydra-style sweep overrides (`key=a,b`), each as its list of `key=value`; a malformed one, a key given
-    twice, a key added with `+`, a `hydra.*` key (run-batch has `--out`) or a grid of more than
-    `MAX_COMBINATIONS` is a `ConfigError`."""
-    out, seen = [], set()
+    """Hydra-style sweep overrides (`key=a,b`, `key=choice(a,b)`, `key=range(start,stop,step)`, read by Hydra's
+    own override parser, as its basic sweeper does), each as its list of `key=value`; a malformed one, a key
+    given twice, a key added with `+`, a `hydra.*` key (run-batch has `--out`), an empty sweep or a grid of more
+    than `MAX_COMBINATIONS` (counted before any is listed) is a `ConfigError`."""
     for o in overrides:
-        key, eq, values = o.partition("=")
+        key, eq, _ = o.partition("=")
         if not eq or not key.strip():
             raise ConfigError(f"{o!r}: an override is key=value (key=a,b to sweep)")
-        if key.startswith("+"):
-            raise ConfigError(f"{o}: adds a key the schema does not have; write key=value for an existing key")
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except OverrideParseException as exc:
+        raise ConfigError(f"invalid configuration: {composition_message(exc)}") from exc
+    seen, sizes = set(), []
+    for o in parsed:
+        key = o.key_or_group
+        if o.is_add():
+            raise ConfigError(f"{o.input_line}: adds a key the schema does not have; write key=value for an "
+                              "existing key")  # fmt: skip
         if key in seen:
             raise ConfigError(f"{key} is given twice; give its values once (key=a,b)")
-        if key.lstrip("~").startswith("hydra.") or key.lstrip("~") == "hydra":
+        if key.split(".", 1)[0] == "hydra":
             raise ConfigError(f"{key}: run-batch runs in one process without Hydra's run folders; give the results "
                               "folder as --out DIR")  # fmt: skip
         seen.add(key)
-        split = values.split(",") if not values.startswith("[") else [values]
-        out.append([f"{key}={v}" for v in split])
-    n = math.prod(len(a) for a in out)
+        sizes.append(_sweep_size(o))
+        if sizes[-1] == 0:
+            raise ConfigError(f"{o.input_line}: the sweep has no values")
+    n = math.prod(sizes)
     if n > MAX_COMBINATIONS:
-        raise ConfigError(f"the grid has {n:.3g} combinations ({' x '.join(str(len(a)) for a in out)}); at most "
+        raise ConfigError(f"the grid has {n:.3g} combinations ({' x '.join(map(str, sizes))}); at most "
                           f"{MAX_COMBINATIONS:,} are composed: fewer values, or split the sweep")  # fmt: skip
+    out = []
+    for o in parsed:
+        key = o.get_key_element()
+        values = o.sweep_string_iterator() if o.is_sweep_override() else [o.get_value_element_as_str()]
+        out.append([f"{key}={v}" for v in values])
     return out
 
 
@@ -229,6 +265,11 @@ def main(argv: list[str] | None = None) -> int:
         log.info("run-batch: %d configuration(s)", len(combos))
         with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
             bar = tqdm(combos, desc="composing", unit="config", disable=len(combos) < 100 or not sys.stderr.isatty())
+            first = compose("run_online", overrides=combos[0])
+            forced = [o for o in combos[0] if o.startswith("++") and not in_schema(first, o[2:].split("=", 1)[0])]
+            if forced:  # Hydra adds the key, and nothing reads it
+                raise ConfigError(f"{forced[0]}: adds a key the schema does not have; write key=value for an "
+                                  "existing key")  # fmt: skip
             cfgs = [OmegaConf.to_object(compose("run_online", overrides=c)) for c in bar]
         artifacts.check_writable(out)
         results, wall = run_batch(cfgs, Path(cfgs[0].cache_dir) / "c")

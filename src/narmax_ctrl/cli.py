@@ -27,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from .artifacts import REFUSED, CheckpointError, check_creatable
-from .config import ConfigError, composition_message, given_unused, register_configs, unused_keys, validate
+from .config import ConfigError, composition_message, given_unused, in_schema, register_configs, unused_keys, validate
 
 if TYPE_CHECKING:
     from .offline import OfflineResult
@@ -85,17 +85,21 @@ class RefusedJobs(Callback):
             sys.exit(EXIT_USAGE)
 
 
-def _refuse_added_keys() -> None:
-    """`+key=value` adds a key the schema does not have (Hydra accepts it and it is then ignored): refuse it."""
-    added = [o for o in HydraConfig.get().overrides.task if o.startswith("+") and not o.startswith("++")]
-    added = [o for o in added if "." in o.split("=", 1)[0] and not o.lstrip("+").startswith("hydra.")]
-    if added:
-        raise ConfigError(f"invalid configuration: {added[0]} adds a key the schema does not have; write key=value "
-                          "for an existing key (list them with --cfg job)")  # fmt: skip
+def _refuse_added_keys(cfg: DictConfig) -> None:
+    """`+key=value`, and `++key=value` for a key the schema does not have, add a key the commands never read
+    (Hydra accepts it and it is then ignored): refuse it."""
+    groups = HydraConfig.get().runtime.choices
+    for o in HydraConfig.get().overrides.task:
+        key = o.lstrip("+").split("=", 1)[0]
+        if not o.startswith("+") or key in groups or key.split(".", 1)[0] == "hydra":
+            continue  # `+group=option` adds a group's option
+        if not o.startswith("++") or not in_schema(cfg, key):
+            raise ConfigError(f"invalid configuration: {o} adds a key the schema does not have; write key=value "
+                              "for an existing key (list them with --cfg job)")  # fmt: skip
 
 
 def _to_object(cfg: DictConfig):
-    _refuse_added_keys()
+    _refuse_added_keys(cfg)
     try:
         c = OmegaConf.to_object(cfg)
     except OmegaConfBaseException as exc:

@@ -7,16 +7,19 @@ Library code receives the dataclass instances (`OmegaConf.to_object`), never an 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
 from hydra.errors import OverrideParseException
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from ..artifacts import check_creatable
 from ..excitation import KINDS as EXCITATION_KINDS
+from ..online.settings import Case3Settings
 from .schema import (
     ONLINE_BACKENDS,
     Case3Cfg,
@@ -62,6 +65,17 @@ def composition_message(exc: BaseException) -> str:
     return line
 
 
+def in_schema(cfg: DictConfig, key: str) -> bool:
+    """`key` (dotted) is a field of its section's schema in a composed configuration, or lies in a section the
+    schema leaves open (a plug-in's mapping)."""
+    parent, _, last = key.rpartition(".")
+    node = OmegaConf.select(cfg, parent, throw_on_missing=False) if parent else cfg
+    if not isinstance(node, DictConfig):
+        return False
+    schema = OmegaConf.get_type(node)
+    return last in {f.name for f in fields(schema)} if is_dataclass(schema) else True
+
+
 def _require(ok: bool, key: str, rule: str, value: Any) -> None:
     if not ok:
         raise ConfigError(f"{key} must be {rule} (got {value!r})")
@@ -85,6 +99,54 @@ def _check_finite(node: Any, prefix: str) -> None:
         elif isinstance(value, list):
             flat = [v for row in value for v in (row if isinstance(row, list) else [row])]
             _require(all(math.isfinite(v) for v in flat if isinstance(v, float)), key, "finite numbers", value)
+
+
+#: the list-valued keys of fixed length, with the order their values must be in: "increasing" (strictly),
+#: or None (any); a tuple default of Case 3's settings (`_case3_lists`) is one of them too
+FIXED_LISTS: dict[str, tuple[int, str | None]] = {
+    "plant.x0": (2, None),  # [i_L, v_C]
+    "case.K1": (2, None),  # one row of gains per rule
+    "case.K2": (2, None),
+    "scenario.load_step": (2, None),  # [time, value]
+    "scenario.vin_step": (2, None),
+    "data.split": (3, None),  # train, validation, test
+    "model.echo_estimate.simplex": (4, None),
+    "model.echo_estimate.fine_simplex": (4, None),
+}
+#: the list-valued keys of any length whose values must increase strictly (times)
+INCREASING_LISTS = ("scenario.reference.table_t",)
+
+
+def _case3_lists() -> dict[str, tuple[int, str | None]]:
+    """Case 3's tuple-valued settings (bands: [lo, hi]) as fixed-length, increasing lists."""
+    return {f"case.{f.name}": (len(f.default), "increasing") for f in fields(Case3Settings)
+            if isinstance(f.default, tuple)}  # fmt: skip
+
+
+def _value_at(cfg: Any, key: str) -> Any:
+    """The value of a dotted key, or None where a part of it is absent (a plug-in, another case)."""
+    node = cfg
+    for part in key.split("."):
+        node = node.get(part) if isinstance(node, dict) else getattr(node, part, None)
+        if node is None:
+            return None
+    return node
+
+
+def _check_lists(cfg: Any) -> None:
+    """Every list-valued key: its length (where fixed), its order (where one is required), finite numbers."""
+    shapes = FIXED_LISTS | _case3_lists() | dict.fromkeys(INCREASING_LISTS, (None, "increasing"))
+    for key, (length, order) in shapes.items():
+        value = _value_at(cfg, key)
+        if not isinstance(value, list | tuple):
+            continue
+        if length is not None and len(value) != length:
+            raise ConfigError(f"{key} must have {length} values (got {len(value)}: {list(value)!r})")
+        flat = [v for row in value for v in (row if isinstance(row, list | tuple) else [row])]
+        numbers = all(isinstance(v, int | float) and not isinstance(v, bool) for v in flat)
+        _require(numbers and all(math.isfinite(v) for v in flat), key, "a list of finite numbers", list(value))
+        if order == "increasing" and any(b <= a for a, b in itertools.pairwise(value)):
+            raise ConfigError(f"{key} must increase strictly (got {list(value)!r})")
 
 
 def _plugin(group: str, node: Any, cls: type) -> Any:
@@ -355,6 +417,7 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig | ValidateModelConfig) ->
         _validate_model_check(cfg)
         return
     cfg = normalize(cfg)
+    _check_lists(cfg)
     _check_finite(cfg, "")
     _require(isinstance(cfg.seed, int) and 0 <= cfg.seed <= MAX_SEED, "seed", f"an integer in [0, {MAX_SEED}]",
              cfg.seed)  # fmt: skip
