@@ -9,7 +9,6 @@ from narmax_ctrl import batch
 from narmax_ctrl.config import ConfigError
 
 
-
 def refused(p, message):
     """Exit 2, the message on exactly one line, no traceback."""
     out = p.stdout + p.stderr
