@@ -21,6 +21,7 @@ def no_results(folder):
     made = [q for q in folder.rglob("*") if q.suffix in (".json", ".npz", ".pt", ".c")]
     assert not made, made
 
+
 # (command, overrides, the message): each refused with exit 2 before anything is trained or run
 REFUSED = [
     ("run-online", ["case=case3", "++case.foo=1"], "++case.foo=1 adds a key the schema does not have"),
