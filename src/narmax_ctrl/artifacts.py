@@ -7,6 +7,7 @@ import json
 import math
 import os
 import shutil
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -104,6 +105,18 @@ def replace_folder(folder: Path, fill: Callable[[Path], None]) -> Path:
 
 #: the note a refused run leaves in its folder (its configuration and why), in place of results
 REFUSED = "refused.txt"
+
+
+def open_error(path: Path) -> OSError | None:
+    """Why `path` is not a file that opens for reading, or None: `FileNotFoundError` (absent),
+    `IsADirectoryError` (a folder or another non-file, never opened), else the OS's error (permission denied)."""
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return IsADirectoryError(errno.EISDIR, "not a file", str(path))
+        with open(path, "rb"):
+            return None
+    except OSError as exc:
+        return exc
 
 
 def check_creatable(folder: Path) -> None:

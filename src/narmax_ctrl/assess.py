@@ -27,7 +27,7 @@ from .echo import Echo
 from .models import PlantModel
 from .offline.cache import measured_records
 from .offline.stage import PLANT_MODEL
-from .records import Record
+from .records import TS_REL_TOL, Record
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +35,12 @@ log = logging.getLogger(__name__)
 def load_model(folder: Path) -> tuple[PlantModel, Echo | None]:
     """The plant model of a train-offline folder, built from the structure its checkpoint records, and the
     echo it carries (`model.echo`), if any."""
+    model, echo, _ = load_model_period(folder)
+    return model, echo
+
+
+def load_model_period(folder: Path) -> tuple[PlantModel, Echo | None, float | None]:
+    """`load_model`, and the sampling period [s] the model was identified at (`model_period`)."""
     path = Path(folder).expanduser() / f"{PLANT_MODEL}.pt"
     ck = checkpoint.load(path, PLANT_MODEL)
     echo = (ck.get("metrics") or {}).get("echo")
@@ -42,7 +48,21 @@ def load_model(folder: Path) -> tuple[PlantModel, Echo | None]:
         echo = Echo.from_dict(echo) if echo else None
     except (KeyError, TypeError, ValueError) as exc:
         raise checkpoint.CheckpointError(f"{path}: its echo is corrupt ({exc})") from exc
-    return checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double(), echo
+    model = checkpoint.restore(checkpoint.rebuild(ck, str(path)), ck, str(path)).double()
+    return model, echo, model_period(ck, echo)
+
+
+def model_period(ck: dict[str, Any], echo: Echo | None = None) -> float | None:
+    """The period a plant model's checkpoint was identified at: its own record of it, else the one its
+    configuration fixes (the plant's, for a simulated stage; `data.Ts`, for records), else its echo's; None
+    when none of them says."""
+    config = ck.get("config") if isinstance(ck.get("config"), dict) else {}
+    data, plant = config.get("data") or {}, config.get("plant") or {}
+    fixed = data.get("Ts") if isinstance(data, dict) and data.get("path") else (plant or {}).get("Ts")
+    for Ts in ((ck.get("metrics") or {}).get("Ts"), fixed, echo.Ts if echo is not None else None):
+        if isinstance(Ts, int | float) and not isinstance(Ts, bool) and math.isfinite(Ts) and Ts > 0:
+            return float(Ts)
+    return None
 
 
 def identification_range(folder: Path) -> dict[str, Any] | None:
@@ -71,7 +91,7 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
     validate(cfg)
     folder = offline_folder(cfg.offline_dir)
     artifacts.check_writable(out_dir)
-    model, echo = load_model(folder)
+    model, echo, model_Ts = load_model_period(folder)
     records = measured_records(cfg.data)
     lags = data.Lags(model.u_lags, model.y_lags)
     reach = lags.max_lag + (0 if echo is None else echo.span)
@@ -81,9 +101,11 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
             raise ConfigError(f"data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
                               f"lags ({reach}, its echo's included) and the correlation tests (max_lag = "
                               f"{cfg.max_lag})")  # fmt: skip
-        if echo is not None and not math.isclose(rec.Ts, echo.Ts, rel_tol=1e-9):
-            raise ConfigError(f"data: record {rec.name} is sampled at {rec.Ts:g} s; the model's echo was identified "
-                              f"at {echo.Ts:g} s (model.echo)")  # fmt: skip
+        if model_Ts is not None and not math.isclose(rec.Ts, model_Ts, rel_tol=TS_REL_TOL):
+            raise ConfigError(f"data.path: record {rec.name} is sampled at {rec.Ts:g} s, the model of {folder} at "
+                              f"{model_Ts:g} s: a model predicts at its own period only (resample the record, or "
+                              "identify a model at this period)")  # fmt: skip
+    for rec in records:
         k, one_r, free_r = predictions(model, echo, rec, lags)
         one.append(one_r)
         free.append(free_r)

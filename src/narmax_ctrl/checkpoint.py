@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from . import __version__
-from .artifacts import CheckpointError, _atomic
+from .artifacts import CheckpointError, _atomic, open_error
 from .models import from_structure
 
 FORMAT_VERSION = 1
@@ -56,8 +56,11 @@ def _refusal(exc: Exception) -> str:
 def load(path: Path, kind: str, structure: dict[str, Any] | None = None, config_hash: str | None = None) -> dict:
     """Read and check a checkpoint; raises `CheckpointError` with what is wrong and where."""
     path = Path(path).expanduser().resolve()
-    if not path.is_file():
+    err = open_error(path)
+    if isinstance(err, FileNotFoundError | IsADirectoryError):
         raise CheckpointError(f"no checkpoint at {path}")
+    if err is not None:  # permission denied (the file's mode or a folder's), an I/O error: not a bad checkpoint
+        raise CheckpointError(f"{path} cannot be read: {err.strerror or err}")
     if not zipfile.is_zipfile(path):  # `save` writes torch's zip format; anything else is not one of ours
         raise CheckpointError(f"{path} is truncated or not a checkpoint (not a zip archive)")
     try:

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .artifacts import open_error
+
 #: Column names tried, in order, for each role when `columns` does not name one.
 DEFAULT_COLUMNS: dict[str, tuple[str, ...]] = {
     "u": ("u", "input"),
@@ -44,10 +46,13 @@ class Raw:
 
 
 def read_file(path: Path, names: Mapping[str, str]) -> list[Raw]:
-    if not path.exists():
+    err = open_error(path)
+    if isinstance(err, FileNotFoundError):
         raise RecordError(f"{path}: no such file")
-    if not path.is_file():
+    if isinstance(err, IsADirectoryError):
         raise RecordError(f"{path}: not a file")
+    if err is not None:  # permission denied (the file's mode or a folder's): the OS's words, not a format error
+        raise RecordError(f"{path}: cannot be read ({err.strerror or err})")
     suffix = path.suffix.lower()
     if suffix == ".csv":
         return _read_csv(path, names)

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .artifacts import open_error
+
 
 class Reference:
     """A reference trajectory; `period` is `None` when it is not periodic."""
@@ -70,8 +72,11 @@ class Tabulated(Reference):
         Blank lines and `#` comments are skipped; every problem is one `ValueError` line naming the file and
         the row."""
         path = Path(path).expanduser().resolve()
-        if not path.is_file():
+        err = open_error(path)
+        if isinstance(err, FileNotFoundError | IsADirectoryError):
             raise FileNotFoundError(f"reference file not found: {path}" + (" (a folder)" if path.is_dir() else ""))
+        if err is not None:  # permission denied: the OS's words
+            raise OSError(f"reference file {path} cannot be read ({err.strerror or err})")
         try:
             lines = path.read_text(encoding="utf-8-sig").splitlines()  # -sig: a byte-order mark is no header
         except UnicodeDecodeError as exc:

@@ -477,7 +477,7 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
         metrics["despiked"] = {"threshold": s.data.despike, "samples": d.despiked}
     metrics["fit_s"] = time.perf_counter() - t_start
     checkpoint.save(out_dir / f"{PLANT_MODEL}.pt", PLANT_MODEL, fit.model, fit.model.structure(), prov.config,
-                    prov.config_hash, metrics["model"])  # fmt: skip
+                    prov.config_hash, {**metrics["model"], "Ts": records[0].Ts})  # fmt: skip
     mm = fit.metrics
     figs = {"model_fit": plots.model_fit_figure((test + 1) * records[0].Ts, d.y[test], mm["_one_step"],
                                                 mm["_free_run"])}  # fmt: skip
@@ -495,7 +495,7 @@ def save(folder: Path, result: OfflineResult, prov: Provenance) -> None:
     """The two checkpoints and metrics.json into `folder`."""
     m, c = result.model, result.controller
     checkpoint.save(folder / f"{PLANT_MODEL}.pt", PLANT_MODEL, m, m.structure(), prov.config, prov.config_hash,
-                    result.metrics["model"])  # fmt: skip
+                    {**result.metrics["model"], "Ts": result.Ts})  # fmt: skip
     checkpoint.save(folder / f"{CONTROLLER}.pt", CONTROLLER, c, c.structure(), prov.config, prov.config_hash,
                     result.metrics["controller_structure"])  # fmt: skip
     artifacts.write_json(folder / "metrics.json", result.metrics)
