@@ -6,6 +6,7 @@ Every problem is a `RecordError` whose one-line message names the file and the r
 from __future__ import annotations
 
 import csv
+import math
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -189,6 +190,7 @@ def _number(path: Path, cell: str, where: str) -> float:
 def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
     if not zipfile.is_zipfile(path):  # np.load would read a lone .npy, or try a pickle
         raise RecordError(f"{path}: unreadable .npz: not a zip archive of .npy arrays (as numpy.savez writes)")
+    _check_npz_sizes(path)
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
@@ -242,6 +244,9 @@ def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
                 raise RecordError(
                     f"{path}: array {key!r} has shape {a.shape}; arrays must be 1-D (several records: {key}_0, ...)"
                 )
+            if key == t_key:
+                cols[key] = _seconds(path, key, a)
+                continue
             if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_) or np.iscomplexobj(a):
                 raise RecordError(f"{path}: array {key!r}: not numeric (dtype {a.dtype})")
             cols[key] = a.astype(np.float64)
@@ -263,6 +268,52 @@ def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
             )
         )
     return raws
+
+
+def _seconds(path: Path, key: str, a: np.ndarray) -> np.ndarray:
+    """A time array in seconds: numbers as they are, `timedelta64` in its own unit, `datetime64` from its
+    first sample; booleans, strings, complex numbers and NaT are refused."""
+    if np.issubdtype(a.dtype, np.timedelta64) or np.issubdtype(a.dtype, np.datetime64):
+        nat = np.flatnonzero(np.isnat(a))
+        if nat.size:
+            raise RecordError(f"{path}: sample {nat[0] + 1}, array {key!r}: NaT (not a time)")
+        span = a - a[0] if np.issubdtype(a.dtype, np.datetime64) else a
+        return span / np.timedelta64(1, "s") if a.size else np.zeros(0)
+    if a.dtype == np.bool_ or not np.issubdtype(a.dtype, np.number) or np.iscomplexobj(a):
+        raise RecordError(f"{path}: array {key!r}: not a time (dtype {a.dtype}); give seconds as numbers, or "
+                          "timedelta64 / datetime64")  # fmt: skip
+    return a.astype(np.float64)
+
+
+_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+
+
+def _check_npz_sizes(path: Path) -> None:
+    """Each member's .npy header against the member's size, before any array is read: a header that claims
+    more data than the member holds is refused (reading it would allocate what it claims)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                with z.open(info) as f:
+                    version = np.lib.format.read_magic(f)
+                    read = _HEADER_READERS.get(version)
+                    if read is None:
+                        continue  # a format numpy checks itself
+                    shape, _, dtype = read(f)
+                    header = f.tell()
+                if dtype.hasobject:
+                    continue  # refused when read (allow_pickle=False)
+                claimed = math.prod(shape) * dtype.itemsize
+                if claimed > info.file_size - header:
+                    raise RecordError(f"{path}: member {info.filename!r} claims shape {shape} of {dtype} "
+                                      f"({claimed:.3g} bytes) but holds {info.file_size - header} bytes: a "
+                                      "corrupt or truncated .npz")  # fmt: skip
+    except RecordError:
+        raise
+    except (zipfile.BadZipFile, ValueError, EOFError, OSError) as exc:
+        raise RecordError(f"{path}: unreadable .npz ({exc})") from None
 
 
 def _numbered(key: str) -> bool:

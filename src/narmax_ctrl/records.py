@@ -30,6 +30,14 @@ TS_REL_TOL = 1e-3
 GAP_FACTOR = 1.5
 #: Default for the fewest samples a record may have.
 MIN_SAMPLES = 50
+#: The largest magnitude of a value and the smallest spread (max - min) of a column or period: beyond them the
+#: products of up to six values the identification forms (squares of cubic polynomial terms, summed over the
+#: record) overflow or underflow float64.
+MAX_MAGNITUDE = 1e30
+MIN_SPREAD = 1e-30
+#: A cell farther from its column's median than this many times the column's central range (1st to 99th
+#: percentile) is refused as a corrupt cell: beyond the dynamic range of any measurement.
+OUTLIER_FACTOR = 1e6
 DATASETS_PACKAGE = "narmax_ctrl.datasets"
 _ROLES = ("u", "y", "t", "record")
 _NON_DATA_SUFFIXES = (".py", ".pyc")
@@ -192,6 +200,9 @@ def _check(path: Path, raw: Raw, Ts: float | None, min_samples: int) -> Record:
         if bad.size:
             kind = "NaN" if math.isnan(a[bad[0]]) else "infinite value"
             raise RecordError(f"{path}: {raw.where} {raw.rows[bad[0]]}, {what} {col!r}: {kind}")
+    for col, a in ((raw.u_col, raw.u), (raw.y_col, raw.y), (raw.t_col, raw.t)):
+        if a is not None:
+            _check_magnitudes(path, label, raw, col, a, what, is_time=col == raw.t_col)
     n = raw.u.size
     if n < min_samples:
         raise RecordError(f"{label}: {n} samples, fewer than min_samples = {min_samples}")
@@ -201,7 +212,34 @@ def _check(path: Path, raw: Raw, Ts: float | None, min_samples: int) -> Record:
                 f"{label}: {what} {col!r} has the single value {a[0]:g}: a constant {role}, nothing to identify"
             )
     period = _period(path, label, raw, Ts)
+    if not MIN_SPREAD <= period <= MAX_MAGNITUDE:
+        raise RecordError(f"{label}: the period {period:g} s lies outside [{MIN_SPREAD:g}, {MAX_MAGNITUDE:g}] s: "
+                          "products of it overflow or underflow float64 (give the time in seconds)")  # fmt: skip
     return Record(u=raw.u, y=raw.y, Ts=period, name=raw.name)
+
+
+def _check_magnitudes(path: Path, label: str, raw: Raw, col: str, a: np.ndarray, what: str, is_time: bool) -> None:
+    """No value beyond `MAX_MAGNITUDE`; a data column spread over at least `MIN_SPREAD` and without a cell
+    `OUTLIER_FACTOR` central ranges from its median (the time column's steps are checked by `_period`)."""
+    big = np.flatnonzero(np.abs(a) > MAX_MAGNITUDE)
+    if big.size:
+        k = big[0]
+        raise RecordError(f"{path}: {raw.where} {raw.rows[k]}, {what} {col!r}: {a[k]:g} is beyond "
+                          f"+/-{MAX_MAGNITUDE:g}: products of such values overflow float64 (a corrupt cell, or a "
+                          "unit far too small?)")  # fmt: skip
+    if is_time or a.size < 2:
+        return
+    spread = float(a.max() - a.min())
+    if 0 < spread < MIN_SPREAD:
+        raise RecordError(f"{label}: {what} {col!r} spans only {spread:g} (max - min), below {MIN_SPREAD:g}: "
+                          "products of its differences underflow float64; rescale it (e.g. to volts)")  # fmt: skip
+    lo, mid, hi = np.percentile(a, [1, 50, 99])
+    far = np.flatnonzero(np.abs(a - mid) > OUTLIER_FACTOR * (hi - lo)) if hi > lo else np.zeros(0, dtype=int)
+    if far.size:
+        k = far[0]
+        raise RecordError(f"{path}: {raw.where} {raw.rows[k]}, {what} {col!r}: {a[k]:g} lies more than "
+                          f"{OUTLIER_FACTOR:g} times the column's central range ({hi - lo:g}, 1st to 99th "
+                          f"percentile) from its median {mid:g}: a corrupt cell (fix or remove the row)")  # fmt: skip
 
 
 def _period(path: Path, label: str, raw: Raw, Ts: float | None) -> float:

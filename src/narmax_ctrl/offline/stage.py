@@ -232,7 +232,18 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
         report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"],
                                               residuals=models.residuals(res.model))  # fmt: skip
     report["free_run_diverged_at"] = mm["free_run_diverged_at"] = diverged
+    _check_finite_model(res.model, mm)
     return ModelFit(res.model, res, mm, am, report, selection), d
+
+
+def _check_finite_model(model: nn.Module, mm: dict[str, Any]) -> None:
+    """The final guard: a model with a coefficient, or a one-step test error, that is not finite is no result
+    (nothing is saved); a diverging free run is a result, and is reported as one."""
+    bad = next((k for k, v in model.state_dict().items() if not bool(torch.isfinite(v).all())), None)
+    if bad is not None or not math.isfinite(mm["one_step_nrmse"]):
+        what = f"coefficient {bad}" if bad is not None else f"one-step test NRMSE ({mm['one_step_nrmse']})"
+        raise ConfigError(f"the identified plant model is not finite ({what}): nothing saved; the data's values "
+                          "overflow or underflow float64 arithmetic (rescale them, e.g. to volts)")  # fmt: skip
 
 
 def fit_network(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSettings, prov: Provenance,
