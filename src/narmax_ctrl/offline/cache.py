@@ -12,6 +12,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -98,15 +99,40 @@ def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
 
     With `data.path`, the plant model alone from the measured records, into `out_dir` only (a file's
     content is not in the hash, so it is not cached). A case's `Ts` (`case=...`, a preset's) is the period the
-    stage is identified at, as in a run (`at_offline_period`): the same stage and hash as run-online's."""
+    stage is identified at, as in a run (`at_offline_period`): the same stage and hash as run-online's. It
+    trains under the cache lock a Case 3 run takes (`load_or_train`): started beside a run (or another
+    train-offline) that trains the same stage, it waits for it and then reuses its checkpoints, copied to
+    `out_dir`."""
     cfg = at_offline_period(cfg)
     validate(cfg)
     if cfg.data.path:
         return train_records(measured_records(cfg.data), settings(cfg), out_dir, provenance(cfg))
+    cache_root = Path(cfg.cache_dir).expanduser()
+    artifacts.check_writable(cache_root)
+    with FileLock(str(_lock_path(cfg))):
+        cached = load_cached(cfg)
+        if cached is None:
+            return _train_and_cache(cfg, out_dir)
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        for f in sorted(cached.cache_dir.iterdir()):
+            if f.is_file():
+                shutil.copy2(f, Path(out_dir) / f.name)
+        log.info("offline stage: the cache holds this stage (hash %s, trained by another run); its checkpoints are "
+                 "copied to %s", cached.config_hash, out_dir)  # fmt: skip
+        return cached
+
+
+def _lock_path(cfg: TrainOfflineConfig) -> Path:
+    """The lock file that serialises the writers of the cache entry of `cfg`."""
+    return Path(cfg.cache_dir).expanduser() / f".{config_hash(cfg)}.lock"
+
+
+def _train_and_cache(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
+    """Train the stage of `cfg` (at its offline period, validated) into `out_dir` and its cache entry; under
+    the entry's lock."""
     plant, reference, s = objects(cfg)
     prov = provenance(cfg)
     cache = Path(cfg.cache_dir).expanduser() / prov.config_hash
-    artifacts.check_writable(cache.parent)
     result = train(plant, reference, s, out_dir, prov)
     artifacts.replace_folder(cache, lambda folder: save(folder, result, prov))  # appears whole or not at all
     return dataclasses.replace(result, cache_dir=cache)
@@ -191,11 +217,12 @@ def load_or_train(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     """
     cache_root = Path(cfg.cache_dir).expanduser()
     artifacts.check_writable(cache_root)
-    h = config_hash(cfg)
-    with FileLock(str(cache_root / f".{h}.lock")):
+    with FileLock(str(_lock_path(cfg))):
         cached = load_cached(cfg)
         if cached is not None:
             log.info("offline stage: reusing %s", cached.cache_dir.resolve())
             return cached
-        log.info("offline stage: no cached checkpoints for hash %s; training", h)
-        return train_configured(cfg, out_dir)
+        log.info("offline stage: no cached checkpoints for hash %s; training", config_hash(cfg))
+        cfg = at_offline_period(cfg)
+        validate(cfg)
+        return _train_and_cache(cfg, out_dir)
