@@ -297,12 +297,14 @@ def _check_npz_sizes(path: Path) -> None:
                 if not info.filename.endswith(".npy"):
                     continue
                 with z.open(info) as f:
-                    version = np.lib.format.read_magic(f)
-                    read = _HEADER_READERS.get(version)
-                    if read is None:
-                        continue  # a format numpy checks itself
-                    shape, _, dtype = read(f)
+                    try:
+                        read = _HEADER_READERS.get(np.lib.format.read_magic(f))
+                        shape, _, dtype = read(f) if read is not None else (None, None, None)
+                    except (ValueError, EOFError):
+                        continue  # not an .npy: reported when the arrays are read
                     header = f.tell()
+                if shape is None:
+                    continue  # a format numpy checks itself
                 if dtype.hasobject:
                     continue  # refused when read (allow_pickle=False)
                 claimed = math.prod(shape) * dtype.itemsize

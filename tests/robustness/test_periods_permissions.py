@@ -143,3 +143,12 @@ def test_a_denied_reference_file_is_one_line(tmp_path, monkeypatch):
     p = cli("run-online", "case=pi", "scenario.reference.kind=file", f"scenario.reference.file={tmp_path / 'ref.csv'}",
             f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
     refused(p, "ref.csv cannot be read (Permission denied)")
+
+
+def test_an_offline_dir_below_an_unreadable_folder_is_permission_denied(tmp_path, unreadable):
+    (tmp_path / "locked" / "off").mkdir(parents=True)
+    unreadable(tmp_path / "locked")
+    p = cli("validate-model", f"offline_dir={tmp_path / 'locked' / 'off'}", f"data.path={tmp_path / 'r.csv'}",
+            f"hydra.run.dir={tmp_path / 'v'}", cwd=tmp_path)  # fmt: skip
+    refused(p, "cannot be read (Permission denied)")
+    assert "no such folder" not in p.stdout + p.stderr

@@ -13,7 +13,7 @@ RUN_ONLINE = [
     (["case=case9"], "Could not find 'case/case9'"),
     (["plant=boost"], "Could not find 'plant/boost'"),
     (["scenario=lunar"], "Could not find 'scenario/lunar'"),
-    (["case=case1", "case.K2=[1.0]"], "case.K2 must hold one integral gain per rule"),
+    (["case=case1", "case.K2=[1.0]"], "case.K2 must have 2 values (one integral gain per rule)"),
     (["report_dt=3e-5"], "integer multiples"),
     (["scenario.u_min=0"], "the reference is out of reach"),  # the paper's sine with u in [0, 1]
     (["duration=1e6"], "GiB of trajectory"),  # sizes are estimated before allocation
@@ -43,7 +43,7 @@ TRAIN_OFFLINE = [
     (["data.batch_size=0"], "data.batch_size must be >= 1"),
     (["data.y_tol_frac=-1"], "data.y_tol_frac must be >= 0"),
     (["model.y_lags=[1,100000]"], "model.y_lags must be a lag below half the smallest data part"),
-    (["data.split=[0.5,0.5]"], "data.split must be three positive fractions"),
+    (["data.split=[0.5,0.5]"], "data.split must have 3 values (train, validation, test)"),
 ]
 TS_ANALYSIS = [
     (["ts_grid=[0.0,1e-4]"], "ts_grid must be a non-empty list of periods > 0"),

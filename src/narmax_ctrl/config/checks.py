@@ -101,25 +101,25 @@ def _check_finite(node: Any, prefix: str) -> None:
             _require(all(math.isfinite(v) for v in flat if isinstance(v, float)), key, "finite numbers", value)
 
 
-#: the list-valued keys of fixed length, with the order their values must be in: "increasing" (strictly),
-#: or None (any); a tuple default of Case 3's settings (`_case3_lists`) is one of them too
-FIXED_LISTS: dict[str, tuple[int, str | None]] = {
-    "plant.x0": (2, None),  # [i_L, v_C]
-    "case.K1": (2, None),  # one row of gains per rule
-    "case.K2": (2, None),
-    "scenario.load_step": (2, None),  # [time, value]
-    "scenario.vin_step": (2, None),
-    "data.split": (3, None),  # train, validation, test
-    "model.echo_estimate.simplex": (4, None),
-    "model.echo_estimate.fine_simplex": (4, None),
+#: the list-valued keys of fixed length: how many values, what they are (for messages), the order they must be
+#: in ("increasing": strictly; None: any); a tuple default of Case 3's settings (`_case3_lists`) is one too
+FIXED_LISTS: dict[str, tuple[int, str, str | None]] = {
+    "plant.x0": (2, "i_L, v_C", None),
+    "case.K1": (2, "a row of gains for each of the two rules", None),
+    "case.K2": (2, "one integral gain per rule", None),
+    "scenario.load_step": (2, "time, value", None),
+    "scenario.vin_step": (2, "time, value", None),
+    "data.split": (3, "train, validation, test", None),
+    "model.echo_estimate.simplex": (4, "tau0, tau1 / tau0, omega, phi", None),
+    "model.echo_estimate.fine_simplex": (4, "tau0, tau1 / tau0, omega, phi", None),
 }
 #: the list-valued keys of any length whose values must increase strictly (times)
 INCREASING_LISTS = ("scenario.reference.table_t",)
 
 
-def _case3_lists() -> dict[str, tuple[int, str | None]]:
+def _case3_lists() -> dict[str, tuple[int, str, str | None]]:
     """Case 3's tuple-valued settings (bands: [lo, hi]) as fixed-length, increasing lists."""
-    return {f"case.{f.name}": (len(f.default), "increasing") for f in fields(Case3Settings)
+    return {f"case.{f.name}": (len(f.default), "lo, hi", "increasing") for f in fields(Case3Settings)
             if isinstance(f.default, tuple)}  # fmt: skip
 
 
@@ -135,13 +135,13 @@ def _value_at(cfg: Any, key: str) -> Any:
 
 def _check_lists(cfg: Any) -> None:
     """Every list-valued key: its length (where fixed), its order (where one is required), finite numbers."""
-    shapes = FIXED_LISTS | _case3_lists() | dict.fromkeys(INCREASING_LISTS, (None, "increasing"))
-    for key, (length, order) in shapes.items():
+    shapes = FIXED_LISTS | _case3_lists() | dict.fromkeys(INCREASING_LISTS, (None, "", "increasing"))
+    for key, (length, names, order) in shapes.items():
         value = _value_at(cfg, key)
         if not isinstance(value, list | tuple):
             continue
         if length is not None and len(value) != length:
-            raise ConfigError(f"{key} must have {length} values (got {len(value)}: {list(value)!r})")
+            raise ConfigError(f"{key} must have {length} values ({names}) (got {len(value)}: {list(value)!r})")
         flat = [v for row in value for v in (row if isinstance(row, list | tuple) else [row])]
         numbers = all(isinstance(v, int | float) and not isinstance(v, bool) for v in flat)
         _require(numbers and all(math.isfinite(v) for v in flat), key, "a list of finite numbers", list(value))
@@ -227,10 +227,14 @@ def offline_folder(value: str | None, holds: str = "plant_model.pt") -> Path:
     if value is None or not value.strip():
         raise ConfigError(f"offline_dir must name {what} (empty would look in the working directory)")
     folder = Path(value).expanduser()
-    if folder.is_file():
-        raise ConfigError(f"offline_dir must be {what} ({folder} is a file)")
+    try:
+        folder.stat()
+    except FileNotFoundError:
+        raise ConfigError(f"offline_dir: no such folder {folder} (it must be {what})") from None
+    except OSError as exc:  # permission denied on a folder above it: the OS's words
+        raise ConfigError(f"offline_dir: {folder} cannot be read ({exc.strerror or exc})") from None
     if not folder.is_dir():
-        raise ConfigError(f"offline_dir: no such folder {folder} (it must be {what})")
+        raise ConfigError(f"offline_dir must be {what} ({folder} is a file)")
     return folder
 
 

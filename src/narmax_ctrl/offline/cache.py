@@ -107,12 +107,12 @@ def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     validate(cfg)
     if cfg.data.path:
         return train_records(measured_records(cfg.data), settings(cfg), out_dir, provenance(cfg))
-    cache_root = Path(cfg.cache_dir).expanduser()
-    artifacts.check_writable(cache_root)
+    parts = objects(cfg)  # a setting the stage refuses is refused before the cache folder is made
+    artifacts.check_writable(Path(cfg.cache_dir).expanduser())
     with FileLock(str(_lock_path(cfg))):
         cached = load_cached(cfg)
         if cached is None:
-            return _train_and_cache(cfg, out_dir)
+            return _train_and_cache(cfg, parts, out_dir)
         Path(out_dir).mkdir(parents=True, exist_ok=True)
         for f in sorted(cached.cache_dir.iterdir()):
             if f.is_file():
@@ -127,10 +127,11 @@ def _lock_path(cfg: TrainOfflineConfig) -> Path:
     return Path(cfg.cache_dir).expanduser() / f".{config_hash(cfg)}.lock"
 
 
-def _train_and_cache(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
-    """Train the stage of `cfg` (at its offline period, validated) into `out_dir` and its cache entry; under
-    the entry's lock."""
-    plant, reference, s = objects(cfg)
+def _train_and_cache(cfg: TrainOfflineConfig, parts: tuple[Plant, Reference, OfflineSettings],
+                     out_dir: Path) -> OfflineResult:  # fmt: skip
+    """Train the stage of `cfg` (at its offline period, validated; `parts`: its `objects`) into `out_dir` and
+    its cache entry; under the entry's lock."""
+    plant, reference, s = parts
     prov = provenance(cfg)
     cache = Path(cfg.cache_dir).expanduser() / prov.config_hash
     result = train(plant, reference, s, out_dir, prov)
@@ -225,4 +226,4 @@ def load_or_train(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
         log.info("offline stage: no cached checkpoints for hash %s; training", config_hash(cfg))
         cfg = at_offline_period(cfg)
         validate(cfg)
-        return _train_and_cache(cfg, out_dir)
+        return _train_and_cache(cfg, objects(cfg), out_dir)
