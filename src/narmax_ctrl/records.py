@@ -111,8 +111,11 @@ def load_records(
 
     The period comes from the time column (its steps must be uniform within `TS_REL_TOL` of the
     median step, increasing, and without gaps; the period is then `(t[-1] - t[0]) / (n - 1)`) or from
-    `Ts` (which, when the time column agrees with it, is the value returned). Each record is checked: finite numbers
-    only, at least `min_samples` samples, an input and an output that are not constant.
+    `Ts` (which, when the time column agrees with it, is the value returned); an NPZ time array may be numbers
+    [s], `timedelta64` or `datetime64`. Each record is checked: finite numbers within +/-`MAX_MAGNITUDE`,
+    columns spread over at least `MIN_SPREAD`, no cell `OUTLIER_FACTOR` central ranges from its column's
+    median, a period in [`MIN_SPREAD`, `MAX_MAGNITUDE`] s, at least `min_samples` samples, an input and an
+    output that are not constant.
 
     Raises:
         RecordError: one line naming the file and the row or column at fault.
