@@ -6,12 +6,15 @@ Every problem is a `RecordError` whose one-line message names the file and the r
 from __future__ import annotations
 
 import csv
+import math
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .artifacts import open_error
 
 #: Column names tried, in order, for each role when `columns` does not name one.
 DEFAULT_COLUMNS: dict[str, tuple[str, ...]] = {
@@ -44,10 +47,13 @@ class Raw:
 
 
 def read_file(path: Path, names: Mapping[str, str]) -> list[Raw]:
-    if not path.exists():
+    err = open_error(path)
+    if isinstance(err, FileNotFoundError):
         raise RecordError(f"{path}: no such file")
-    if not path.is_file():
+    if isinstance(err, IsADirectoryError):
         raise RecordError(f"{path}: not a file")
+    if err is not None:  # permission denied (the file's mode or a folder's): the OS's words, not a format error
+        raise RecordError(f"{path}: cannot be read ({err.strerror or err})")
     suffix = path.suffix.lower()
     if suffix == ".csv":
         return _read_csv(path, names)
@@ -184,6 +190,7 @@ def _number(path: Path, cell: str, where: str) -> float:
 def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
     if not zipfile.is_zipfile(path):  # np.load would read a lone .npy, or try a pickle
         raise RecordError(f"{path}: unreadable .npz: not a zip archive of .npy arrays (as numpy.savez writes)")
+    _check_npz_sizes(path)
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
@@ -237,6 +244,9 @@ def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
                 raise RecordError(
                     f"{path}: array {key!r} has shape {a.shape}; arrays must be 1-D (several records: {key}_0, ...)"
                 )
+            if key == t_key:
+                cols[key] = _seconds(path, key, a)
+                continue
             if not (np.issubdtype(a.dtype, np.number) or a.dtype == np.bool_) or np.iscomplexobj(a):
                 raise RecordError(f"{path}: array {key!r}: not numeric (dtype {a.dtype})")
             cols[key] = a.astype(np.float64)
@@ -258,6 +268,54 @@ def _read_npz(path: Path, names: Mapping[str, str]) -> list[Raw]:
             )
         )
     return raws
+
+
+def _seconds(path: Path, key: str, a: np.ndarray) -> np.ndarray:
+    """A time array in seconds: numbers as they are, `timedelta64` in its own unit, `datetime64` from its
+    first sample; booleans, strings, complex numbers and NaT are refused."""
+    if np.issubdtype(a.dtype, np.timedelta64) or np.issubdtype(a.dtype, np.datetime64):
+        nat = np.flatnonzero(np.isnat(a))
+        if nat.size:
+            raise RecordError(f"{path}: sample {nat[0] + 1}, array {key!r}: NaT (not a time)")
+        span = a - a[0] if np.issubdtype(a.dtype, np.datetime64) else a
+        return span / np.timedelta64(1, "s") if a.size else np.zeros(0)
+    if a.dtype == np.bool_ or not np.issubdtype(a.dtype, np.number) or np.iscomplexobj(a):
+        raise RecordError(f"{path}: array {key!r}: not a time (dtype {a.dtype}); give seconds as numbers, or "
+                          "timedelta64 / datetime64")  # fmt: skip
+    return a.astype(np.float64)
+
+
+_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
+
+
+def _check_npz_sizes(path: Path) -> None:
+    """Each member's .npy header against the member's size, before any array is read: a header that claims
+    more data than the member holds is refused (reading it would allocate what it claims)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            for info in z.infolist():
+                if not info.filename.endswith(".npy"):
+                    continue
+                with z.open(info) as f:
+                    try:
+                        read = _HEADER_READERS.get(np.lib.format.read_magic(f))
+                        shape, _, dtype = read(f) if read is not None else (None, None, None)
+                    except (ValueError, EOFError):
+                        continue  # not an .npy: reported when the arrays are read
+                    header = f.tell()
+                if shape is None:
+                    continue  # a format numpy checks itself
+                if dtype.hasobject:
+                    continue  # refused when read (allow_pickle=False)
+                claimed = math.prod(shape) * dtype.itemsize
+                if claimed > info.file_size - header:
+                    raise RecordError(f"{path}: member {info.filename!r} claims shape {shape} of {dtype} "
+                                      f"({claimed:.3g} bytes) but holds {info.file_size - header} bytes: a "
+                                      "corrupt or truncated .npz")  # fmt: skip
+    except RecordError:
+        raise
+    except (zipfile.BadZipFile, ValueError, EOFError, OSError) as exc:
+        raise RecordError(f"{path}: unreadable .npz ({exc})") from None
 
 
 def _numbered(key: str) -> bool:

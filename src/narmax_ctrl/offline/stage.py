@@ -21,6 +21,7 @@ import functools
 import hashlib
 import json
 import logging
+import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -194,7 +195,18 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
         report = validation.validation_report(d.u[test], d.measured()[test], mm["_free_run"], mm["_one_step"],
                                               residuals=models.residuals(res.model))  # fmt: skip
     report["free_run_diverged_at"] = mm["free_run_diverged_at"] = diverged
+    _check_finite_model(res.model, mm)
     return ModelFit(res, mm, am, report), d
+
+
+def _check_finite_model(model: nn.Module, mm: dict[str, Any]) -> None:
+    """The final guard: a model with a coefficient, or a one-step test error, that is not finite is no result
+    (nothing is saved); a diverging free run is a result, and is reported as one."""
+    bad = next((k for k, v in model.state_dict().items() if not bool(torch.isfinite(v).all())), None)
+    if bad is not None or not math.isfinite(mm["one_step_nrmse"]):
+        what = f"coefficient {bad}" if bad is not None else f"one-step test NRMSE ({mm['one_step_nrmse']})"
+        raise ConfigError(f"the identified plant model is not finite ({what}): nothing saved; the data's values "
+                          "overflow or underflow float64 arithmetic (rescale them, e.g. to volts)")  # fmt: skip
 
 
 def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RLOResult | None], prov: Provenance,
@@ -360,7 +372,7 @@ def _train_records(records: list[Record], settings: OfflineSettings, out_dir: Pa
         metrics["despiked"] = {"threshold": s.data.despike, "samples": d.despiked}
     metrics["fit_s"] = time.perf_counter() - t_start
     checkpoint.save(out_dir / f"{PLANT_MODEL}.pt", PLANT_MODEL, fit.model, fit.model.structure(), prov.config,
-                    prov.config_hash, metrics["model"])  # fmt: skip
+                    prov.config_hash, {**metrics["model"], "Ts": records[0].Ts})  # fmt: skip
     mm = fit.metrics
     figs = {"model_fit": plots.model_fit_figure((test + 1) * records[0].Ts, d.y[test], mm["_one_step"],
                                                 mm["_free_run"])}  # fmt: skip
@@ -378,7 +390,7 @@ def save(folder: Path, result: OfflineResult, prov: Provenance) -> None:
     """The two checkpoints and metrics.json into `folder`."""
     m, c = result.model, result.controller
     checkpoint.save(folder / f"{PLANT_MODEL}.pt", PLANT_MODEL, m, m.structure(), prov.config, prov.config_hash,
-                    result.metrics["model"])  # fmt: skip
+                    {**result.metrics["model"], "Ts": result.Ts})  # fmt: skip
     checkpoint.save(folder / f"{CONTROLLER}.pt", CONTROLLER, c, c.structure(), prov.config, prov.config_hash,
                     result.metrics["controller_structure"])  # fmt: skip
     artifacts.write_json(folder / "metrics.json", result.metrics)
