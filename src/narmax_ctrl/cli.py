@@ -28,7 +28,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from .artifacts import REFUSED, CheckpointError, check_creatable
 from .config import ConfigError, composition_message, given_unused, in_schema, register_configs, unused_keys, validate
-from .plants.guard import PlantError
+from .plants.guard import PluginError
 
 if TYPE_CHECKING:
     from .offline import OfflineResult
@@ -44,7 +44,9 @@ register_configs()
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 EXIT_USAGE = 2  # a mistake in the configuration or a part not available
-EXIT_PLANT = 3  # run-online: the plant failed mid-run (a method raised or returned an unusable value); partial results
+#: run-online: the plant or a plug-in controller failed mid-run (a method raised or returned an unusable
+#: value); partial results written
+EXIT_PLANT = 3
 EXIT_INTERRUPTED = 130  # Ctrl-C, as a shell reports SIGINT
 EXIT_TERMINATED = 143  # SIGTERM (what SLURM and `timeout` send), as a shell reports it
 
@@ -134,9 +136,9 @@ def _call(cfg: DictConfig, fn: Callable[[Any, Path], Any], interrupted: str) -> 
         _warn_unused(c)
         validate(c)  # as the pipeline starts, before it is imported
         return out, fn(c, out)
-    # OSError: a full disk, a folder that cannot be written; PlantError: the plant failed before the loop (the
-    # offline stage's probe or excitation run; the loop keeps its partial run itself)
-    except (ConfigError, CheckpointError, PlantError, OSError) as exc:
+    # OSError: a full disk, a folder that cannot be written; PluginError: a plug-in failed before the loop (the
+    # offline stage's probe or excitation run, a reference; the loop keeps its partial run itself)
+    except (ConfigError, CheckpointError, PluginError, OSError) as exc:
         log.error("%s", exc)
         # noted in the folder, so that an older run's results there are not taken for this one's (compare
         # skips the folder); in a sweep the other jobs go on and the refusals are reported at the end
@@ -163,7 +165,8 @@ def run_online(cfg: DictConfig) -> float | None:
     out, m = _call(cfg, go, "interrupted before the loop started or while writing results in %s")
     if m is None:  # refused inside a sweep
         return None
-    if m["plant_failed"]:  # the line naming the fault and the results folder is logged (experiment.run_online)
+    # the line naming the fault and the results folder is logged (experiment.run_online)
+    if m["plant_failed"] or m["controller_failed"]:
         if HydraConfig.get().mode != RunMode.MULTIRUN:
             sys.exit(EXIT_PLANT)
         return None

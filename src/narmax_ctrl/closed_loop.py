@@ -19,7 +19,7 @@ from tqdm.auto import tqdm
 from . import arguments as arg
 from .controllers import Controller, Observation
 from .plants import Plant
-from .plants.guard import Guarded, PlantError
+from .plants.guard import ControllerError, Guarded, PlantError, plugin_step, reference_values
 from .signals import Reference
 
 log = logging.getLogger(__name__)
@@ -99,6 +99,7 @@ class Trajectory:
     diverged: bool = False
     interrupted: bool = False
     plant_failed: bool = False  # a plant's method raised or returned an unusable value (`plants.guard`)
+    controller_failed: bool = False  # a plug-in controller's step raised or returned no number
     stop_reason: str | None = None
     wall_s: float = 0.0  # the loop alone
 
@@ -134,13 +135,13 @@ def run(
     ctrl_every, report_every = grid.ctrl_every, grid.report_every
     n_ctrl = -(-n_sim // ctrl_every)
     t_ctrl = np.arange(n_ctrl + 1) * grid.Ts
-    r_at_ctrl = reference(t_ctrl).tolist()
+    r_at_ctrl = reference_values(reference, t_ctrl).tolist()
     t_ctrl = t_ctrl.tolist()  # r(t_k); the target of step k is r(t_{k+1})
     t_rep = (np.arange(n_rep) + 1) * grid.report_dt
     nan = np.full(n_rep, np.nan)
     traj = Trajectory(
         t=t_rep,
-        r=reference(t_rep),
+        r=reference_values(reference, t_rep),
         y=nan.copy(),
         u=nan.copy(),
         u_raw=nan.copy(),
@@ -151,7 +152,7 @@ def run(
         y_noise_free=nan.copy() if plant.noise_std else None,
     )
 
-    plant = Guarded(plant)
+    plant, control = Guarded(plant), plugin_step(controller)
     record_x = bool(plant.state_names)  # a plant that names no states records none
     x: tuple[float, ...] = ()
     controller.reset()
@@ -166,7 +167,7 @@ def run(
             if i % ctrl_every == 0:
                 k = i // ctrl_every
                 obs = Observation(k, t_ctrl[k], r_at_ctrl[k + 1], r_at_ctrl[k], y, x, u)
-                u_raw = controller.step(obs)
+                u_raw = control(obs)
                 if not math.isfinite(u_raw):
                     traj.stop_reason = f"non-finite control u = {u_raw} at step {k} (t = {t_ctrl[k]:.6g} s)"
                     break
@@ -192,8 +193,8 @@ def run(
                 break
             if i % 2000 == 1999:
                 bar.update(2000)
-    except PlantError as exc:
-        traj.plant_failed = True
+    except (PlantError, ControllerError) as exc:
+        traj.plant_failed, traj.controller_failed = isinstance(exc, PlantError), isinstance(exc, ControllerError)
         traj.steps_completed = i // ctrl_every  # the controller steps whose plant steps all ended
         traj.stop_reason = f"{exc} at step {k} (t = {i * grid.sim_dt:.6g} s)"
     except KeyboardInterrupt:
@@ -202,8 +203,9 @@ def run(
     finally:
         traj.wall_s = time.perf_counter() - t0
         bar.close()
-    traj.diverged = traj.stop_reason is not None and not (traj.interrupted or traj.plant_failed)
-    if traj.stop_reason and not traj.plant_failed:  # a plant's fault is reported by the caller, with the results
+    failed = traj.plant_failed or traj.controller_failed
+    traj.diverged = traj.stop_reason is not None and not (traj.interrupted or failed)
+    if traj.stop_reason and not failed:  # a plant's fault is reported by the caller, with the results
         log.warning("run stopped: %s", traj.stop_reason)
     return traj
 

@@ -22,7 +22,7 @@ from .metrics import tracking_metrics
 from .offline import load_checkpoints, load_or_train
 from .online import AdaptivePredictive
 from .plants import Plant
-from .plants.guard import Guarded
+from .plants.guard import Guarded, reference_values
 from .signals import Reference, Tabulated
 
 log = logging.getLogger(__name__)
@@ -84,16 +84,16 @@ def check_sampling(Ts: float, reference: Reference, key: str) -> None:
 def check_reachable(plant: Plant, reference: Reference, u_bounds: tuple[float, float], duration: float,
                     dt: float) -> None:  # fmt: skip
     """Refuse, before any work, a reference whose steady-state inputs lie outside the input bounds."""
+    t = np.arange(1, round(min(duration, reference.period or duration) / dt) + 1) * dt
+    r = reference_values(reference, t)  # a plug-in reference's fault: one line
     try:
-        t = np.arange(1, round(min(duration, reference.period or duration) / dt) + 1) * dt
         with np.errstate(all="ignore"):  # a reference far out of range overflows: refused below, not warned
-            need = np.asarray(Guarded(plant).steady_input(reference(t)), dtype=float)
+            need = np.asarray(Guarded(plant).steady_input(r), dtype=float)
     except NotImplementedError:
         return  # a plant without a steady-state inverse: nothing to check against
     lo, hi = u_bounds
     bad = (need < lo - 1e-9) | (need > hi + 1e-9) | ~np.isfinite(need)
     if bad.any():
-        r = reference(t)
         raise ConfigError(
             f"scenario: the reference is out of reach: it needs u from {np.nanmin(need):.3f} to {np.nanmax(need):.3f} "
             f"at steady state, but u is bounded to [{lo:g}, {hi:g}]; the samples from r = {r[bad].min():.3g} to "
@@ -228,6 +228,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "diverged": traj.diverged,
         "interrupted": traj.interrupted,
         "plant_failed": traj.plant_failed,
+        "controller_failed": traj.controller_failed,
         "stop_reason": traj.stop_reason,
         "steps_completed": traj.steps_completed,
         "backend": backend,  # the step that ran (online.backend=auto chooses)
@@ -237,7 +238,7 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         "version": __version__,
     }
     write_results(out_dir, cfg, traj, metrics)
-    if traj.plant_failed:
+    if traj.plant_failed or traj.controller_failed:
         log.error("run stopped: %s; the %d samples before it are in %s", traj.stop_reason, traj.n_valid, out_dir)
     return metrics
 

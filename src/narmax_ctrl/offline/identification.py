@@ -16,7 +16,7 @@ from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..echo import Echo, estimate_zeta
 from ..models.kinds import kind_of
 from ..plants import Plant
-from ..plants.guard import Guarded
+from ..plants.guard import Guarded, reference_values
 from ..records import Record, despike
 from ..signals import Reference
 from . import echo_estimate, scales
@@ -80,7 +80,7 @@ def check_test_part(parts: dict[str, slice]) -> None:
 def reference_period(reference: Reference, Ts: float, n_samples: int) -> np.ndarray:
     """One period of the reference on the sample grid (the whole excitation's length if aperiodic)."""
     period = reference.period or n_samples * Ts
-    return reference(np.arange(1, round(period / Ts) + 1) * Ts)
+    return reference_values(reference, np.arange(1, round(period / Ts) + 1) * Ts)
 
 
 def needed_inputs(plant: Plant, r: np.ndarray) -> np.ndarray | None:

@@ -20,8 +20,50 @@ import numpy as np
 from .base import Plant, SimResult
 
 
-class PlantError(RuntimeError):
+class PluginError(RuntimeError):
+    """A user's plug-in (plant, controller, reference) raised, or returned what its interface does not promise."""
+
+
+class PlantError(PluginError):
     """A plant's method raised, or returned a value that is not what the `Plant` interface promises."""
+
+
+class ControllerError(PluginError):
+    """A plug-in controller's `step` raised, or returned no real number."""
+
+
+def plugin_step(controller: Any) -> Callable[[Any], float]:
+    """The controller's `step` as the closed loop calls it: a plug-in's (a class outside narmax_ctrl) checked,
+    its faults as a `ControllerError` naming it; the package's own controllers called as they are."""
+    if type(controller).__module__.split(".")[0] == "narmax_ctrl":
+        return controller.step
+    name = type(controller).__name__
+
+    def step(obs: Any) -> float:
+        try:
+            u = controller.step(obs)
+        except Exception as exc:
+            raise ControllerError(f"controller {name}.step raised {type(exc).__name__}: {exc}") from exc
+        v = _number(u)
+        if v is None:
+            raise ControllerError(f"controller {name}.step returned {_kind(u)}, not a number")
+        return v
+
+    return step
+
+
+def reference_values(reference: Any, t: np.ndarray) -> np.ndarray:
+    """`reference(t)` for the times `t`, as finite floats of their shape; a plug-in's fault as a `PluginError`."""
+    name = type(reference).__name__
+    try:
+        r = np.asarray(reference(t), dtype=float)
+    except Exception as exc:
+        raise PluginError(f"reference {name}(t) raised {type(exc).__name__}: {exc}") from exc
+    if r.shape != np.shape(t):
+        raise PluginError(f"reference {name}(t) returned an array of shape {r.shape} for {np.size(t)} times")
+    if not np.isfinite(r).all():
+        raise PluginError(f"reference {name}(t) is not finite at t = {float(np.asarray(t)[~np.isfinite(r)][0]):.6g} s")
+    return r
 
 
 def _kind(value: Any) -> str:
