@@ -60,7 +60,9 @@ def plugin_dir(tmp_path):
     (tmp_path / "faulty_parts.py").write_text(PLUGIN)
     (tmp_path / "conf" / "case").mkdir(parents=True)
     (tmp_path / "conf" / "scenario").mkdir()
-    (tmp_path / "conf" / "case" / "faulty.yaml").write_text("_target_: faulty_parts.Faulty\nname: faulty\nmode: raise\nat: 5\n")
+    (tmp_path / "conf" / "case" / "faulty.yaml").write_text(
+        "_target_: faulty_parts.Faulty\nname: faulty\nmode: raise\nat: 5\n"
+    )
     for mode in ("raise", "shape", "nan"):
         (tmp_path / "conf" / "scenario" / f"bad_{mode}.yaml").write_text(
             f"name: bad_{mode}\nreference:\n  _target_: faulty_parts.BadReference\n  mode: {mode}\n"
