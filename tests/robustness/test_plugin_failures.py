@@ -254,4 +254,5 @@ def test_a_faulty_steady_input_is_refused_before_any_work(tmp_path, command, fau
     assert p.returncode == 2, p.stdout + p.stderr
     assert_one_line(p, words)
     cache = tmp_path / "cache"
-    assert not (run_dir / "metrics.json").exists() and not (cache.exists() and any(cache.iterdir()))
+    assert not (run_dir / "metrics.json").exists()
+    assert not cache.exists() or not [e for e in cache.iterdir() if e.is_dir()]  # no entry (a lock file may stay)
