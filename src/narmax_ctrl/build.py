@@ -87,7 +87,7 @@ def component(group: str, cls: type, kwargs: dict[str, Any], runtime: dict[str, 
     try:
         return make(**extra)
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{group}.{exc}") from exc
+        raise ConfigError(keyed(group, exc)) from exc
     except Exception as exc:  # a plug-in's constructor (or what it calls, such as its reset) failed otherwise
         raise ConfigError(f"{group}: building {cls.__name__} raised {type(exc).__name__}: {exc}") from exc
 
@@ -143,6 +143,13 @@ def controller(cfg: CaseCfg, Ts: float, u_bounds: tuple[float, float], plant: Pl
     return component("case", cls, kwargs, runtime)
 
 
+def keyed(group: str, exc: Exception) -> str:
+    """A constructor's refusal under its configuration group: `group.arg ...` where it names its argument
+    first (`Kp must be > 0`), else `group: ...`."""
+    text = str(exc)
+    return f"{group}.{text}" if text.split(" ", 1)[0].isidentifier() else f"{group}: {text}"
+
+
 def case3_settings(c: Case3Cfg) -> Case3Settings:
     """Case 3's online settings from its configuration (the same fields)."""
     names = {f.name for f in dataclasses.fields(Case3Settings)}
@@ -150,7 +157,7 @@ def case3_settings(c: Case3Cfg) -> Case3Settings:
         settings = Case3Settings(**{k: getattr(c, k) for k in names if k != "b0_band"}, b0_band=tuple(c.b0_band))
         settings.check()
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"case.{exc}") from exc
+        raise ConfigError(keyed("case", exc)) from exc
     return settings
 
 
