@@ -54,7 +54,8 @@ def test_validate_model_applies_the_echo_on_a_fresh_record(trained, tmp_path):
     p = cli("validate-model", f"offline_dir={off}", f"data.path={tmp_path / 'fresh.npz'}", "data.Ts=2e-4",
             f"hydra.run.dir={run}_2", cwd=tmp_path)  # fmt: skip
     out = p.stdout + p.stderr
-    assert p.returncode != 0 and "echo was identified at 0.0001 s" in out and "Traceback" not in out
+    assert p.returncode != 0 and "Traceback" not in out
+    assert "sampled at 0.0002 s" in out and "at 0.0001 s: a model predicts at its own period only" in out
 
 
 def test_run_online_tracks_with_the_echo(trained, tmp_path):
