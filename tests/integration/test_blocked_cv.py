@@ -12,7 +12,7 @@ from narmax_ctrl.validation import blocked_folds
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "blocked_cv.py"
 
 
-@pytest.mark.slow
+@pytest.mark.study  # a minute: the cross-validated selection five times over
 def test_blocked_cv_scores_every_block_of_the_shipped_record(tmp_path):
     out = tmp_path / "cv"
     p = subprocess.run([sys.executable, str(SCRIPT), "--folds", "3", "--offsets", "0", "40", "--out", str(out),
