@@ -186,14 +186,10 @@ def _zip(path, members):
             z.writestr(name, data)
 
 
-@pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    """A train-offline folder of a plant model identified from the shipped record (small budget)."""
-    root = tmp_path_factory.mktemp("model")
-    p = cli("train-offline", "experiment=buck_measured", "model.rlo.particles=2", "model.rlo.iterations=1",
-            "model.rlo.final_epochs=10", "progress=false", f"hydra.run.dir={root / 'off'}", cwd=root)  # fmt: skip
-    assert p.returncode == 0, p.stdout + p.stderr
-    return root / "off"
+@pytest.fixture
+def model_dir(stages):
+    """A train-offline folder of a plant model identified from the shipped record (the session's, read only)."""
+    return stages.run("measured_small")
 
 
 @pytest.mark.parametrize("name,write,extra,message", RECORDS)
