@@ -1,9 +1,9 @@
 """`model.echo: estimate`: the output's delayed self-term `zeta y(t - tau(t))` of eq. (1b) from the record alone.
 
-Nothing comes from the plant: only the input, the output and the sampling period. The echo's own least
-squares (`echo.estimate_zeta`'s regressors: `y_k` on its echo `y(t_k - tau(t_k))`, the input and output
-lags and their echoes) is linear in its coefficients for a given schedule, so the schedule is searched on
-the residual with the coefficients solved for each (variable projection):
+Nothing comes from the plant: only the input, the output and the sampling period. The search's regression
+(`y_k` on its echo `y(t_k - tau(t_k))`, the input and output lags and the lags' echoes) is linear in its
+coefficients for a given schedule, so the schedule is searched on the residual with the coefficients solved
+for each (variable projection); the found schedule's gain is then `echo.estimate_zeta`'s:
 
 1. a scan of fixed delays, and periodic schedules `tau(t) = tau0 + tau1 sin(omega t + phi)` (mean, relative
    amplitude, frequency, phase) through a delay track: the best fixed delay of each short window

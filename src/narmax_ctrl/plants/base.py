@@ -99,6 +99,14 @@ class Plant(ABC):
     def __init__(self, Ts: float) -> None:
         self.Ts = arg.positive(Ts, "Ts")
 
+    def measured(self, v: float, rng: np.random.Generator) -> float:
+        """The output `v` as the sensor gives it: with `noise_std` of noise drawn from `rng` (`measurement_rng`),
+        `v` itself kept as `noise_free_output`."""
+        if not self.noise_std:
+            return v
+        self.noise_free_output = v
+        return v + self.noise_std * float(rng.standard_normal())
+
     @abstractmethod
     def reset(self) -> float:
         """Return to the initial state at `t = 0`; returns the output at `t = 0`."""

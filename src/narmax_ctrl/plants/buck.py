@@ -235,7 +235,7 @@ class BuckConverter(Plant):
         self._w = float(c1 * self._x1 + c2 * self._x2)
         self._hist.reset(self._w)
         self._rng = measurement_rng(self.seed)
-        return self._measure(self._w)
+        return self.measured(self._w, self._rng)
 
     def step(self, u: float) -> float:
         u, k, hist = float(u), self._k, self._hist
@@ -248,17 +248,11 @@ class BuckConverter(Plant):
                 self._x2)  # fmt: skip
             hist.newest += self.n_sub
             self._k = k + 1
-            return self._measure(v)
+            return self.measured(v, self._rng)
         self._step_ivp(u)
         self._k = k + 1
         v = hist.output(self._k * self.Ts, self._w) if self.zeta else self._w
-        return self._measure(v)
-
-    def _measure(self, v: float) -> float:
-        if not self.noise_std:
-            return v
-        self.noise_free_output = v
-        return v + self.noise_std * float(self._rng.standard_normal())
+        return self.measured(v, self._rng)
 
     def _step_ivp(self, u: float) -> None:
         """Reference step: `solve_ivp` with continuous `R(t)` and dense output."""

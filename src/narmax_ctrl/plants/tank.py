@@ -77,7 +77,7 @@ class HeatedTank(Plant):
         size = self._size
         self._hist: deque[float] = deque([self.T_a] * size, maxlen=size)  # T every h, newest last
         self._rng = measurement_rng(self.seed)
-        return self._measure(self.T_a)
+        return self.measured(self.T_a, self._rng)
 
     def step(self, u: float) -> float:
         T_inf = self.T_a + self.K * float(self.heater(u))
@@ -91,10 +91,4 @@ class HeatedTank(Plant):
         frac = back - i
         newest = len(self._hist) - 1
         y = (1 - frac) * self._hist[newest - i] + frac * self._hist[newest - i - 1]
-        return self._measure(y)
-
-    def _measure(self, v: float) -> float:
-        if not self.noise_std:
-            return v
-        self.noise_free_output = v
-        return v + self.noise_std * float(self._rng.standard_normal())
+        return self.measured(y, self._rng)
