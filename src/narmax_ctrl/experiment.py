@@ -53,6 +53,9 @@ def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path, warn_unaccepted: bool 
     else:
         off = load_or_train(ocfg, out_dir / "offline")
     ctrl = AdaptivePredictive.from_offline(off, settings, (cfg.scenario.u_min, cfg.scenario.u_max), Ts)
+    if settings.jump_hold is None:
+        log.info("case.jump_hold: %.4g s after a reference jump (the longest delay of the model's echo)",
+                 ctrl.s.jump_hold)  # fmt: skip
     if warn_unaccepted and not ctrl.structure_check.get("accepted", True):
         log.warning("%s: Case 3 runs on it but may track poorly or diverge. Retrain it (another seed, "
                     "controller.training=...)", unaccepted(ctrl.structure_check))  # fmt: skip

@@ -214,7 +214,7 @@ OTHERS = [
 
 #: the arguments for which None is a meaning (the default), not a bad value
 OPTIONAL = {("run_closed_loop", "report_dt"), ("tracking_metrics", "settle_s"), ("BuckConverter", "seed"),
-            ("HeatedTank", "seed")}  # fmt: skip
+            ("HeatedTank", "seed"), ("Case3Settings", "jump_hold")}  # fmt: skip
 
 
 def cases():

@@ -6,6 +6,7 @@ import torch
 
 from narmax_ctrl.closed_loop import TimeGrid, run
 from narmax_ctrl.controllers import Observation
+from narmax_ctrl.echo import DelaySchedule, Echo
 from narmax_ctrl.models import FuzzyController, NarxPlant
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings, NarxJacobian
 from narmax_ctrl.plants import BuckConverter
@@ -199,6 +200,19 @@ def test_soft_start_is_the_reference_approached_from_rest():
     b = run(BuckConverter(Ts), plain, Approach(), grid, -1.0, 1.0, 1e3)
     assert np.allclose(a.u, b.u, rtol=0, atol=1e-9) and np.all(a.r == 12.0)
     assert soft.summary()["reference_jumps"] == 1
+
+
+def test_the_default_jump_hold_is_the_longest_delay_of_the_models_echo():
+    """`jump_hold: null` holds learning for the echo's `tau0 + |tau1|` (in periods, rounded as the C step
+    does), and for no time without an echo."""
+    model, ctrl = models()
+    echo = Echo(0.1, DelaySchedule(3e-3, 2e-3, 10.0), Ts)
+    with_echo = AdaptivePredictive(Ts, model, ctrl, Case3Settings(), (-1.0, 1.0), 0.05, 8.0, echo)
+    assert with_echo.s.jump_hold == pytest.approx(5e-3) and with_echo.hold_steps == round(5e-3 / Ts)
+    without = AdaptivePredictive(Ts, model, ctrl, Case3Settings(), (-1.0, 1.0), 0.05, 8.0)
+    assert without.s.jump_hold == 0.0 and without.hold_steps == 0
+    given = AdaptivePredictive(Ts, model, ctrl, Case3Settings(jump_hold=1e-3), (-1.0, 1.0), 0.05, 8.0, echo)
+    assert given.hold_steps == 10
 
 
 def test_jump_options_are_checked():

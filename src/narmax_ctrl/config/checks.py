@@ -368,8 +368,8 @@ def check_poly(cfg: PolyCfg) -> None:
             raise ValueError(f"poly.stability.{name} must be an integer >= 1 (got {v!r})")
     if not 0 <= cfg.parsimony < 1:
         raise ValueError(f"poly.parsimony must lie in [0, 1) (got {cfg.parsimony})")
-    if cfg.output_error is not None and not isinstance(cfg.output_error, bool):
-        raise ValueError(f"poly.output_error must be true, false or null (got {cfg.output_error!r})")
+    if not isinstance(cfg.output_error, bool):
+        raise ValueError(f"poly.output_error must be true or false (got {cfg.output_error!r})")
     mz = cfg.max_zero
     if mz is not None and not (isinstance(mz, int | float) and not isinstance(mz, bool) and 0 < mz < math.inf):
         raise ValueError(f"poly.max_zero must be a number > 0 or null (got {mz!r})")
@@ -485,7 +485,7 @@ def validate(cfg: RunOnlineConfig | TrainOfflineConfig | ValidateModelConfig) ->
     if isinstance(cfg, RunOnlineConfig):
         if cfg.offline_dir is not None and isinstance(cfg.case, Case3Cfg):
             offline_folder(cfg.offline_dir, "plant_model.pt and controller.pt")
-        if isinstance(cfg.case, Case3Cfg):
+        if isinstance(cfg.case, Case3Cfg) and cfg.case.jump_hold is not None:
             Ts = cfg.case.Ts or cfg.plant.Ts
             _require(cfg.case.jump_hold / Ts <= MAX_HOLD_PERIODS, "case.jump_hold",
                      f"at most {MAX_HOLD_PERIODS:,} periods of {Ts:g} s (the C step's counter)",

@@ -209,7 +209,9 @@ def _schema_fields(settings: type) -> list[tuple[str, type, Any]]:
     """The fields of a settings dataclass as schema fields (tuples become lists): one source for the defaults."""
     out = []
     for f in fields(settings):
-        if isinstance(f.default, tuple):
+        if f.default is None:  # `float | None`: null picks the settings' own rule
+            out.append((f.name, float | None, field(default=None)))
+        elif isinstance(f.default, tuple):
             out.append((f.name, list[type(f.default[0])], field(default_factory=lambda d=f.default: list(d))))
         else:
             out.append((f.name, type(f.default), field(default=f.default)))

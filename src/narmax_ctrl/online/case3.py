@@ -33,6 +33,7 @@ Float64 throughout; the closed-form Jacobians run in compiled kernels
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -95,6 +96,8 @@ class AdaptivePredictive(Controller):
         arg.instance(settings, "settings", Case3Settings, "a Case3Settings")
         arg.instance(echo, "echo", Echo | None, "an Echo or None")
         settings.check()
+        if settings.jump_hold is None:  # the echo of a jump arrives within the echo's longest delay
+            settings = replace(settings, jump_hold=echo.schedule.max if echo is not None else 0.0)
         u_bounds = arg.bounds(u_bounds, "u_bounds")
         rmse_one_step, b0_offline = arg.positive(rmse_one_step, "rmse_one_step"), arg.positive(b0_offline, "b0_offline")
         if 0 not in model.u_lags:

@@ -51,9 +51,10 @@ class Case3Settings:
     #: much from the previous period's change (a fast smooth reference is none; the start from rest onto a
     #: raised reference is one)
     jump_k: float = 5.0
-    #: no controller learning for this long after a reference jump [s] (0: off); the default covers the buck
-    #: converter's delayed echo at any phase of tau(t) (at most 2 tau0 = 20 ms)
-    jump_hold: float = 0.02
+    #: no controller learning for this long after a reference jump [s] (0: off); null: the longest delay of the
+    #: echo the offline model found (`tau0 + |tau1|`, so the echo of the jump has arrived; 0 without an echo:
+    #: the plant's own answer is held off by `learn_band`)
+    jump_hold: float | None = None
     #: the target approaches a jump with this time constant [s] (0: off); errors are still scored against the
     #: raw reference
     soft_start: float = 1e-4
@@ -73,7 +74,7 @@ class Case3Settings:
                 arg.flag(v, f.name)
             elif f.type == "int":
                 arg.integer(v, f.name)
-            elif f.type == "float":
+            elif f.type == "float" or (f.type == "float | None" and v is not None):
                 arg.number(v, f.name)
             elif f.name == "b0_band":
                 arg.pair(v, f.name, "two numbers [lo, hi]")
@@ -95,7 +96,7 @@ class Case3Settings:
         if not self.jump_k > 0:
             raise ValueError(f"jump_k must be > 0 (got {self.jump_k})")
         for name in ("leak", "trust_radius", "learn_band", "dead_zone", "jump_hold", "soft_start"):
-            if not getattr(self, name) >= 0:
+            if getattr(self, name) is not None and not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 (got {getattr(self, name)})")
         if not self.leak < 1:
             raise ValueError(f"leak must be < 1 (got {self.leak})")
