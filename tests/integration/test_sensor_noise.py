@@ -1,5 +1,5 @@
 """Identification under sensor noise, through the CLI: `train-offline` on the nominal buck converter with
-0.02 V of measurement noise on its output, with the default `model.poly.output_error` (null: left to the plant)."""
+0.02 V of measurement noise on its output, estimated by output error (`model.poly.output_error=true`)."""
 
 import json
 
@@ -8,12 +8,13 @@ from support import cli
 
 
 @pytest.mark.study
-def test_the_default_on_a_noisy_plant_passes_the_residual_tests_within_max_zero(tmp_path):
-    """The default `model.poly.output_error` (null) turns output error on for a plant with `noise_std` > 0. The model is
-    then refined by its free-run error, within the controller's bound, and its free-run residuals on the
+def test_output_error_on_a_noisy_plant_passes_the_residual_tests_within_max_zero(tmp_path):
+    """With `model.poly.output_error=true` on a plant with measurement noise the model is refined by its
+    free-run error, within the controller's bound, and its free-run residuals on the
     test part pass all five correlation tests (seed 0; 7 of 10 seeds pass, docs/results.md)."""
     run = tmp_path / "noisy"
     p = cli("train-offline", "plant.uncertainty=false", "plant.delay=false", "plant.noise_std=0.02", "seed=0",
+            "model.poly.output_error=true",
             f"hydra.run.dir={run}", f"cache_dir={tmp_path / 'cache'}", "progress=false", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     sel = json.loads((run / "metrics.json").read_text())["model_selection"]

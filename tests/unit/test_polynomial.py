@@ -142,21 +142,20 @@ def test_output_error_keeps_the_model_within_max_zero_where_the_plant_is_not():
     assert np.abs(np.roots(b)).max() == pytest.approx(report["input_zero_max"], abs=1e-9)
 
 
-def test_output_error_is_on_where_the_plant_adds_measurement_noise():
-    """`model.poly.output_error: null` (the default) resolves by the plant's `noise_std`; a value stays."""
+def test_output_error_is_off_whatever_the_plant_declares():
+    """The stage reads nothing of the plant's noise: output error is off unless asked for, on a noisy plant too."""
     from narmax_ctrl.build import reference
     from narmax_ctrl.config import ReferenceCfg
     from narmax_ctrl.offline import OfflineSettings
     from narmax_ctrl.offline.stage import resolved
 
-    def flag(noise: float, value: bool | None) -> bool:
+    def flag(noise: float, value: bool) -> bool:
         s = OfflineSettings()
         s = dataclasses.replace(s, model=dataclasses.replace(s.model, poly=PolyCfg(output_error=value)))
         return resolved(s, BuckConverter(noise_std=noise), reference(ReferenceCfg())).model.poly.output_error
 
-    assert PolyCfg().output_error is None
-    assert flag(0.02, None) is True and flag(0.0, None) is False
-    assert flag(0.02, False) is False and flag(0.0, True) is True
+    assert PolyCfg().output_error is False
+    assert flag(0.02, False) is False and flag(0.0, True) is True and flag(0.02, True) is True
 
 
 def test_noise_columns_follow_the_model_order_and_stop_at_breaks():

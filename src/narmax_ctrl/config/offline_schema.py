@@ -168,12 +168,12 @@ class PolyCfg:
     #: output error: the process coefficients by the training part's free-run error (`offline.structure`: the
     #: chosen model and prefixes of the order selected without `max_zero` refined, the bound tested on each; the
     #: noise model dropped). The right estimate for sensor noise; `validation.json` then tests the free-run
-    #: residuals. null (default): on where the plant declares measurement noise (`Plant.noise_std` > 0), off
-    #: on a noise-free plant and a measured record. With 0.02 V on the nominal buck it passes every residual
-    #: test on 7 of 10 seeds (least squares 1 of 10); on the full plant in 0.05 V noise Case 3's sum|e| is
-    #: 0.1-0.9 % higher than on least squares (seeds 0-2) and the stage takes 95-150 s instead of 40 s; on
-    #: the measured record the held-out free run is 0.300 with it against 0.265 without (docs/results.md)
-    output_error: bool | None = None
+    #: residuals. Off by default, whatever the plant says of its noise: with 0.02 V on the nominal buck it
+    #: passes every residual test on 7 of 10 seeds (least squares 1 of 10), but Case 3 does not gain from it
+    #: (full plant, 0.02 V, 3 s, seeds 0-4: sum|e| within 1.2 % of least squares' either way) and the stage
+    #: takes 2-4x as long; on the measured record the held-out free run is 0.300 with it against 0.265 without
+    #: (docs/results.md). Turn it on where the model itself must be unbiased under sensor noise
+    output_error: bool = False
     #: the most model evaluations (free runs of the training part) of that refinement
     output_error_evaluations: int = 30
     #: with `output_error`, the refined models: the chosen one and every `output_error_step`-th prefix of the

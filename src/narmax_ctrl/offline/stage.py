@@ -92,14 +92,10 @@ class Provenance:
 
 
 def resolved(settings: OfflineSettings, plant: Plant, reference: Reference) -> OfflineSettings:
-    """The settings with the model's scalers filled in from the plant's scales (`scales`), and output error
-    (`model.poly.output_error: null`) on where the plant adds measurement noise."""
+    """The settings with the model's scalers filled in from the plant's scales (`scales`)."""
     r = reference_period(reference, plant.Ts, settings.excitation.n_samples)
     check_kind(settings)
     model = scales.model_scalers(settings.model, scales.scales(plant, r, settings.u_bounds))
-    if model.poly.output_error is None:
-        noisy = (getattr(plant, "noise_std", 0.0) or 0.0) > 0  # a plug-in plant need not say
-        model = dataclasses.replace(model, poly=dataclasses.replace(model.poly, output_error=noisy))
     return dataclasses.replace(settings, model=with_selection(model, "validation"))
 
 

@@ -91,7 +91,7 @@ class Plant(ABC):
     output_scale: float | None = None
     time_scale: float | None = None
     #: the standard deviation of the measurement noise on the output, where the plant adds it (the offline
-    #: stage then estimates by output error: `model.poly.output_error: null`)
+    #: stage does not read it: it learns from the record alone)
     noise_std: float = 0.0
     #: the last output before its measurement noise, where the plant adds noise (None: the output is noise-free)
     noise_free_output: float | None = None
