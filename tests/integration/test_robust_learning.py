@@ -76,7 +76,7 @@ def test_learning_beats_the_frozen_controller_and_the_paper_preset(tmp_path, cac
 def test_dead_zone_keeps_learning_level_with_off_in_heavy_noise(tmp_path, cache):
     """Noise 0.05 V, seed 0, 3 s (the default least-squares offline model): learning
     without the dead zone follows the noise and loses to the frozen controller; with it, it is level
-    (measured 1,418.4 and 1,402.8 against 1,402.9 frozen)."""
+    (measured 1,433.9 and 1,414.7 against 1,414.4 frozen)."""
     noisy = ("plant.noise_std=0.05", "duration=3")
     off, _ = run(tmp_path, cache, *noisy, "case.adapt=false")
     on, _ = run(tmp_path, cache, *noisy, "case.dead_zone=1")
