@@ -1,33 +1,14 @@
 """Case 3 online: the adaptive predictive NARMAX fuzzy controller (Section 3.2 Steps 4-5, Theorems 2-4).
 
-One period `k`, in the order of DESIGN section 4. At its start the controller
-knows `y_{k-1}` (measured), its own prediction `yhat_{k-1}`, the applied
-inputs `u_{k-1}, u_{k-2}, ...` and the carried sensitivities; all start at 0.
+`AdaptivePredictive.step` runs one period `k` in the order of DESIGN section 4, one method per numbered step of the
+exported C step (`csrc/narmax_ctrl.c`): `_observe` (what the controller knows at the start of the period, `Period`;
+the histories and sensitivities start at 0), then 1. `_model_update` (Theorem 2 and the model switch), 2.
+`_controller_update` (Theorem 3), 3. `_feedforward` (`u_F` (31) and Theorem 3's a-posteriori check), 4. `_predictive`
+(`u_X` and the switch `s`), 5. `_saturate`, 6. `_theorem4`, 7. `_predict` (`yhat_k` (30) and the sensitivities), and
+`_record` (the counters and signals).
 
-1. Model update, Theorem 2 (14): `e_P = yhat_{k-1} - y_{k-1}`,
-   `g_P = d yhat_{k-1} / d W_P` (eq. (34), carried by real-time recurrent
-   learning, `du/dW_P = 0`), `eta_P = min(eta_bar, alpha_P 2 / (|g_P|^2 + eps))`,
-   `W_P -= eta_P e_P g_P`; rejected if it moves the input gain `b0` out of its
-   band; a-posteriori check (21)-(22) counted. The model switch (Step 4) feeds
-   measured outputs (28) instead of its own (30) while `|e_P|` is large.
-2. Controller update, Theorem 3 (23): `e_C = yhat_{k-1} - r_{k-1}` (or
-   `y_{k-1} - r_{k-1}`), `g_C = d yhat_{k-1} / d W_C` (eqs. (35)-(36)),
-   `W_C -= eta_C e_C g_C`; a-posteriori check counted.
-3. `u_F = C_F(r_k, ..., r_{k-p}, u_{k-1}, ..., u_{k-q})` (31).
-4. Predictive term (3)-(4), (25): `u_X = C_X(e_{k-1})`; the switch `s` keeps
-   it when the model predicts it helps.
-5. `u_k = sat(u_F + s u_X)`.
-6. Theorem 4 (24): the correction teaches `C_F` (feedback-error learning),
-   by default with the integral part of a PI-type `C_X` as the teacher at the
-   rate `alpha_X / |g|^2` (its path runs through an integrator), then leakage
-   toward the offline weights and the optional trust region; no controller
-   update while `|e|` is beyond the offline model's accuracy (`learn_band`) or for `jump_hold` s after a
-   reference jump (a change beyond that accuracy, unlike the previous period's change), whose target
-   `soft_start` approaches exponentially.
-7. Predict `yhat_k` (30), advance the sensitivities.
-
-Float64 throughout; the closed-form Jacobians run in compiled kernels
-(`jacobians.py`, `kernels.py`). The choices are in docs/interpretation.md.
+Float64 throughout; the closed-form Jacobians run in compiled kernels (`jacobians.py`, `kernels.py`). The choices are
+in docs/interpretation.md.
 """
 
 from __future__ import annotations
@@ -44,6 +25,7 @@ from ..models import FuzzyController, PlantModel
 from ..models.kinds import KINDS, is_model, model_kind
 from .echo import EchoFilter
 from .jacobians import FuzzyJacobian
+from .period import Feedforward, Period, Predictive
 from .settings import Case3Settings
 
 SIGNALS = (
@@ -164,6 +146,7 @@ class AdaptivePredictive(Controller):
         self.good_steps = 0
         self.counts = dict.fromkeys(COUNTS, 0)
         self._s_prev = 0
+        self._sX_prev = 0.0  # s u_X of step k-1
         self._sig = np.zeros(len(SIGNALS))
         # robust learning: the offline weights (leakage and trust region) and the noise estimate
         self.thC0 = C.theta.copy()
@@ -177,24 +160,37 @@ class AdaptivePredictive(Controller):
 
     # -- one period ------------------------------------------------------------------------------------
     def step(self, obs: Observation) -> float:
-        s, P, C = self.s, self.P, self.C
+        period = self._observe(obs)
+        yh1_post = self._model_update(period)  # 1.
+        adapted = self._controller_update(period)  # 2.
+        ff = self._feedforward(period, yh1_post, adapted)  # 3.
+        pred = self._predictive(period, ff)  # 4.
+        u_raw = ff.u_F + pred.s * pred.u_X
+        u = self._saturate(u_raw)  # 5.
+        saturated = u != u_raw
+        du_dW = self._theorem4(period, ff, pred)  # 6.
+        yh = self._predict(u, saturated, ff, pred, du_dW)  # 7.
+        self._record(obs, period, ff, pred, saturated, yh)
+        return u
+
+    def _observe(self, obs: Observation) -> Period:
+        """The period's target and measured output, the histories shifted (row 1 becomes "k-1"), the noise
+        estimate and the learning gates."""
+        s = self.s
         y1, r_k = obs.y_prev, self._shape(obs.r)
         if self.echo_filter is not None:  # the undelayed output and the target of it
             y1, r_k = self.echo_filter.observe(obs.t, y1), self.echo_filter.target(obs.t + self.Ts, r_k)
-        # histories and sensitivities: row 1 becomes "k-1"
         self.hist[1:] = self.hist[:-1]
         self.sens[1:] = self.sens[:-1]
         self.y_hist[1], self.r_hist[0] = y1, r_k
-        yh1 = float(self.yh_hist[1])
-        sig = self._sig
-        sig[:] = 0.0
+        self._sig[:] = 0.0
         started = self.x_prev is not None
+        r1 = float(self.r_hist[1])
         if started:
-            de = (float(self.r_hist[1]) - y1) - self.e_last
+            de = (r1 - y1) - self.e_last
             self.noise_ms += (0.5 * de * de - self.noise_ms) / s.noise_tau
-        self.e_last = float(self.r_hist[1]) - y1
+        self.e_last = r1 - y1
         self.e_f += (self.e_last - self.e_f) / s.noise_tau
-        learn = s.adapt
         noise = math.sqrt(self.noise_ms)
         # soft dead zone: Theorem 4's rate shrinks while the low-passed error is within what the noise alone
         # would give it (std sigma / sqrt(2 tau))
@@ -205,130 +201,166 @@ class AdaptivePredictive(Controller):
         # after a reference jump learning pauses while the plant answers it, its delayed echo included
         quiet = quiet or self.hold > 0
         self.hold = max(self.hold - 1, 0)
+        return Period(y1, r_k, r1, float(self.yh_hist[1]), started, noise, soft, quiet)
 
-        # 1. model update (Theorem 2) and the model switch ------------------------------------------
-        e_P = yh1 - y1
-        yh1_post = yh1  # yhat_{k-1} under the (possibly updated) model
-        if started and s.model_switch:
+    def _model_update(self, period: Period) -> float:
+        """Step 1, Theorem 2 (14): `W_P -= eta_P e_P g_P` with `e_P = yhat_{k-1} - y_{k-1}`, `g_P = d yhat_{k-1} /
+        d W_P` (eq. (34), carried by real-time recurrent learning, `du/dW_P = 0`) and `eta_P = min(eta_bar, alpha_P
+        2 / (|g_P|^2 + eps))`; rejected if it moves the input gain `b0` out of its band; the a-posteriori check
+        (21)-(22) counted. Before it the model switch (Step 4) feeds measured outputs (28) instead of the model's
+        own (30) while `|e_P|` is large. Returns `yhat_{k-1}` under the model as updated."""
+        s, P, sig = self.s, self.P, self._sig
+        e_P = period.yh1 - period.y1
+        if period.started and s.model_switch:
             self._update_switch(abs(e_P))
-        if started and learn and s.adapt_model:
-            g = self.GP[1]
-            bound = 2.0 / (g @ g + s.eps)
-            eta = min(s.eta_bar_P, s.alpha_P * bound)
-            old = P.theta.copy()
-            P.theta -= eta * e_P * g
-            y_post, b0 = P.value_and_gain(self.x_prev, self.i_u0)
-            lo, hi = s.b0_band
-            if s.b0_guard and not lo * self.b0_offline <= b0 * P.S_u <= hi * self.b0_offline:
-                P.theta[:] = old  # the update would move the control direction out of its band
-                self.counts["b0_rejected"] += 1
-                sig[SIG_B0_REJECTED] = 1.0
-            else:
-                yh1_post = y_post
-                self.counts["model_updates"] += 1
-                if abs(y_post - y1) >= abs(e_P):
-                    self.counts["post_fail_P"] += 1
-                    sig[SIG_POST_FAIL_P] = 1.0
-            sig[SIG_ETA_P], sig[SIG_BOUND_P] = eta, bound
+        if not (period.started and s.adapt and s.adapt_model):
+            return period.yh1
+        g = self.GP[1]
+        bound = 2.0 / (g @ g + s.eps)
+        eta = min(s.eta_bar_P, s.alpha_P * bound)
+        old = P.theta.copy()
+        P.theta -= eta * e_P * g
+        y_post, b0 = P.value_and_gain(self.x_prev, self.i_u0)
+        sig[SIG_ETA_P], sig[SIG_BOUND_P] = eta, bound
+        lo, hi = s.b0_band
+        if s.b0_guard and not lo * self.b0_offline <= b0 * P.S_u <= hi * self.b0_offline:
+            P.theta[:] = old  # the update would move the control direction out of its band
+            self.counts["b0_rejected"] += 1
+            sig[SIG_B0_REJECTED] = 1.0
+            return period.yh1
+        self.counts["model_updates"] += 1
+        if abs(y_post - period.y1) >= abs(e_P):
+            self.counts["post_fail_P"] += 1
+            sig[SIG_POST_FAIL_P] = 1.0
+        return y_post
 
-        # 2. controller update (Theorem 3) ---------------------------------------------------------
-        r1 = float(self.r_hist[1])
-        check_C = started and learn and s.adapt_controller and not quiet
-        if check_C:
-            e_C = (y1 if s.controller_error == "plant" else yh1) - r1
-            g = self.HY[1]
-            bound = 2.0 / (g @ g + s.eps)
-            eta = min(s.eta_bar_C, s.alpha_C * bound)
-            C.theta -= eta * e_C * g
-            C.project()
-            self.counts["controller_updates"] += 1
-            sig[SIG_ETA_C], sig[SIG_BOUND_C] = eta, bound
+    def _controller_update(self, period: Period) -> bool:
+        """Step 2, Theorem 3 (23): `W_C -= eta_C e_C g_C` with `e_C = y_{k-1} - r_{k-1}` (`controller_error:
+        model`: `yhat_{k-1} - r_{k-1}`) and `g_C = d yhat_{k-1} / d W_C` (eqs. (35)-(36)); whether it ran (not
+        before the first period, nor while learning pauses)."""
+        s, C = self.s, self.C
+        if not (period.started and s.adapt and s.adapt_controller and not period.quiet):
+            return False
+        e_C = (period.y1 if s.controller_error == "plant" else period.yh1) - period.r1
+        g = self.HY[1]
+        bound = 2.0 / (g @ g + s.eps)
+        eta = min(s.eta_bar_C, s.alpha_C * bound)
+        C.theta -= eta * e_C * g
+        C.project()
+        self.counts["controller_updates"] += 1
+        self._sig[SIG_ETA_C], self._sig[SIG_BOUND_C] = eta, bound
+        return True
 
-        # 3. u_F from the reference feed-forward and the recursive inputs (31); and u_{k-1} recomputed
-        # with the new W_C on its old inputs, for the a-posteriori check
+    def _feedforward(self, period: Period, yh1_post: float, adapted: bool) -> Feedforward:
+        """Step 3: `u_F = C_F(r_k, ..., r_{k-p}, u_{k-1}, ..., u_{k-q})` (31) and its gradients; after a Theorem 3
+        update its a-posteriori check, `u_{k-1}` recomputed with the new `W_C` on its old inputs."""
+        s, P, C = self.s, self.P, self.C
         hist = self.u_hist if s.ctrl_hist == "applied" else self.uF_hist
         d = np.concatenate((self.r_hist * C.S_y, hist[1 : C.q + 1] * C.S_u))
         u_F, gd, gth = C.grads(d)
-        u_prev_new = C(self.d_prev) if check_C else 0.0
+        if adapted:
+            x = self.x_prev.copy()
+            x[self.i_u0] = self._saturate(C(self.d_prev) + self._sX_prev) * P.S_u
+            before = abs(yh1_post - period.r1)
+            if abs(P(x) - period.r1) >= before and before > 0:
+                self.counts["post_fail_C"] += 1
+                self._sig[SIG_POST_FAIL_C] = 1.0
+        return Feedforward(u_F, gd, gth, d)
 
-        # 4. predictive term and the switch s (3)-(4), (25)
-        e1 = r1 - y1
+    def _predictive(self, period: Period, ff: Feedforward) -> Predictive:
+        """Step 4, (3)-(4), (25): `u_X = C_X(e_{k-1})` and the switch `s`, on where the model predicts that
+        `u_F + u_X` brings `r_k` nearer than `u_F` alone; the PI-type term's integral runs while `u_X` is applied
+        and does not wind up."""
+        s, P = self.s, self.P
+        e1 = period.r1 - period.y1
         pi = s.predictive == "pi"
         u_X = s.Kp_X * e1 + self.integral_X + s.Ki_X * self.Ts * e1 if pi else s.K1 * e1
-        lo_u, hi_u = self.u_lo, self.u_hi
-        u_1, u_2 = min(max(u_F + u_X, lo_u), hi_u), min(max(u_F, lo_u), hi_u)
-        if check_C:
-            x = self.x_prev.copy()
-            x[self.i_u0] = min(max(u_prev_new + self._sX_prev, lo_u), hi_u) * P.S_u
-            before = abs(yh1_post - r1)
-            if abs(P(x) - r1) >= before and before > 0:
-                self.counts["post_fail_C"] += 1
-                sig[SIG_POST_FAIL_C] = 1.0
+        sw = 1
         if s.switch_s:
+            u_1, u_2 = self._saturate(ff.u_F + u_X), self._saturate(ff.u_F)
             xs = self._regressor(u_1, measured=True)
             yh_1 = P(xs)
             xs[self.i_u0] = u_2 * P.S_u
             yh_2 = P(xs)
-            sw = 1 if abs(r_k - yh_1) < abs(r_k - yh_2) else 0
+            sw = 1 if abs(period.r_k - yh_1) < abs(period.r_k - yh_2) else 0
             self.secant = (yh_1 - yh_2) / (u_1 - u_2) if abs(u_1 - u_2) > 1e-9 else None
-        else:
-            sw = 1
-        winding_up = (u_F + u_X > self.u_hi and e1 > 0) or (u_F + u_X < self.u_lo and e1 < 0)
+        winding_up = (ff.u_F + u_X > self.u_hi and e1 > 0) or (ff.u_F + u_X < self.u_lo and e1 < 0)
         if pi and sw and not winding_up:  # the integral runs while its correction is applied
             self.integral_X += s.Ki_X * self.Ts * e1
+        return Predictive(u_X, sw)
 
-        # 5. saturation ------------------------------------------------------------------------------
-        u_raw = u_F + sw * u_X
-        u = min(max(u_raw, lo_u), hi_u)
-        saturated = u != u_raw
+    def _saturate(self, u: float) -> float:
+        """Step 5, `u_k = sat(u_F + s u_X)`: `u` clipped to the input bounds."""
+        return min(max(u, self.u_lo), self.u_hi)
 
-        # 6. Theorem 4: C_F toward the corrected control ---------------------------------------------
-        rec = self.HU if s.ctrl_hist == "applied" else self.HF  # eq. (36) through the recursive inputs
-        du_dW = gth + (gd[C.p + 1 :] * C.S_u) @ rec[1 : C.q + 1]
-        if s.theorem4 and sw and started and learn:
-            if quiet:
+    def _theorem4(self, period: Period, ff: Feedforward, pred: Predictive) -> np.ndarray:
+        """Step 6, Theorem 4 (24): the correction teaches `C_F` (feedback-error learning), by default with the
+        integral part of a PI-type `C_X` as the teacher at the rate `alpha_X / |g|^2` (its path runs through an
+        integrator), slowed by the soft dead zone; then leakage toward the offline weights and the optional trust
+        region (`_protect`). No update while learning pauses: `|e|` beyond the offline model's accuracy
+        (`learn_band`), or for `jump_hold` s after a reference jump (`_shape`). Returns `d u_F / d W_C` through the
+        recursive inputs (eq. (36))."""
+        s, C = self.s, self.C
+        rec = self.HU if s.ctrl_hist == "applied" else self.HF
+        du_dW = ff.gth + (ff.gd[C.p + 1 :] * C.S_u) @ rec[1 : C.q + 1]
+        if s.theorem4 and pred.s and period.started and s.adapt:
+            if period.quiet:
                 self.counts["paused"] += 1
             else:
                 # through the integral the teaching signal is itself integrated: the quasi-static loop of
                 # feed-forward and integral is stable for eta |g|^2 < 1 (Jury), not the static map's 2
-                teach, path = (u_X, 2.0) if s.teach == "u_X" else (self.integral_X, 1.0)
+                teach, path = (pred.u_X, 2.0) if s.teach == "u_X" else (self.integral_X, 1.0)
                 bound = path / (du_dW @ du_dW + s.eps)
-                C.theta += min(s.eta_bar_X, s.alpha_X * soft * bound) * teach * du_dW
+                C.theta += min(s.eta_bar_X, s.alpha_X * period.soft * bound) * teach * du_dW
                 self.counts["theorem4_updates"] += 1
-        if started and s.adapt and (s.theorem4 or s.leak > 0 or self.radius > 0):
+        if period.started and s.adapt and (s.theorem4 or s.leak > 0 or self.radius > 0):
             self._protect()  # every period, also while learning pauses (Theorem 3 projects its own step)
+        return du_dW
 
-        # 7. predict yhat_k (30) and advance the sensitivities ---------------------------------------
-        self.u_hist[0], self.uF_hist[0] = u, u_F
+    def _predict(self, u: float, saturated: bool, ff: Feedforward, pred: Predictive, du_dW: np.ndarray) -> float:
+        """Step 7: `yhat_k` (30) and the sensitivities advanced (real-time recurrent learning); the input gain `b0`
+        at the new regressor among the signals."""
+        P = self.P
+        self.u_hist[0], self.uF_hist[0] = u, ff.u_F
         self.HU[0] = 0.0 if saturated else du_dW
         self.HF[0] = du_dW
         x = self._regressor(u, measured=self.switched)
         yh, gx, gthP = P.grads(x)
-        recurrent = not self.switched
         nu = len(P.u_lags)
         gu = gx[:nu] * P.S_u
-        if s.plant_jacobian == "difference" and self.secant is not None:
+        if self.s.plant_jacobian == "difference" and self.secant is not None:
             gu[self.i_u0] = self.secant
         self.GP[0] = gthP
         self.HY[0] = gu @ self.HU[self.iu_rows]
-        if recurrent:
+        if not self.switched:  # recurrent: the model's own past outputs carry sensitivities too
             gy = gx[nu:] * P.S_y
             self.GP[0] += gy @ self.GP[self.iy_rows]
             self.HY[0] += gy @ self.HY[self.iy_rows]
         self.yh_hist[0] = yh
-        self.x_prev, self.d_prev = x, d
-        self._sX_prev = sw * u_X
-        self._bookkeeping(sw, saturated)
+        self.x_prev, self.d_prev = x, ff.d
+        self._sX_prev = pred.s * pred.u_X
+        self._sig[SIG_B0] = gx[self.i_u0] * P.S_u
+        return yh
+
+    def _record(self, obs: Observation, period: Period, ff: Feedforward, pred: Predictive, saturated: bool,
+                yh: float) -> None:  # fmt: skip
+        """The period's counters (`summary()`) and signals (`signals()`), beside those the steps set."""
+        c, sw = self.counts, pred.s
+        c["steps"] += 1
+        c["s_on"] += sw
+        c["s_toggles"] += sw != self._s_prev
+        c["saturated"] += saturated
+        self._s_prev = sw
         if self.echo_filter is not None:
             yh = self.echo_filter.output(obs.t + self.Ts, yh)
-        sig[SIG_U_F], sig[SIG_U_X], sig[SIG_S], sig[SIG_YHAT] = u_F, u_X, sw, yh
-        sig[SIG_E_MOD] = e_P if started else 0.0
-        sig[SIG_B0] = gx[self.i_u0] * P.S_u  # b0 at the new regressor
+        sig, P, C = self._sig, self.P, self.C
+        sig[SIG_U_F], sig[SIG_U_X], sig[SIG_S], sig[SIG_YHAT] = ff.u_F, pred.u_X, pred.s, yh
+        sig[SIG_E_MOD] = period.yh1 - period.y1 if period.started else 0.0
         sig[SIG_SWITCHED] = float(self.switched)
         sig[SIG_W_P_SUM], sig[SIG_W_C_SUM] = float(P.theta.sum()), float(C.theta.sum())
-        sig[SIG_DIST_C] = float(np.linalg.norm(C.theta - self.thC0))
-        sig[SIG_NOISE], sig[SIG_LEARNING] = noise, float(learn and not quiet)
-        return u
+        dev = C.theta - self.thC0
+        sig[SIG_DIST_C] = math.sqrt(dev @ dev)  # np.linalg.norm's sum, without its dispatch
+        sig[SIG_NOISE], sig[SIG_LEARNING] = period.noise, float(self.s.adapt and not period.quiet)
 
     # -- helpers ---------------------------------------------------------------------------------------
     def _regressor(self, u_k: float, measured: bool) -> np.ndarray:
@@ -339,8 +371,6 @@ class AdaptivePredictive(Controller):
         x[self.i_u0] = u_k * P.S_u
         np.multiply((self.y_hist if measured else self.yh_hist)[self.iy_rows], P.S_y, out=x[nu:])
         return x.copy()
-
-    _sX_prev: float = 0.0
 
     def _shape(self, r: float) -> float:
         """The target of this period. A reference jump (a one-period change beyond `jump_k` x the offline
@@ -382,14 +412,6 @@ class AdaptivePredictive(Controller):
             self.good_steps = self.good_steps + 1 if err < self.rmse else 0
             if self.good_steps >= self.s.switch_back_steps:
                 self.switched = False
-
-    def _bookkeeping(self, sw: int, saturated: bool) -> None:
-        c = self.counts
-        c["steps"] += 1
-        c["s_on"] += sw
-        c["s_toggles"] += sw != self._s_prev
-        c["saturated"] += saturated
-        self._s_prev = sw
 
     def signals(self) -> tuple[float, ...]:
         return tuple(self._sig.tolist())
