@@ -1,11 +1,10 @@
 """Case 3 online: the adaptive predictive NARMAX fuzzy controller (Section 3.2 Steps 4-5, Theorems 2-4).
 
-`AdaptivePredictive.step` runs one period `k` in the order of DESIGN section 4, one method per numbered step of the
-exported C step (`csrc/narmax_ctrl.c`): `_observe` (what the controller knows at the start of the period, `Period`;
-the histories and sensitivities start at 0), then 1. `_model_update` (Theorem 2 and the model switch), 2.
-`_controller_update` (Theorem 3), 3. `_feedforward` (`u_F` (31) and Theorem 3's a-posteriori check), 4. `_predictive`
-(`u_X` and the switch `s`), 5. `_saturate`, 6. `_theorem4`, 7. `_predict` (`yhat_k` (30) and the sensitivities), and
-`_record` (the counters and signals).
+`AdaptivePredictive.step` runs one period `k` (DESIGN section 4) as one method per numbered step of the exported C
+step (`csrc/narmax_ctrl.c`), in its order: `_observe` (what the controller knows at the start, `Period`; histories
+and sensitivities start at 0), 1. `_model_update` (Theorem 2, the model switch), 2. `_controller_update` (Theorem 3),
+3. `_feedforward` (`u_F` (31), `u_{k-1}` recomputed), 4. `_predictive` (`u_X`, Theorem 3's a-posteriori check, the
+switch `s`), 5. `_saturate`, 6. `_theorem4`, 7. `_predict` (`yhat_k` (30), the sensitivities); `_record`.
 
 Float64 throughout; the closed-form Jacobians run in compiled kernels (`jacobians.py`, `kernels.py`). The choices are
 in docs/interpretation.md.
@@ -163,8 +162,8 @@ class AdaptivePredictive(Controller):
         period = self._observe(obs)
         yh1_post = self._model_update(period)  # 1.
         adapted = self._controller_update(period)  # 2.
-        ff = self._feedforward(period, yh1_post, adapted)  # 3.
-        pred = self._predictive(period, ff)  # 4.
+        ff = self._feedforward(adapted)  # 3.
+        pred = self._predictive(period, ff, yh1_post)  # 4.
         u_raw = ff.u_F + pred.s * pred.u_X
         u = self._saturate(u_raw)  # 5.
         saturated = u != u_raw
@@ -251,30 +250,31 @@ class AdaptivePredictive(Controller):
         self._sig[SIG_ETA_C], self._sig[SIG_BOUND_C] = eta, bound
         return True
 
-    def _feedforward(self, period: Period, yh1_post: float, adapted: bool) -> Feedforward:
+    def _feedforward(self, adapted: bool) -> Feedforward:
         """Step 3: `u_F = C_F(r_k, ..., r_{k-p}, u_{k-1}, ..., u_{k-q})` (31) and its gradients; after a Theorem 3
-        update its a-posteriori check, `u_{k-1}` recomputed with the new `W_C` on its old inputs."""
-        s, P, C = self.s, self.P, self.C
-        hist = self.u_hist if s.ctrl_hist == "applied" else self.uF_hist
+        update (`adapted`), `u_{k-1}` recomputed with the new `W_C` on its old inputs (its a-posteriori check)."""
+        C = self.C
+        hist = self.u_hist if self.s.ctrl_hist == "applied" else self.uF_hist
         d = np.concatenate((self.r_hist * C.S_y, hist[1 : C.q + 1] * C.S_u))
         u_F, gd, gth = C.grads(d)
-        if adapted:
-            x = self.x_prev.copy()
-            x[self.i_u0] = self._saturate(C(self.d_prev) + self._sX_prev) * P.S_u
-            before = abs(yh1_post - period.r1)
-            if abs(P(x) - period.r1) >= before and before > 0:
-                self.counts["post_fail_C"] += 1
-                self._sig[SIG_POST_FAIL_C] = 1.0
-        return Feedforward(u_F, gd, gth, d)
+        return Feedforward(u_F, gd, gth, d, C(self.d_prev) if adapted else None)
 
-    def _predictive(self, period: Period, ff: Feedforward) -> Predictive:
+    def _predictive(self, period: Period, ff: Feedforward, yh1_post: float) -> Predictive:
         """Step 4, (3)-(4), (25): `u_X = C_X(e_{k-1})` and the switch `s`, on where the model predicts that
         `u_F + u_X` brings `r_k` nearer than `u_F` alone; the PI-type term's integral runs while `u_X` is applied
-        and does not wind up."""
+        and does not wind up. Before the switch, Theorem 3's a-posteriori check (`yhat_{k-1}` on the recomputed
+        `u_{k-1}`, against `yh1_post`, the model's after step 1), counted."""
         s, P = self.s, self.P
         e1 = period.r1 - period.y1
         pi = s.predictive == "pi"
         u_X = s.Kp_X * e1 + self.integral_X + s.Ki_X * self.Ts * e1 if pi else s.K1 * e1
+        if ff.u_prev is not None:
+            x = self.x_prev.copy()
+            x[self.i_u0] = self._saturate(ff.u_prev + self._sX_prev) * P.S_u
+            before = abs(yh1_post - period.r1)
+            if abs(P(x) - period.r1) >= before and before > 0:
+                self.counts["post_fail_C"] += 1
+                self._sig[SIG_POST_FAIL_C] = 1.0
         sw = 1
         if s.switch_s:
             u_1, u_2 = self._saturate(ff.u_F + u_X), self._saturate(ff.u_F)
@@ -294,12 +294,10 @@ class AdaptivePredictive(Controller):
         return min(max(u, self.u_lo), self.u_hi)
 
     def _theorem4(self, period: Period, ff: Feedforward, pred: Predictive) -> np.ndarray:
-        """Step 6, Theorem 4 (24): the correction teaches `C_F` (feedback-error learning), by default with the
-        integral part of a PI-type `C_X` as the teacher at the rate `alpha_X / |g|^2` (its path runs through an
-        integrator), slowed by the soft dead zone; then leakage toward the offline weights and the optional trust
-        region (`_protect`). No update while learning pauses: `|e|` beyond the offline model's accuracy
-        (`learn_band`), or for `jump_hold` s after a reference jump (`_shape`). Returns `d u_F / d W_C` through the
-        recursive inputs (eq. (36))."""
+        """Step 6, Theorem 4 (24): the correction teaches `C_F` (feedback-error learning), by default the integral
+        part of a PI-type `C_X` at the rate `alpha_X / |g|^2` (its path runs through an integrator), slowed by the
+        soft dead zone; then leakage toward the offline weights and the trust region (`_protect`). No update while
+        learning pauses (`learn_band`; `jump_hold` s after a reference jump, `_shape`). `d u_F / d W_C` (36)."""
         s, C = self.s, self.C
         rec = self.HU if s.ctrl_hist == "applied" else self.HF
         du_dW = ff.gth + (ff.gd[C.p + 1 :] * C.S_u) @ rec[1 : C.q + 1]

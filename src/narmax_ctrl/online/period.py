@@ -23,12 +23,14 @@ class Period:
 
 @dataclass(slots=True)
 class Feedforward:
-    """Step 3's `u_F` (31), its gradients in its inputs `d` and in `W_C`, and `d`."""
+    """Step 3's `u_F` (31), its gradients in its inputs `d` and in `W_C`, `d`, and `u_{k-1}` recomputed with the
+    updated `W_C` (None: no Theorem 3 update this period)."""
 
     u_F: float
     gd: np.ndarray
     gth: np.ndarray
     d: np.ndarray
+    u_prev: float | None
 
 
 @dataclass(slots=True)
