@@ -7,7 +7,7 @@ The record of `data.path` (of the `train-offline` configuration the overrides co
 model size on the block before it and fits on the others, each block a record of its own (no regressor
 spans a cut). With five folds that is the usual 60 / 20 / 20 split of `data.split`, rotated, so every
 stretch of the record is a test part once. Each fold is the offline stage of the same configuration
-(`offline.train_records`, outputs in `OUT/offset_<o>/fold_<i>`), `data.despike` and `model.poly.*`
+(`offline.measured.train_records`, outputs in `OUT/offset_<o>/fold_<i>`), `data.despike` and `model.poly.*`
 included; the fold's split fractions are set so that the parts are exactly its blocks.
 
 Prints the test free-run NRMSE and fit % of each fold, beside the stage's least-squares ARX, with the
@@ -37,7 +37,7 @@ from narmax_ctrl import artifacts, validation
 from narmax_ctrl.config import TrainOfflineConfig
 from narmax_ctrl.offline.cache import measured_records, settings, validate
 from narmax_ctrl.offline.identification import model_lags
-from narmax_ctrl.offline.stage import train_records
+from narmax_ctrl.offline.measured import train_records
 from narmax_ctrl.records import Record
 
 log = logging.getLogger("blocked_cv")

@@ -39,8 +39,8 @@ from .offline import identification_data
 from .offline.cache import objects
 from .offline.evaluation import test_metrics
 from .offline.identification import check_data_size, model_lags, undelayed
+from .offline.prepare import thread_limits
 from .offline.settings import identification_only
-from .offline.stage import thread_limits
 from .plants import BuckConverter
 
 log = logging.getLogger(__name__)

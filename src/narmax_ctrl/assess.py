@@ -26,7 +26,7 @@ from .config import ConfigError, ValidateModelConfig, offline_folder, validate
 from .echo import Echo
 from .models import PlantModel, kinds
 from .offline.cache import measured_records
-from .offline.stage import PLANT_MODEL
+from .offline.outputs import PLANT_MODEL
 from .records import TS_REL_TOL, Record
 
 log = logging.getLogger(__name__)

@@ -1,6 +1,6 @@
 """A plant model identified from arrays, for a notebook: fit, simulate, predict, describe, validate, control.
 
-`identify(u, y, Ts)` runs the measured-record stage (`offline.stage.train_records`: the polynomial NARMAX
+`identify(u, y, Ts)` runs the measured-record stage (`offline.measured.train_records`: the polynomial NARMAX
 model's structure by blocked cross-validation, the echo looked for in the record) on one record made of
 the arrays, and returns an `IdentifiedModel`: the model with its sampling period and the echo it carries.
 Index convention as everywhere: `y[k]` is the output sampled at `t_{k+1}`, the first that `u[k]` affects.
@@ -22,8 +22,10 @@ from . import assess, data, models
 from .echo import Echo
 from .models import NarxPlant, PlantModel, PolyNarx
 from .models.polynomial import features
+from .offline.measured import train_records
+from .offline.outputs import OfflineResult
+from .offline.prepare import folder_argument
 from .offline.settings import OfflineSettings
-from .offline.stage import OfflineResult, folder_argument, train_records
 from .plants import Plant
 from .records import Record
 from .validation import DEFAULT_MAX_LAG

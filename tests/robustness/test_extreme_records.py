@@ -12,7 +12,7 @@ import torch
 from support import cli
 
 from narmax_ctrl.config import ConfigError
-from narmax_ctrl.offline.stage import _check_finite_model
+from narmax_ctrl.offline.plant_model import _check_finite_model
 from narmax_ctrl.records import RecordError, load_records
 
 N = 300

@@ -15,7 +15,7 @@ from narmax_ctrl.models import PolyNarx
 from narmax_ctrl.models.polynomial import term_index
 from narmax_ctrl.offline import crossval, stability
 from narmax_ctrl.offline.identification import split_parts
-from narmax_ctrl.offline.stage import PLANT_MODEL
+from narmax_ctrl.offline.outputs import PLANT_MODEL
 
 
 def first_order(n: int, rng: np.random.Generator, noise: float = 0.02) -> tuple[np.ndarray, np.ndarray]:

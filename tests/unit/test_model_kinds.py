@@ -17,8 +17,9 @@ from narmax_ctrl.models.kinds import KINDS, Fit, PlantKind, from_structure, kind
 from narmax_ctrl.models.narx import simulate_parallel
 from narmax_ctrl.offline import OfflineSettings
 from narmax_ctrl.offline.identification import record_data
+from narmax_ctrl.offline.outputs import Provenance
+from narmax_ctrl.offline.plant_model import fit_model
 from narmax_ctrl.offline.problems import SpecializedInverseProblem
-from narmax_ctrl.offline.stage import Provenance, fit_model
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
 from narmax_ctrl.records import Record
 
@@ -117,7 +118,7 @@ def arx_settings() -> OfflineSettings:
 
 
 def test_a_registered_kind_is_fitted_and_evaluated_by_the_stage(arx, tmp_path):
-    """Step 1 builds the kind's regressors and Step 2 (`stage.fit_model`) fits and scores the kind's model:
+    """Step 1 builds the kind's regressors and Step 2 (`plant_model.fit_model`) fits and scores the kind's model:
     the least-squares fit recovers the plant's coefficients, and no swarm means no fitness."""
     s = arx_settings()
     d = record_data(arx_records(), s)

@@ -147,7 +147,7 @@ def test_output_error_is_on_where_the_plant_adds_measurement_noise():
     from narmax_ctrl.build import reference
     from narmax_ctrl.config import ReferenceCfg
     from narmax_ctrl.offline import OfflineSettings
-    from narmax_ctrl.offline.stage import resolved
+    from narmax_ctrl.offline.prepare import resolved
 
     def flag(noise: float, value: bool | None) -> bool:
         s = OfflineSettings()

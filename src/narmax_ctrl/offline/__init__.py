@@ -3,8 +3,10 @@
 - `settings`: what the stage is told (`OfflineSettings`); `scales`: the plant's scales;
 - `identification`: Step 1 (excitation, condition (27), regressors);
 - `problems`: the RLO training problems; `evaluation`: metrics, the ARX baseline, the inverse's structure;
-- `inverse`: Step 3 (the inverse controller and its structure check);
-- `stage`: the pipeline on built objects (`train`);
+- `prepare`: the settings resolved and checked before any simulation; `plant_model`: Step 2 (the fit, scored);
+- `inverse`: Step 3 (the inverse controller, its structure check, retries and fallback);
+- `outputs`: the result, checkpoints, metrics, figures and TensorBoard;
+- `stage`: the pipeline on built objects (`train`); `measured`: on measured records (`train_records`);
 - `cache`: the stage of a configuration, kept by its hash (`train_configured`, `load_or_train`).
 """
 
@@ -14,13 +16,13 @@ from .._lazy import exports
 
 #: imported on first use: `OfflineSettings` (and the configuration) without loading torch
 _EXPORTS = {
-    "CONTROLLER": "stage",
-    "PLANT_MODEL": "stage",
+    "CONTROLLER": "outputs",
+    "PLANT_MODEL": "outputs",
     "IdentificationData": "identification",
     "LinearARX": "evaluation",
-    "OfflineResult": "stage",
+    "OfflineResult": "outputs",
     "OfflineSettings": "settings",
-    "Provenance": "stage",
+    "Provenance": "outputs",
     "config_hash": "cache",
     "identification_data": "identification",
     "inverse_structure": "evaluation",
@@ -39,9 +41,10 @@ if TYPE_CHECKING:
     from .cache import config_hash, load_cached, load_checkpoints, load_or_train, train_configured
     from .evaluation import LinearARX, inverse_structure, model_metrics
     from .identification import IdentificationData, identification_data
+    from .outputs import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance
     from .problems import narx_problem
     from .settings import OfflineSettings
-    from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, train
+    from .stage import train
 
 __all__ = ["CONTROLLER", "PLANT_MODEL", "IdentificationData", "LinearARX", "OfflineResult", "OfflineSettings",
            "Provenance", "config_hash", "identification_data", "inverse_structure", "load_cached", "load_checkpoints",

@@ -29,8 +29,11 @@ from ..plants import Plant
 from ..records import Record, RecordError, load_records
 from ..signals import Reference
 from .loop import correction_gains
+from .measured import train_records
+from .outputs import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, save
+from .prepare import resolved
 from .settings import OfflineSettings
-from .stage import CONTROLLER, PLANT_MODEL, OfflineResult, Provenance, resolved, save, train, train_records
+from .stage import train
 
 log = logging.getLogger(__name__)
 

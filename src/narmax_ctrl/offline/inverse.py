@@ -1,5 +1,6 @@
 """Step 3 of the offline stage: the inverse controller (29) by RLO, `direct` on the exchanged pairs or
-`specialized` through the frozen plant model, and its structure check, retried from new seeds."""
+`specialized` through the frozen plant model, and its structure check, retried from new seeds and, where no
+attempt passes, trained the other way (`controller.fallback`)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import dataclasses
 import logging
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -25,6 +27,60 @@ from .settings import OfflineSettings
 log = logging.getLogger(__name__)
 
 TRAININGS = ("direct", "specialized")
+
+
+@dataclass
+class ControllerFit:
+    """Step 3's outcome: the kept RLO run, its structure check, every attempt's, the training that gave it, and its
+    fit on the test part (the sample indices, the inverse's targets and the controller's outputs)."""
+
+    result: rlo.RLOResult
+    structure: dict[str, Any]
+    attempts: list[dict[str, Any]]
+    training: str
+    k_test: np.ndarray
+    u_test: np.ndarray
+    u_fit: np.ndarray
+
+    @property
+    def model(self) -> FuzzyController:
+        return self.result.model
+
+    def public(self) -> dict[str, Any]:
+        """The metrics that go into metrics.json (beside the plant model's)."""
+        return {"controller_training": self.training,
+                "controller_fit_rmse": float(np.sqrt(np.mean((self.u_fit - self.u_test) ** 2))),
+                "controller_structure": self.structure, "controller_attempts": self.attempts,
+                "controller_fit_s": sum(a["fit_s"] for a in self.attempts), "controller_fitness": self.result.fitness,
+                "controller_pso_history": self.result.history}  # fmt: skip
+
+
+def fit_controller(s: OfflineSettings, d: IdentificationData, model: PlantModel, ctrl_rlo: rlo.RLOSettings, Ts: float,
+                   interrupted: Callable[[rlo.RLOResult], None]) -> ControllerFit:  # fmt: skip
+    """Step 3: the problem of `controller.training` (`inverse_problem`), the loop check where
+    `controller.max_loop_radius` is set, the controller trained with its retries (`train_controller`); where none
+    passes the structure check, trained by `controller.fallback`, kept if that passes. `interrupted` saves what was
+    trained on Ctrl-C."""
+    c = s.controller
+    problem, (D_test, u_test, k_ctrl), (X_loop, D_loop) = inverse_problem(s, d, model)
+    loop = None if c.max_loop_radius is None else LoopCheck(X_loop, D_loop, Ts, c.max_loop_radius)
+    res_c, structure, attempts = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
+                                                  d.Xs["test"], interrupted, loop)  # fmt: skip
+    attempts, training = [a | {"training": c.training} for a in attempts], c.training
+    if not structure["accepted"] and c.fallback not in (None, c.training):
+        log.warning("controller: no %s training passed the structure check; training it %s (controller.fallback)",
+                    c.training, c.fallback)  # fmt: skip
+        problem = inverse_problem(s, d, model, c.fallback)[0]
+        res_f, structure_f, more = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
+                                                    d.Xs["test"], interrupted, loop)  # fmt: skip
+        attempts += [a | {"training": c.fallback} for a in more]
+        if structure_f["accepted"]:  # else the nearest of the first method stays
+            res_c, structure, training = res_f, structure_f, c.fallback
+    for p in model.parameters():
+        p.requires_grad_(True)
+    with torch.no_grad():
+        u_fit = res_c.model(D_test).double().numpy()
+    return ControllerFit(res_c, structure, attempts, training, k_ctrl, u_test, u_fit)
 
 
 def inverse_problem(s: OfflineSettings, d: IdentificationData, model: PlantModel,
