@@ -172,3 +172,60 @@ def test_specialized_inverse_on_the_polynomial_matches_the_model_route():
     ref = data.make_loader(D["train"], Y["train"], 16, seed=3, dtype=torch.float64)
     for (d, _, y), (d_ref, y_ref) in zip(problem.batches(), ref, strict=True):
         assert torch.equal(d, d_ref) and torch.equal(y, y_ref)
+
+
+@pytest.mark.parametrize(
+    ("accepted", "fallback", "trainings", "kept"),
+    [
+        ([True], "direct", ["specialized"], 0),  # accepted: no fallback
+        ([False, True], "direct", ["specialized", "direct"], 1),  # the fallback passes: kept
+        ([False, False], "direct", ["specialized", "direct"], 0),  # neither passes: the first method's stays
+        ([False], None, ["specialized"], 0),  # no fallback configured
+        ([False], "specialized", ["specialized"], 0),  # the fallback is the method that failed: not tried again
+    ],
+)
+def test_fit_controller_falls_back_only_when_the_training_fails_and_keeps_it_only_if_it_passes(
+    monkeypatch, accepted, fallback, trainings, kept
+):
+    """`inverse.fit_controller` with scripted trainings (`train_controller` two attempts each): the methods
+    trained in order, every attempt labelled with its method, the kept result and its method the rule names,
+    the plant model's gradients on again, and the kept controller's outputs on the test part's data vectors."""
+    import dataclasses
+
+    from narmax_ctrl import rlo
+    from narmax_ctrl.offline import inverse
+
+    D_test, k_test = torch.tensor([[1.0], [2.0], [3.0]], dtype=torch.float64), np.arange(3)
+    u_test = np.array([0.5, 1.0, 2.0])
+    methods: list[str] = []
+    results: list[rlo.RLOResult] = []
+
+    def problem(s, d, model, training=None):
+        methods.append(training or s.controller.training)
+        return methods[-1], (D_test, u_test, k_test), (None, None)
+
+    def train(problem, ctrl_rlo, retries, progress, model, D, X, interrupted, loop):
+        assert loop is None and D is D_test and X == "X_test" and retries == 1
+        ctrl = torch.nn.Sequential(torch.nn.Linear(1, 1), torch.nn.Flatten(0)).double()  # u = w d + b, one per row
+        with torch.no_grad():
+            ctrl[0].weight.fill_(len(results) + 2.0), ctrl[0].bias.fill_(0.5)
+        results.append(rlo.RLOResult(ctrl, 1.0, [], [], 0.25))
+        structure = {"accepted": accepted[len(results) - 1], "method": problem}
+        return results[-1], structure, [{"fit_s": 0.25, "seed": 1}, {"fit_s": 0.5, "seed": 2}]
+
+    monkeypatch.setattr(inverse, "inverse_problem", problem)
+    monkeypatch.setattr(inverse, "train_controller", train)
+    base = OfflineSettings()
+    s = dataclasses.replace(base, controller=dataclasses.replace(base.controller, fallback=fallback, retries=1,
+                                                                 max_loop_radius=None))  # fmt: skip
+    model = torch.nn.Linear(2, 1).requires_grad_(False)
+    fit = inverse.fit_controller(s, type("D", (), {"Xs": {"test": "X_test"}})(), model, None, 1e-4, None)
+    assert methods == trainings and fit.result is results[kept] and fit.training == trainings[kept]
+    assert fit.structure["method"] == trainings[kept]
+    assert [a["training"] for a in fit.attempts] == [m for m in trainings for _ in range(2)]
+    assert all(p.requires_grad for p in model.parameters())
+    u_kept = (kept + 2.0) * np.array([1.0, 2.0, 3.0]) + 0.5
+    np.testing.assert_array_equal(fit.u_fit, u_kept)
+    m = fit.public()
+    assert m["controller_training"] == trainings[kept] and m["controller_fit_s"] == 0.75 * len(trainings)
+    assert m["controller_fit_rmse"] == pytest.approx(np.sqrt(np.mean((u_kept - u_test) ** 2)))

@@ -29,6 +29,8 @@ FIGURE_DPI = 120
 
 @dataclass
 class OfflineResult:
+    """What the offline stage gives: the trained modules, their metrics, their folder, the hash and the period."""
+
     model: PlantModel
     controller: FuzzyController | None  # None: a model identified from measured records only
     metrics: dict[str, Any]
