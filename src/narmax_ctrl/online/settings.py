@@ -64,6 +64,10 @@ class Case3Settings:
         """The paper's online stage as printed (`case=case3_paper`), with `changes`."""
         return replace(cls(), **{**PAPER, **changes})
 
+    def with_echo_delay(self, delay: float) -> Case3Settings:
+        """`jump_hold: null` resolved: the echo of a jump arrives within the echo's longest `delay` [s]."""
+        return self if self.jump_hold is not None else replace(self, jump_hold=delay)
+
     def __post_init__(self) -> None:
         self.check()
 
