@@ -73,6 +73,16 @@ def _rescale(s: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return lo + (s - s_min) * ((hi - lo) / (s_max - s_min))
 
 
+def low_pass(s: np.ndarray, a: float, y0: float) -> np.ndarray:
+    """The first-order low-pass `y_k = (1 - a) s_k + a y_{k-1}` from `y_{-1} = y0`, the recursion written out:
+    the numbers of `scipy.signal.lfilter([1 - a], [1, -a], s, zi=[a * y0])[0]` to the last bit."""
+    out, b, z = np.empty(len(s)), 1.0 - a, a * y0
+    for k, x in enumerate(np.asarray(s, dtype=float).tolist()):
+        out[k] = y = z + b * x
+        z = a * y
+    return out
+
+
 def aprbs(rng: np.random.Generator, n: int, lo: float, hi: float, hold_min: int, hold_max: int) -> np.ndarray:
     """Amplitude-modulated PRBS: levels uniform in `[lo, hi]`, each held for a
     random integer number of samples in `[hold_min, hold_max]` (the last hold is
@@ -202,8 +212,6 @@ def blocks(
     slow_min = max(1, round(slow_hold_min_s / Ts))
     slow_max = max(slow_min, round(slow_hold_max_s / Ts))
     a = math.exp(-Ts / lp_tau_s) if lp_tau_s > 0 else 0.0
-    from scipy.signal import lfilter  # scipy.signal on use: the configuration check reads KINDS
-
     u = np.empty(n)
     slow = first == "slow"
     prev: float | None = None  # the value the previous block ended on
@@ -212,7 +220,7 @@ def blocks(
         if slow:
             s = aprbs(rng, m, lo, hi, slow_min, slow_max)
             v0 = s[0] if prev is None else prev
-            u[start : start + m] = lfilter([1.0 - a], [1.0, -a], s, zi=[a * v0])[0]
+            u[start : start + m] = low_pass(s, a, v0)
         elif fast_amp is None:
             u[start : start + m] = aprbs(rng, m, lo, hi, fast_hold_min, fast_hold_max)
         else:

@@ -154,3 +154,15 @@ def test_make_unknown_kind():
 def test_invalid_arguments(call):
     with pytest.raises(ValueError):
         call(np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("a", [0.0, 0.3, 0.9987, 1.0 - 1e-9])
+def test_low_pass_is_lfilter_to_the_last_bit(a):
+    """The written-out first-order recursion of the slow blocks gives `scipy.signal.lfilter`'s numbers exactly."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(3)
+    for scale in (1e-3, 1.0, 1e3):
+        s, y0 = scale * rng.uniform(-1.0, 1.0, 2500), float(rng.uniform(-1.0, 1.0))
+        assert np.array_equal(ex.low_pass(s, a, y0), lfilter([1.0 - a], [1.0, -a], s, zi=[a * y0])[0])
+    assert ex.low_pass(np.array([]), a, 0.5).shape == (0,)

@@ -17,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import scipy.signal
 import torch
 from torch import nn
 
@@ -142,7 +141,9 @@ class PolyNarx(nn.Module):
             a = np.zeros(max(self.noise_lags) + 1)
             a[0] = 1.0
             a[list(self.noise_lags)] = c[0]
-            e = scipy.signal.lfilter([1.0], a, w)
+            from scipy.signal import lfilter  # on use: a model without noise terms needs no scipy.signal
+
+            e = lfilter([1.0], a, w)
         else:
             cols = [self.u_lags.index(i) for i in self.noise_u_lags]
             A = c[0] + X[:, cols] @ c[1:]  # (rows, n_noise_lags): a_j(k)
