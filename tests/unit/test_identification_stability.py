@@ -62,6 +62,42 @@ def test_a_model_stable_on_the_record_but_not_on_a_step_of_its_range_is_caught()
     assert hits[0] is not None and hits[0]["probe"].startswith("steps")
 
 
+def test_the_batched_check_finds_the_exits_of_one_run_per_probe():
+    """`first_exits` (every model on every probe in one loop) against the check run by run: each model's free
+    run on each record window and each synthetic probe simulated alone (`loop_free_run`), the first probe in
+    order that leaves the bound. Stable, slowly and fast diverging models; a record of two windows."""
+    from test_polynomial import loop_free_run
+
+    u, y = first_order(600, np.random.default_rng(2))
+    m, u_lags, y_lags = 2, (0, 1), (1, 2)
+    k = np.r_[np.arange(m, 250), np.arange(300, 600)]  # a break: two record windows
+    probes = stability.Probes.of(u, y, k, m, StabilityCfg())
+    assert len(probes.windows) == 2 and len(probes.names) == 9
+    index = term_index([[2], [3], [0], [1], [0, 2], [2, 2], []], 4)
+    stable = [0.6, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0]
+    # stable; diverging on the record, slowly and fast; stable on the record, not held at the top of its range
+    thetas = np.array([stable, [1.02, 0, 0.5, 0, 0, 0, 0], [0.6, 0, 0.5, 0, 0.9, 0.3, 0], [1.5, 0, 0.5, 0, 0, 0, 0.1],
+                       [0.6, 0, 0.5, 0, 0, 0.1, 0], [0.5, 0.2, 0.4, 0.1, -0.6, 0.05, 0.02]])  # fmt: skip
+    S_u, S_y, bound = 1.0, 1.0, stability.Bound.of(y, 2.0)
+    got = stability.first_exits(thetas, index, probes, u_lags, y_lags, S_u, S_y, bound)
+    limit = 10 * max(abs(bound.lo), abs(bound.hi))
+    a0 = probes.windows[0][0]
+    runs = [("record", a, u[a:b], y[a : a + m], 1e3 * (np.abs(y[a : a + m]).max() + 1)) for a, b in probes.windows]
+    runs += [(name, 0, probes.U[p], y[a0 : a0 + m], limit) for p, name in enumerate(probes.names)]
+    want = []
+    for theta in thetas:
+        hit = None
+        for name, start, up, y0, lim in runs:
+            with np.errstate(all="ignore"):
+                e = bound.first_exit(loop_free_run(theta, index, up, y0, u_lags, y_lags, S_u, S_y, lim))
+            if e is not None:
+                hit = {"probe": name, "sample": start + m + e[0], "value": e[1]}
+                break
+        want.append(hit)
+    assert got == want
+    assert got[0] is None and [h["probe"] for h in got[1:5]] == ["record"] * 3 + ["steps of 20 1"]
+
+
 def test_bound_first_exit():
     b = stability.Bound.of(np.array([0.0, 1.0, 2.0]), 0.5)
     assert (b.lo, b.hi) == (0.0, 2.0)

@@ -12,7 +12,7 @@ from narmax_ctrl import checkpoint, data, export_c
 from narmax_ctrl.config import PolyCfg
 from narmax_ctrl.models import FuzzyController, PolyNarx, kinds, one_step
 from narmax_ctrl.models.kinds import from_structure
-from narmax_ctrl.models.polynomial import features, term_index
+from narmax_ctrl.models.polynomial import features, free_run_poly, free_runs, term_index
 from narmax_ctrl.offline import estimation, structure, zeros
 from narmax_ctrl.offline.identification import split_parts
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings
@@ -187,6 +187,39 @@ def test_free_run_feeds_back_its_own_predictions():
         x = torch.tensor([m.S_u * u[k], m.S_u * u[k - 1], m.S_y * y[k - 1], m.S_y * y[k - 2]])
         y.append(float(m(x).detach()))
     np.testing.assert_allclose(got, y, rtol=1e-12, atol=1e-12)
+
+
+def loop_free_run(theta, index, u, y_init, u_lags, y_lags, S_u, S_y, limit):
+    """Eq. (30) for one model and one input, one step at a time: the reference of `free_runs`."""
+    m, y = len(y_init), np.r_[y_init, np.zeros(len(u) - len(y_init))]
+    for k in range(m, len(u)):
+        x = np.array([S_u * u[k - i] for i in u_lags] + [S_y * y[k - j] for j in y_lags])
+        y[k] = np.clip((features(x[None], index)[0] * theta).sum() / S_y, -limit, limit)
+    return y[m:]
+
+
+def test_free_runs_give_each_run_the_numbers_of_its_own_loop():
+    """Runs of different models, inputs, initial outputs and saturations in one loop: each run equal to the last
+    bit to its own step-by-step simulation, diverging (saturated, or inf / nan without a bound) ones included."""
+    rng = np.random.default_rng(5)
+    u_lags, y_lags = (0, 1, 3), (1, 2, 4)
+    terms = [[], *([i] for i in range(6)), *(sorted(rng.choice(6, 2).tolist()) for _ in range(14))]
+    index = term_index(terms, 6)
+    R, n = 7, 300
+    thetas = rng.normal(0.0, 0.1, (R, len(terms)))
+    thetas[:, 4] += 0.6  # y(k-1)
+    thetas[-2:, 4] += 1.0  # two diverging runs
+    U, Y0 = rng.uniform(-1.0, 1.0, (R, n)), rng.normal(0.0, 1.0, (R, 4))
+    limits = np.r_[np.full(R - 1, 50.0), np.inf]
+    with np.errstate(all="ignore"):
+        got = free_runs(thetas, index, U, Y0, u_lags, y_lags, 1.0, 1 / 24, limits)
+        want = np.stack([loop_free_run(thetas[r], index, U[r], Y0[r], u_lags, y_lags, 1.0, 1 / 24, limits[r])
+                         for r in range(R)])  # fmt: skip
+    assert np.array_equal(got, want, equal_nan=True)
+    assert np.abs(got[-2]).max() == 50.0 and not np.isfinite(got[-1]).all()  # the diverging runs diverged
+    both = free_run_poly(thetas[:2], index, U[0], Y0[0], u_lags, y_lags, 1.0, 1 / 24)
+    assert np.array_equal(both[1], loop_free_run(thetas[1], index, U[0], Y0[0], u_lags, y_lags, 1.0, 1 / 24, 1e3 * (
+        np.abs(Y0[0]).max() + 1.0)))  # fmt: skip
 
 
 def test_one_step_with_noise_terms_is_the_residual_recursion():

@@ -165,21 +165,37 @@ class PolyNarx(nn.Module):
         return np.r_[np.asarray(y_init, dtype=float), y]
 
 
+#: `free_run_poly`'s default `bound`: a diverging run saturates at this many times `max |y_init| + 1`
+SATURATION = 1e3
+
+
 def free_run_poly(thetas: np.ndarray, index: np.ndarray, u: np.ndarray, y_init: np.ndarray, u_lags: Sequence[int],
-                  y_lags: Sequence[int], S_u: float, S_y: float, bound: float | None = 1e3) -> np.ndarray:  # fmt: skip
+                  y_lags: Sequence[int], S_u: float, S_y: float,
+                  bound: float | None = SATURATION) -> np.ndarray:  # fmt: skip
     """Parallel simulation (30) of `H` polynomial models sharing the term set `index` (coefficients
     `thetas`, `(H, T)`) from `y_init`; `(H, len(u) - len(y_init))`. With a `bound`, a diverging model
     saturates at `bound (max |y_init| + 1)` instead of overflowing."""
-    m, n, H = len(y_init), len(u), thetas.shape[0]
-    nu = len(u_lags)
-    yh = np.empty((H, n))
-    yh[:, :m] = y_init
-    U = np.stack([S_u * u[m - i : n - i] for i in u_lags], -1)  # (n - m, n_u)
+    H = thetas.shape[0]
     lim = np.inf if bound is None else bound * (np.max(np.abs(y_init)) + 1.0)
-    x = np.empty((H, nu + len(y_lags)))
+    return free_runs(thetas, index, np.tile(u, (H, 1)), np.tile(y_init, (H, 1)), u_lags, y_lags, S_u, S_y,
+                     np.full(H, lim))  # fmt: skip
+
+
+def free_runs(thetas: np.ndarray, index: np.ndarray, U: np.ndarray, Y0: np.ndarray, u_lags: Sequence[int],
+              y_lags: Sequence[int], S_u: float, S_y: float, limits: np.ndarray) -> np.ndarray:  # fmt: skip
+    """`R` parallel simulations (30) in one loop over time: run `r` the coefficients `thetas[r]` (`(R, T)`, on
+    the terms `index`) driven by `U[r]` (`(R, n)`) from the outputs `Y0[r]` (`(R, m)`), saturated at
+    `+/- limits[r]`; `(R, n - m)`. Each run's numbers are those of its own loop: the same products, the
+    same sum over the terms."""
+    (R, n), m, nu = U.shape, Y0.shape[1], len(u_lags)
+    yh = np.empty((R, n))
+    yh[:, :m] = Y0
+    Ul = S_u * U[:, np.arange(m, n)[:, None] - np.asarray(u_lags)]  # (R, n - m, n_u): S_u u_{k-i}
+    yl = np.asarray(y_lags)
+    Xp = np.ones((R, nu + len(yl) + 1))  # the regressor, its last column the constant 1
+    lo, hi = -limits, limits
     for k in range(m, n):
-        x[:, :nu] = U[k - m]
-        for c, j in enumerate(y_lags):
-            x[:, nu + c] = S_y * yh[:, k - j]
-        yh[:, k] = np.clip((features(x, index) * thetas).sum(-1) / S_y, -lim, lim)
+        Xp[:, :nu] = Ul[:, k - m]
+        np.multiply(yh[:, k - yl], S_y, out=Xp[:, nu:-1])
+        yh[:, k] = np.clip((Xp[:, index].prod(-1) * thetas).sum(-1) / S_y, lo, hi)
     return yh[:, m:]

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..config import StabilityCfg
-from ..models.polynomial import features, free_run_poly
+from ..models.polynomial import SATURATION, free_runs
 from .evaluation import segments
 
 log = logging.getLogger(__name__)
@@ -95,39 +95,34 @@ class Probes:
         return cls(np.asarray(u, dtype=float), np.asarray(y, dtype=float), windows, names, U, m)
 
 
-def simulate(thetas: np.ndarray, index: np.ndarray, U: np.ndarray, y_init: np.ndarray, u_lags: Sequence[int],
-             y_lags: Sequence[int], S_u: float, S_y: float, limit: float) -> np.ndarray:  # fmt: skip
-    """Free runs (30) of `H` models (`thetas`, `(H, T)`, on the terms `index`) on `P` inputs at once (`U`,
-    `(P, n)`), each from `y_init`; `(H, P, n - m)`, saturated at +/- `limit` (a diverging run stays finite)."""
-    H, (P, n), m, nu = len(thetas), U.shape, len(y_init), len(u_lags)
-    yh = np.empty((H, P, n))
-    yh[..., :m] = y_init
-    x = np.empty((H, P, nu + len(y_lags)))
-    for k in range(m, n):
-        x[..., :nu] = S_u * U[:, [k - i for i in u_lags]]
-        for c, j in enumerate(y_lags):
-            x[..., nu + c] = S_y * yh[..., k - j]
-        yh[..., k] = np.clip((features(x, index) * thetas[:, None]).sum(-1) / S_y, -limit, limit)
-    return yh[..., m:]
-
-
 def first_exits(thetas: np.ndarray, index: np.ndarray, probes: Probes, u_lags: Sequence[int],
                 y_lags: Sequence[int], S_u: float, S_y: float, bound: Bound) -> list[dict | None]:  # fmt: skip
     """Per model (row of `thetas`): None if every probe's free run stays within `bound`, else where the first
-    probe that leaves it does so: `{"probe", "sample", "value"}` (the sample counted from the probe's start)."""
-    H, m = len(thetas), probes.m
-    limit = 10 * max(abs(bound.lo), abs(bound.hi))
-    out: list[dict | None] = [None] * H
+    probe that leaves it does so: `{"probe", "sample", "value"}` (the sample counted from the probe's start).
+    Every model's free runs on every probe are one loop over time (`free_runs`): a `record` run from its
+    window's first outputs, saturated as `free_run_poly` saturates it; a synthetic one from the record's first
+    outputs, saturated at 10 times the bound (a diverging run stays finite)."""
+    H, m, nw = len(thetas), probes.m, len(probes.windows)
+    names = ["record"] * nw + probes.names
+    starts = [a for a, _ in probes.windows] + [0] * len(probes.names)
+    lengths = [b - a for a, b in probes.windows] + [probes.U.shape[1]] * len(probes.names)
+    U, Y0, limits = np.zeros((len(names), max(lengths))), np.empty((len(names), m)), np.empty(len(names))
+    for r, (a, b) in enumerate(probes.windows):
+        U[r, : b - a], Y0[r] = probes.u[a:b], probes.y[a : a + m]
+        limits[r] = SATURATION * (np.max(np.abs(Y0[r])) + 1.0)
     a0 = probes.windows[0][0]
-    with np.errstate(all="ignore"):
-        runs = [("record", a, free_run_poly(thetas, index, probes.u[a:b], probes.y[a : a + m], u_lags, y_lags, S_u,
-                                            S_y)) for a, b in probes.windows]  # fmt: skip
-        synthetic = simulate(thetas, index, probes.U, probes.y[a0 : a0 + m], u_lags, y_lags, S_u, S_y, limit)
-    runs += [(name, 0, synthetic[:, p]) for p, name in enumerate(probes.names)]
-    for name, start, Y in runs:
-        for h in range(H):
-            if out[h] is None and (hit := bound.first_exit(Y[h])) is not None:
-                out[h] = {"probe": name, "sample": start + m + hit[0], "value": hit[1]}
+    U[nw:, : probes.U.shape[1]], Y0[nw:] = probes.U, probes.y[a0 : a0 + m]
+    limits[nw:] = 10 * max(abs(bound.lo), abs(bound.hi))
+    P = len(names)
+    with np.errstate(all="ignore"):  # past a record window's end its row runs on padding, never read
+        Y = free_runs(np.repeat(thetas, P, 0), index, np.tile(U, (H, 1)), np.tile(Y0, (H, 1)), u_lags, y_lags, S_u,
+                      S_y, np.tile(limits, H)).reshape(H, P, -1)  # fmt: skip
+    out: list[dict | None] = [None] * H
+    for h in range(H):
+        for r, name in enumerate(names):
+            if (hit := bound.first_exit(Y[h, r, : lengths[r] - m])) is not None:
+                out[h] = {"probe": name, "sample": starts[r] + m + hit[0], "value": hit[1]}
+                break
     return out
 
 
