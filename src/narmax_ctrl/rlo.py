@@ -16,7 +16,8 @@ parameters seen win.
   baseline PSO has to beat).
 
 All particles train at once: the `H` copies are one stacked model evaluated
-with `torch.func.vmap`, so a swarm costs a small multiple of one model.
+with `torch.func.vmap` (or the module's own batched `stacked` forward, the
+same numbers), so a swarm costs a small multiple of one model.
 """
 
 from __future__ import annotations
@@ -53,7 +54,10 @@ class StackedModules:
         self._shapes = {k: v.shape[1:] for k, v in self.params.items()}
 
     def __call__(self, *args: torch.Tensor) -> torch.Tensor:
-        """The same inputs through every model: `(H, ...)` outputs."""
+        """The same inputs through every model: `(H, ...)` outputs; through the module's own `stacked(params,
+        *args)` where it has one (`FuzzyController.stacked`: `vmap`'s numbers without its cost per call)."""
+        if (stacked := getattr(self.template, "stacked", None)) is not None:
+            return stacked(self.params, *args)
 
         def one(p: dict[str, torch.Tensor], *a: torch.Tensor) -> torch.Tensor:
             return functional_call(self.base, p, a)

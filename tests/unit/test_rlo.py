@@ -99,3 +99,32 @@ def test_batched_free_run_matches_each_model():
                                     m.S_u, m.S_y)  # fmt: skip
         assert batched[i] == pytest.approx(ref[3:], rel=1e-10, abs=1e-9)
         assert m.free_run(u, y[:3]) == pytest.approx(ref, rel=1e-10, abs=1e-9)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_a_modules_own_stacked_forward_gives_the_numbers_of_vmap(threads):
+    """`StackedModules` calls `FuzzyController.stacked` instead of `vmap`: its outputs and the gradients of a
+    loss through them equal, to the last bit, those of `vmap` over `functional_call` of `forward` (mini-batch,
+    full-batch and one-model sizes, extra leading dimensions)."""
+    from torch.func import functional_call, vmap
+
+    from narmax_ctrl.models import FuzzyController
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        for H, shape in ((20, (256,)), (20, (4000,)), (1, (15000,)), (3, (7, 5))):
+            g = torch.Generator().manual_seed(H)
+            models = rlo.StackedModules([FuzzyController(generator=g) for _ in range(H)])
+            d = torch.randn(*shape, models.template.dim, generator=g)
+            got = models(d)
+            base = models.base
+            want = vmap(lambda p, a, base=base: functional_call(base, p, (a,)), in_dims=(0, None))(models.params, d)
+            assert got.shape == (H, *shape) and torch.equal(got, want)
+            params = list(models.params.values())
+            target = torch.rand(H, *shape, generator=g)
+            grads = torch.autograd.grad((got - target).pow(2).mean(), params)
+            ref = torch.autograd.grad((want - target).pow(2).mean(), params)
+            assert all(torch.equal(a, b) for a, b in zip(grads, ref, strict=True))
+    finally:
+        torch.set_num_threads(before)

@@ -86,6 +86,17 @@ class FuzzyController(nn.Module):
         u = self.consequents @ self._firing_by_rule(d.reshape(-1, self.dim)) / self.S_u  # (6a)
         return u.reshape(d.shape[:-1])
 
+    def stacked(self, params: dict[str, torch.Tensor], d: torch.Tensor) -> torch.Tensor:
+        """`forward` of `H` controllers of this structure at once, their parameters stacked (`(H, ...)`, as
+        `rlo.StackedModules` holds them): `(H, ...)`, the numbers and gradients of `forward` under `vmap`
+        (the same batched kernels, without `vmap`'s cost per call)."""
+        rows = d.reshape(-1, self.dim)
+        z = (params["C"] @ rows.T).unsqueeze(2)  # (H, n, 1, rows), (7)
+        widths = self.width_floor + softplus(params["width_raw"])
+        dist = ((z - params["centers"].unsqueeze(-1)) / widths.unsqueeze(-1)).pow(2).sum(1)  # (H, M, rows)
+        u = (params["consequents"].unsqueeze(1) @ torch.softmax(-dist, dim=1)).squeeze(1) / self.S_u  # (6a)
+        return u.reshape(len(u), *d.shape[:-1])
+
     @torch.no_grad()
     def project_(self) -> None:
         """Keep the consequents (hence `u`) inside `[u_L, u_U]`."""
