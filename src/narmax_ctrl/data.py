@@ -181,10 +181,18 @@ def make_loader(
     return shuffled_batches((Xt, Yt), int(batch_size), seed)
 
 
+class _Rows(TensorDataset):
+    """A `TensorDataset` whose item is a batch: the rows of a list of indices, the list made a tensor once."""
+
+    def __getitem__(self, index: list[int]) -> tuple[torch.Tensor, ...]:
+        i = torch.as_tensor(index)
+        return tuple(t[i] for t in self.tensors)
+
+
 def shuffled_batches(tensors: Sequence[torch.Tensor], batch_size: int, seed: int) -> DataLoader:
     """Shuffled mini-batches of the rows of `tensors`: the batches of `DataLoader(shuffle=True)` with a
     generator seeded by `seed`, each fetched by one index per tensor instead of row by row."""
-    data, g = TensorDataset(*tensors), torch.Generator().manual_seed(int(seed))
+    data, g = _Rows(*tensors), torch.Generator().manual_seed(int(seed))
     rows = BatchSampler(RandomSampler(data, generator=g), batch_size, drop_last=False)
     return DataLoader(data, batch_size=None, sampler=rows, generator=g)
 

@@ -14,6 +14,7 @@ from narmax_ctrl.data import (
     inverse_pairs,
     make_loader,
     regressors,
+    shuffled_batches,
     split,
 )
 from narmax_ctrl.plants.buck import BuckConverter
@@ -135,6 +136,21 @@ def test_loader_seeded_shuffle_covers_every_sample():
     np.testing.assert_array_equal(np.sort(ea2), Y)
     for xb, yb in a:  # rows stay paired
         np.testing.assert_array_equal(xb[:, 0].numpy(), yb.numpy())
+
+
+def test_shuffled_batches_are_those_of_a_shuffling_data_loader():
+    """Three epochs of `shuffled_batches` equal those of `DataLoader(TensorDataset, shuffle=True)` with the same
+    seeded generator, batch by batch and tensor by tensor (a last, shorter batch included)."""
+    from torch.utils.data import DataLoader, TensorDataset
+
+    g = torch.Generator().manual_seed(1)
+    tensors = (torch.randn(103, 4, generator=g), torch.randn(103, generator=g), torch.arange(103))
+    ours = shuffled_batches(tensors, 16, seed=5)
+    ref = DataLoader(TensorDataset(*tensors), batch_size=16, shuffle=True, generator=torch.Generator().manual_seed(5))
+    for _ in range(3):
+        got, want = list(ours), list(ref)
+        assert len(got) == len(want) == 7
+        assert all(torch.equal(a, b) for bg, bw in zip(got, want, strict=True) for a, b in zip(bg, bw, strict=True))
 
 
 def test_loader_dtype_and_errors():
