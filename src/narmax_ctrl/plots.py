@@ -50,9 +50,14 @@ def render(fig: Figure, dpi: float) -> np.ndarray:
     return np.array(canvas.buffer_rgba())
 
 
+#: zlib level of the PNG files (the pixels are the same at every level; 1 encodes about 3x faster than
+#: Pillow's default 6, the file about 10 % larger)
+PNG_COMPRESS_LEVEL = 1
+
+
 def save_png(path, image: np.ndarray, dpi: float) -> None:
-    """A `render`ed image as the PNG file `savefig(path, dpi=dpi)` writes."""
-    matplotlib.image.imsave(path, image, format="png", dpi=dpi)
+    """A `render`ed image as the PNG file `savefig(path, dpi=dpi)` writes (its pixels, dpi and metadata)."""
+    matplotlib.image.imsave(path, image, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
 
 
 def model_fit_figure(t, y, one_step, free_run, zoom_s: float = 0.02) -> Figure:

@@ -7,6 +7,7 @@ sub-run, so a sweep shows one HParams session per job.
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
@@ -14,9 +15,12 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from PIL import Image
+from tensorboard.compat.proto.summary_pb2 import Summary
 from torch.utils.tensorboard import SummaryWriter
 
 from .closed_loop import Trajectory
+from .plots import PNG_COMPRESS_LEVEL
 
 ONLINE = "online"
 CTRL = "ctrl"
@@ -75,6 +79,16 @@ def write_run(
         w.add_hparams(hparams, scalars, run_name=".")
 
 
+def image_summary(tag: str, image: np.ndarray) -> Summary:
+    """What `SummaryWriter.add_image(tag, image, dataformats="HWC")` writes for a `(height, width, channels)`
+    uint8 image (the same pixels), its PNG encoded at `plots.PNG_COMPRESS_LEVEL`."""
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(image)).save(buf, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+    h, w, c = image.shape
+    png = Summary.Image(height=h, width=w, colorspace=c, encoded_image_string=buf.getvalue())
+    return Summary(value=[Summary.Value(tag=tag, image=png)])
+
+
 def write_offline(log_dir: Path, results: dict[str, Any], images: dict[str, np.ndarray], hparams: dict[str, Any],
                   metrics: dict[str, Any] | None) -> None:  # fmt: skip
     """Per-epoch losses, fitness per PSO iteration (best and spread), the figures (rendered RGBA images,
@@ -87,7 +101,7 @@ def write_offline(log_dir: Path, results: dict[str, Any], images: dict[str, np.n
                 for key in ("best_fitness", "mean_fitness", "min_fitness", "max_fitness", "std_fitness"):
                     w.add_scalar(f"{OFFLINE}/{name}/pso/{key}", h[key], h["iteration"])
         for tag, image in images.items():
-            w.add_image(f"{FIGURES}/{tag}", image[..., :3], dataformats="HWC")
+            w.file_writer.add_summary(image_summary(f"{FIGURES}/{tag}", image[..., :3]))
         if metrics is not None:  # a finished stage
             keys = ("one_step_nrmse", "free_run_nrmse", "fit_percent", "sum_abs_emod_test", "controller_fit_rmse",
                     "fit_s")  # fmt: skip
