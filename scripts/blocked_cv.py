@@ -12,7 +12,7 @@ included; the fold's split fractions are set so that the parts are exactly its b
 
 Prints the test free-run NRMSE and fit % of each fold, beside the stage's least-squares ARX, with the
 median, mean and worst; writes them to `OUT/cv.json` and as bars to `OUT/cv.png`. The shipped record's
-figures are in docs/results.md ("The measured buck record"). A single held-out split of a short record
+figures are in docs/identification.md ("The measured buck record"). A single held-out split of a short record
 can mislead: on this one, moving a row or two between the parts moves the test free run by 0.1.
 """
 

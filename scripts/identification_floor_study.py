@@ -22,7 +22,7 @@ Free-run NRMSE on the test part of the project's identification records, median 
   `--residual-overrides model.poly.max_zero=0.7` selects within the controller's invertibility bound, as
   `train-offline` does on a simulated plant (here it is unconstrained, as for a measured record).
 
-Longer records need no code: `excitation.n_samples` (see docs/results.md).
+Longer records need no code: `excitation.n_samples` (see docs/identification.md).
 """
 
 from __future__ import annotations

@@ -682,7 +682,7 @@ def sections() -> list[Section]:
         ),
         Section(
             "mismatch",
-            "Mismatch scenario (load 6 -> 4 Ohm at 1 s, supply 30 -> 26 V at 2 s), 3 s",
+            "Mismatch scenario (load 6 to 4 Ohm at 1 s, supply 30 to 26 V at 2 s), 3 s",
             "`run-online scenario=mismatch duration=3` on offline seeds 0-4: changes of the plant the offline "
             "data never saw. The default Case 3 against itself frozen and the PI (one run).",
             (
@@ -707,7 +707,7 @@ def sections() -> list[Section]:
         ),
         Section(
             "step",
-            "Step reference 0 -> 10 V at t = 0",
+            "Step reference from 0 to 10 V at t = 0",
             "`run-online scenario.reference.kind=step scenario.reference.step_initial=0 "
             "scenario.reference.step_final=10` (the paper scenario's bounds) on offline seeds 0-2, over 1 s and "
             "3 s: the default Case 3 against itself frozen. The reference has no period, so the max error is "
