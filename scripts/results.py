@@ -22,6 +22,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -279,7 +280,7 @@ def run_sections(sections: list[Section], jobs: int, fresh: bool, out: Path = OU
     with ProcessPoolExecutor(jobs, initializer=_init_worker, initargs=(jobs > 1,)) as pool:
         futures = {}
         for sec, rid, ln, folder, argv in todo:
-            (folder / "run.json").unlink(missing_ok=True)
+            shutil.rmtree(folder, ignore_errors=True)  # a run starts from an empty folder (its own cache too)
             extra = str(PLUGIN) if ln.uses_plugin() else None
             futures[pool.submit(_timed, ln.command, argv, str(folder), extra)] = (sec, rid, ln, folder, argv)
         for n, fut in enumerate(as_completed(futures), 1):
@@ -415,7 +416,7 @@ def echo_table(sec: Section, res: Results, line_id: str) -> list[str]:
         "schedule RMS error [samples] | zeta found | free-run NRMSE | estimate / stage [s] | share |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    rms_all, zetas, shares = [], [], []
+    rms_all, zetas, shares, fits = [], [], [], []
     for seed, rid in zip(sec.line(line_id).seeds, sec.line(line_id).run_ids(), strict=True):
         o = res[rid]
         if o.code != 0:
@@ -434,6 +435,7 @@ def echo_table(sec: Section, res: Results, line_id: str) -> list[str]:
             continue
         rms = schedule_rms(o)
         rms_all.append(rms)
+        fits.append(o.metrics["free_run_nrmse"])
         zetas.append(e["zeta"])
         shares.append(share)
         law = f"{1e3 * e['tau0']:.3f} / {1e3 * e['tau1']:.3f}, {e['omega']:.4f}, {e['phi']:+.4f}"
@@ -443,7 +445,8 @@ def echo_table(sec: Section, res: Results, line_id: str) -> list[str]:
         )
     if rms_all:
         rows.append(
-            f"| median | | | {statistics.median(rms_all):.2f} | {statistics.median(zetas):.4f} | | | "
+            f"| median | | | {statistics.median(rms_all):.2f} | {statistics.median(zetas):.4f} | "
+            f"{num(statistics.median(fits))} | | "
             f"{_pct(statistics.median(shares))} |"
         )
     return rows
@@ -806,8 +809,12 @@ output; `Ts = 1e-4`; every metric on the 1e-4 s reporting grid) unless its line 
 seeds are `seed=k`. `sum|e|` is the paper's `sum_k |e_k|` over the reporting samples in `(0, T]`,
 `max|e|` the largest error after the first reference period (0.209 s for `r = 12 sin 30t`). Each line
 names the knowledge it used: {labels}.
-Studies made by other scripts are in their own documents: [`robustness_study.md`](robustness_study.md),
-[`studies.md`](studies.md); why the defaults are what they are: [`interpretation.md`](interpretation.md).
+The studies of the other scripts are in their own documents: [`paper_comparison.md`](paper_comparison.md)
+(`scripts/paper_comparison.sh`: seed 0 over 1 s and 3 s, the periods 1e-4 and 1e-5 s, the paper's
+online stage taken apart), [`robustness_study.md`](robustness_study.md), [`offline_study.md`](offline_study.md),
+[`identification.md`](identification.md) (the identification floor, the residual tests, the peers,
+`ts-analysis`, the measured record's protocols) and [`performance.md`](performance.md); why the defaults
+are what they are: [`interpretation.md`](interpretation.md).
 """
 
 
