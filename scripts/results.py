@@ -26,6 +26,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import textwrap
 import time
 import traceback
 from collections.abc import Callable
@@ -38,6 +39,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "results.md"
 OUT = ROOT / "outputs" / "results"
 PLUGIN = ROOT / "examples" / "plugin"
+#: the files whose content the figures depend on (a change there marks the commit with `+`)
+MEASURED = ("src", "configs", "examples", "scripts/bench.py", "pyproject.toml")
 
 #: every override of every run, by name: `{seed}` is the run's offline seed, `{folder}` its own folder,
 #: `{plugin}` the plug-in example's folder (put on `sys.path` for the run)
@@ -87,7 +90,20 @@ STATE = "the plant's measured state (`i_L`, `v_C`)"
 NO_MODEL = "none (no model; gains tuned on the buck converter, `scripts/tune_pi.py`)"
 NO_MODEL_NEURON = "none (no model)"
 
+#: what each label means (the document's header)
+KNOWLEDGE = {
+    ESTIMATED: "the model carries the echo `model.echo=estimate` found in the identification record (input, "
+    "output and `Ts`; nothing from the plant object), or none where it found none",
+    BLACK_BOX: "a model of the output alone (`model.echo=off`)",
+    SCHEDULE: "the plant's delay schedule given to the model, its gain estimated",
+    ORACLE: "the plant's exact quasi-static inverse (`case=oracle`), with its delay and the scenario's changes",
+    STATE: "Case 1's state feedback with the paper's gains",
+    NO_MODEL: "a discrete PI on the measured error",
+    NO_MODEL_NEURON: "Case 2's adaptive single neuron",
+}
+
 SEEDS5 = (0, 1, 2, 3, 4)
+WIDTH = 110  # the paragraphs' line length
 ONE = (0,)  # a line that reads no offline stage (or a record that has no seed): one run
 
 log = logging.getLogger("results")
@@ -191,13 +207,13 @@ def read(o: Outcome, key: str) -> Any:
 
 # -- running ----------------------------------------------------------------------------------------------
 def git_commit() -> str:
-    """The commit of the working tree (`+` where tracked files differ from it, docs/results.md aside)."""
+    """The commit of the code the runs use (`+` where a tracked file of `MEASURED` differs from it)."""
     try:
         head = subprocess.run(
             ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", f":!{DOC.relative_to(ROOT)}"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", *MEASURED],
             cwd=ROOT,
             capture_output=True,
             text=True,
@@ -789,7 +805,7 @@ def render_section(sec: Section, res: Results) -> str:
         [
             f"## {sec.title}",
             "",
-            sec.about,
+            textwrap.fill(sec.about, WIDTH, break_on_hyphens=False),
             "",
             *sec.render(sec, res),
             "",
@@ -808,7 +824,10 @@ is from those runs, on the default configuration (the full plant: load uncertain
 output; `Ts = 1e-4`; every metric on the 1e-4 s reporting grid) unless its line says otherwise; offline
 seeds are `seed=k`. `sum|e|` is the paper's `sum_k |e_k|` over the reporting samples in `(0, T]`,
 `max|e|` the largest error after the first reference period (0.209 s for `r = 12 sin 30t`). Each line
-names the knowledge it used: {labels}.
+names the knowledge it used:
+
+{labels}
+
 The studies of the other scripts are in their own documents: [`paper_comparison.md`](paper_comparison.md)
 (`scripts/paper_comparison.sh`: seed 0 over 1 s and 3 s, the periods 1e-4 and 1e-5 s, the paper's
 online stage taken apart), [`robustness_study.md`](robustness_study.md), [`offline_study.md`](offline_study.md),
@@ -819,7 +838,7 @@ are what they are: [`interpretation.md`](interpretation.md).
 
 
 def render(secs: list[Section], out: Path = OUT) -> str:
-    labels = ", ".join(f'"{k}"' for k in (ESTIMATED, BLACK_BOX, SCHEDULE, ORACLE))
+    labels = "\n".join(f"- {k}: {what}" for k, what in KNOWLEDGE.items())
     head = HEADER.format(
         commit=git_commit(), date=datetime.date.today().isoformat(), cores=os.cpu_count(), labels=labels
     )
