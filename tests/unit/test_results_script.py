@@ -123,12 +123,12 @@ def test_the_schedule_error_is_in_samples_against_the_plants_law(results, tmp_pa
 
 def test_a_refused_run_is_recorded_as_failed_and_the_script_goes_on(results, tmp_path, monkeypatch):
     monkeypatch.setitem(results.OVERRIDES, "bad", ("no_such_key=1",))
-    line = results.Line("bad", "a refused configuration", results.ESTIMATED, ("bad",), (0,))
+    line = results.Line("bad", "a refused configuration", results.ESTIMATED, ("bad",), (0, 1))
     sec = results.Section("t", "t", "t", (line,), results.render_runs)
-    results.run_sections([sec], jobs=1, fresh=False, out=tmp_path)
-    o = results.outcome(tmp_path / "t" / "bad-seed0")
-    assert o.code == 2 and o.metrics is None  # a configuration error's exit code
-    assert "no_such_key" in (tmp_path / "t" / "bad-seed0" / "console.log").read_text()
-    assert row(results.render_section(sec, results.results_of(sec, tmp_path)), "**a refused configuration**")[1] == (
-        "failed (exit 2)"
-    )
+    results.run_sections([sec], jobs=2, fresh=False, out=tmp_path)  # two workers, one run each
+    for seed in (0, 1):
+        o = results.outcome(tmp_path / "t" / f"bad-seed{seed}")
+        assert o.code == 2 and o.metrics is None  # a configuration error's exit code
+        assert "no_such_key" in (tmp_path / "t" / f"bad-seed{seed}" / "console.log").read_text()
+    cells = row(results.render_section(sec, results.results_of(sec, tmp_path)), "**a refused configuration**")
+    assert cells[1] == "failed (exit 2) / failed (exit 2)"
