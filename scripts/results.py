@@ -479,7 +479,9 @@ def answer(o: Outcome) -> tuple[str, str, str]:
     e = o.metrics.get("echo_estimate")
     if e is None:
         return "no estimate in metrics.json", "", ""
-    gains = _pct(e.get("improvement")), _pct(e.get("free_run_improvement"))
+    gains = tuple(
+        "n/a" if g is None else f"{100 * g:.1f} %" for g in (e.get("improvement"), e.get("free_run_improvement"))
+    )
     if not e["found"]:
         return "none found", *gains
     return (
