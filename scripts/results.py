@@ -383,17 +383,19 @@ def seed_rows(
     return rows
 
 
-SEED_HEAD = [
-    "| line | sum\\|e\\| per seed | median | worst | max\\|e\\| after the first period, worst seed [V] | "
-    "knowledge used |",
-    "|---|---|---|---|---|---|",
-]
+def seed_head(unit: str = "V") -> list[str]:
+    """The header of `seed_rows`' table (`unit`: of the plant's output)."""
+    return [
+        f"| line | sum\\|e\\| per seed | median | worst | max\\|e\\| after the first period, worst seed [{unit}] | "
+        "knowledge used |",
+        "|---|---|---|---|---|---|",
+    ]
 
 
 def run_table(sec: Section, res: Results) -> list[str]:
-    """Every line of the section as `SEED_HEAD`'s rows, the first one bold."""
+    """Every line of the section as `seed_rows`, the first one bold."""
     ids = [ln.id for ln in sec.lines if ln.command == "run-online"]
-    return [*SEED_HEAD, *seed_rows(sec, res, ids, bold=ids[0])]
+    return [*seed_head(), *seed_rows(sec, res, ids, bold=ids[0])]
 
 
 def stage_table(sec: Section, res: Results, metric: str = "free_run_nrmse") -> list[str]:
@@ -572,7 +574,7 @@ def render_measured(sec: Section, res: Results) -> list[str]:
 
 
 def render_plants(sec: Section, res: Results) -> list[str]:
-    return [*SEED_HEAD, *seed_rows(sec, res, [ln.id for ln in sec.lines])]
+    return [*seed_head("degC for the tank, rad/s for the motor"), *seed_rows(sec, res, [ln.id for ln in sec.lines])]
 
 
 def render_speed(sec: Section, res: Results) -> list[str]:
