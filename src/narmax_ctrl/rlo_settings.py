@@ -17,10 +17,10 @@ class PSOSettings:
     c1: float = 1.0
     c2: float = 1.0
     per_dimension: bool = False  # one random number per coordinate (True) or per particle (the paper)
-    v_max: float | None = 1.0  # velocity clamp per coordinate; None: no clamp
+    v_max: float | None = 0.5  # velocity clamp per coordinate; None: no clamp
 
     @classmethod
-    def variant(cls, name: str, v_max: float | None = 1.0) -> PSOSettings:
+    def variant(cls, name: str, v_max: float | None = v_max) -> PSOSettings:
         forms = {"paper": PAPER, "constriction": CONSTRICTION}
         if name not in forms:
             raise ValueError(f"PSO variant must be one of {tuple(forms)} (got {name!r})")

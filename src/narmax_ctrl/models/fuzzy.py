@@ -25,6 +25,7 @@ from torch import nn
 from torch.nn.functional import softplus
 
 from .. import arguments as arg
+from ..model_defaults import FUZZY
 
 
 class FuzzyController(nn.Module):
@@ -32,14 +33,14 @@ class FuzzyController(nn.Module):
 
     def __init__(
         self,
-        p: int = 2,
-        q: int = 3,
-        n: int = 3,
-        M: int = 5,
+        p: int = FUZZY.p,
+        q: int = FUZZY.q,
+        n: int = FUZZY.n,
+        M: int = FUZZY.M,
         S_u: float = 1.0,
         S_y: float = 1.0 / 24.0,
         u_bounds: tuple[float, float] = (-1.0, 1.0),
-        width_floor: float = 0.05,
+        width_floor: float = FUZZY.width_floor,
         generator: torch.Generator | None = None,
     ) -> None:
         super().__init__()

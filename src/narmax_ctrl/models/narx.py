@@ -20,6 +20,7 @@ import torch
 from torch import nn
 
 from .. import arguments as arg
+from ..model_defaults import NARX
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU, "sigmoid": nn.Sigmoid}
 
@@ -45,12 +46,12 @@ class NarxPlant(nn.Module):
 
     def __init__(
         self,
-        u_lags: Sequence[int] = (0, 1, 3),
-        y_lags: Sequence[int] = (1, 2),
-        hidden: int = 8,
+        u_lags: Sequence[int] = NARX.u_lags,
+        y_lags: Sequence[int] = NARX.y_lags,
+        hidden: int = NARX.hidden,
         S_u: float = 1.0,
         S_y: float = 1.0 / 24.0,
-        activation: str = "tanh",
+        activation: str = NARX.activation,
     ) -> None:
         super().__init__()
         check_regressors(u_lags, y_lags, S_u, S_y)
