@@ -1,5 +1,5 @@
 # validate-model: a train-offline folder's plant model against a measured record.
-#   validate-model offline_dir=outputs/train_offline/<run> data.path=record.csv data.columns.u=input ...
+#   validate-model offline_dir=outputs/train_offline/<run> offline.data.path=record.csv offline.data.columns.u=input ...
 defaults:
   - base_validate_model
   - hydra: default

@@ -6,6 +6,7 @@
 defaults:
   - override /case: case3_paper
 
-model:
-  kind: network
-  echo: "off"
+offline:
+  model:
+    kind: network
+    echo: "off"

@@ -135,10 +135,10 @@ def period_config(cfg: TsAnalysisConfig, Ts: float) -> TsAnalysisConfig:
     (naming the period) when its plant or its data could not be built."""
     samples = max(MIN_SAMPLES, cfg.excitation_s / Ts)  # a float: checked before it is made an index
     what = f"ts_grid: excitation_s = {cfg.excitation_s:g} s at Ts = {Ts:g} s is {samples:.3g} samples"
-    check_data_size(samples, model_lags(cfg.model), what, "Shorten excitation_s or drop the shortest periods")
+    check_data_size(samples, model_lags(cfg.offline.model), what, "Shorten excitation_s or drop the shortest periods")
     n = round(samples)
-    c = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, Ts=Ts),
-                            excitation=dataclasses.replace(cfg.excitation, n_samples=n))  # fmt: skip
+    offline = dataclasses.replace(cfg.offline, excitation=dataclasses.replace(cfg.offline.excitation, n_samples=n))
+    c = dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, Ts=Ts), offline=offline)
     try:
         build.plant(c.plant, Ts, c.seed)
     except ConfigError as exc:
@@ -150,9 +150,9 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     """Identify the model at every `Ts` of `cfg.ts_grid`; write `ts_analysis.json` and `fig1_ts.png`."""
     validate(cfg)
     cfg = normalize(cfg)
-    if cfg.data.path:
+    if cfg.offline.data.path:
         raise ConfigError("ts-analysis identifies the simulated plant at every Ts of ts_grid; a measured record has "
-                          "one period (leave data.path null)")  # fmt: skip
+                          "one period (leave offline.data.path null)")  # fmt: skip
     grid = cfg.ts_grid
     if not grid or not all(isinstance(v, float | int) and math.isfinite(v) and v > 0 for v in grid):
         raise ConfigError(f"ts_grid must be a non-empty list of periods > 0 [s] (got {list(grid)})")
@@ -165,15 +165,15 @@ def ts_study(cfg: TsAnalysisConfig, out_dir: Path) -> dict[str, Any]:
     artifacts.check_writable(out_dir)
     rows = []
     for Ts, c in configs.items():
-        n = c.excitation.n_samples
+        n = c.offline.excitation.n_samples
         row: dict[str, Any] = {"Ts": Ts, "n_samples": n}
         try:
             plant, reference, settings = objects(c)
             settings = identification_only(settings)
             d = undelayed(identification_data(plant, reference, settings, np.random.default_rng(c.seed)), plant,
                           settings)  # fmt: skip
-            with thread_limits(c.threads):
-                model_rlo = build.rlo_settings(c.model.rlo, c.seed, "model.rlo")
+            with thread_limits(settings.threads):
+                model_rlo = build.rlo_settings(settings.model.rlo, c.seed, "offline.model.rlo")
                 fit = kind_of(settings.model.kind).fit(settings, d, model_rlo)
                 d = fit.data
                 m = test_metrics(fit.model, d)

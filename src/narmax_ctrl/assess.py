@@ -54,10 +54,11 @@ def load_model_period(folder: Path) -> tuple[PlantModel, Echo | None, float | No
 
 def model_period(ck: dict[str, Any], echo: Echo | None = None) -> float | None:
     """The period a plant model's checkpoint was identified at: its own record of it, else the one its
-    configuration fixes (the plant's, for a simulated stage; `data.Ts`, for records), else its echo's; None
-    when none of them says."""
+    configuration fixes (the plant's, for a simulated stage; `offline.data.Ts`, for records), else its echo's;
+    None when none of them says."""
     config = ck.get("config") if isinstance(ck.get("config"), dict) else {}
-    data, plant = config.get("data") or {}, config.get("plant") or {}
+    offline = config.get("offline") if isinstance(config.get("offline"), dict) else {}
+    data, plant = offline.get("data") or {}, config.get("plant") or {}
     fixed = data.get("Ts") if isinstance(data, dict) and data.get("path") else (plant or {}).get("Ts")
     for Ts in ((ck.get("metrics") or {}).get("Ts"), fixed, echo.Ts if echo is not None else None):
         if isinstance(Ts, int | float) and not isinstance(Ts, bool) and math.isfinite(Ts) and Ts > 0:
@@ -99,12 +100,12 @@ def report(model: PlantModel, echo: Echo | None, records: list[Record], seen: di
     u, y, one, free = [], [], [], []
     for rec in records:
         if len(rec.u) <= reach + max_lag:
-            raise ConfigError(f"data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
+            raise ConfigError(f"offline.data.path: record {rec.name} has {len(rec.u)} samples, too few for the model's "
                               f"lags ({reach}, its echo's included) and the correlation tests (max_lag = "
                               f"{max_lag})")  # fmt: skip
         model_Ts = echo.Ts if model_Ts is None and echo is not None else model_Ts
         if model_Ts is not None and not math.isclose(rec.Ts, model_Ts, rel_tol=TS_REL_TOL):
-            raise ConfigError(f"data.path: record {rec.name} is sampled at {rec.Ts:g} s, {where} at "
+            raise ConfigError(f"offline.data.path: record {rec.name} is sampled at {rec.Ts:g} s, {where} at "
                               f"{model_Ts:g} s: a model predicts at its own period only (resample the record, or "
                               "identify a model at this period)")  # fmt: skip
         k, one_r, free_r = predictions(model, echo, rec, lags)
@@ -127,12 +128,12 @@ def report(model: PlantModel, echo: Echo | None, records: list[Record], seen: di
 
 
 def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
-    """Validate the model of `cfg.offline_dir` on the records of `cfg.data`; the report (also written)."""
+    """Validate the model of `cfg.offline_dir` on the records of `cfg.offline.data`; the report (also written)."""
     validate(cfg)
     folder = offline_folder(cfg.offline_dir)
     artifacts.check_writable(out_dir)
     model, echo, model_Ts = load_model_period(folder)
-    records = measured_records(cfg.data)
+    records = measured_records(cfg.offline.data, "offline.data")
     rep = report(model, echo, records, identification_range(folder), cfg.max_lag, cfg.divergence_bound, model_Ts,
                  f"the model of {folder}")  # fmt: skip
     y_all, one_all, free_all = rep.pop("_y"), rep.pop("_one_step"), rep.pop("_free_run")

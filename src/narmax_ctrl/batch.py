@@ -43,6 +43,7 @@ from .config import (
     ConfigError,
     RunOnlineConfig,
     composition_message,
+    controller_period,
     in_schema,
     register_configs,
     resolve,
@@ -111,7 +112,7 @@ def shareable(cfgs: list[RunOnlineConfig]) -> str | None:
     first = cfgs[0]
 
     def stage(c: RunOnlineConfig) -> str:
-        return c.offline_dir or config_hash(offline_config(c, c.case.Ts or c.plant.Ts))
+        return c.offline_dir or config_hash(offline_config(c))
 
     for c in cfgs:
         if stage(c) != stage(first):
@@ -124,9 +125,13 @@ def shareable(cfgs: list[RunOnlineConfig]) -> str | None:
                 return f"case.{name} differs between the configurations (it is compiled in)"
         if dataclasses.replace(c.plant, noise_std=0.0) != dataclasses.replace(first.plant, noise_std=0.0):
             return "the plant differs between the configurations (only its noise may)"
-        for key in ("excitation", "data", "model", "controller", "cache_dir", "seed"):
-            if key != "seed" and getattr(c, key) != getattr(first, key):
-                return f"{key} differs between the configurations"
+        differs = [
+            f.name
+            for f in dataclasses.fields(c.offline)
+            if getattr(c.offline, f.name) != getattr(first.offline, f.name)
+        ]
+        if differs:
+            return f"offline.{differs[0]} differs between the configurations"
         if (c.scenario.u_min, c.scenario.u_max, c.scenario.load_step, c.scenario.vin_step) != (
             first.scenario.u_min, first.scenario.u_max, first.scenario.load_step, first.scenario.vin_step):  # fmt: skip
             return "the scenario's bounds or plant changes differ between the configurations"
@@ -144,7 +149,7 @@ def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[s
     if why:
         raise ConfigError(f"not one batch: {why}")
     c0 = cfgs[0]
-    Ts = c0.case.Ts if c0.case.Ts is not None else c0.plant.Ts
+    Ts = controller_period(c0)
     if abs(Ts - c0.report_dt) > 1e-12 * Ts:
         raise ConfigError("batched runs need the controller period equal to report_dt")
     grid = TimeGrid(Ts, c0.report_dt, c0.duration)
@@ -153,7 +158,7 @@ def run_batch(cfgs: list[RunOnlineConfig], build_dir: Path) -> tuple[list[dict[s
     limits.check_memory(4 * 8.0 * len(cfgs) * N, f"{len(cfgs)} configurations of {N} steps", "batch arrays",
                         "Fewer combinations or a shorter duration (or split the sweep)")  # fmt: skip
     plant = build.plant(c0.plant, Ts, c0.seed, c0.scenario)
-    ctrls = [case3(c, Ts, build_dir / "offline") for c in cfgs]
+    ctrls = [case3(c, build_dir / "offline") for c in cfgs]
     batch = Batch(ctrls[0], plant, build_dir)
     t = (np.arange(N) + 1) * Ts
     refs = [build.reference(c.scenario.reference) for c in cfgs]
@@ -272,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
                                   "existing key")  # fmt: skip
             cfgs = [OmegaConf.to_object(compose("run_online", overrides=c)) for c in bar]
         artifacts.check_writable(out)
-        results, wall = run_batch(cfgs, Path(cfgs[0].cache_dir) / "c")
+        results, wall = run_batch(cfgs, Path(cfgs[0].offline.cache_dir) / "c")
     except (ConfigError, PermissionError, RuntimeError) as exc:
         log.error("run-batch: %s", str(exc).splitlines()[0])
         return 2

@@ -183,7 +183,7 @@ def narx_model(c: ModelCfg) -> NarxPlant:
     try:
         return NarxPlant(c.u_lags, c.y_lags, c.hidden, c.S_u, c.S_y, c.activation)
     except ValueError as exc:
-        raise ConfigError(f"model.{exc}") from exc
+        raise ConfigError(f"offline.model.{exc}") from exc
 
 
 def fuzzy_controller(c: ControllerCfg, S_u: float, S_y: float, u_bounds: tuple[float, float],
@@ -192,4 +192,4 @@ def fuzzy_controller(c: ControllerCfg, S_u: float, S_y: float, u_bounds: tuple[f
     try:
         return FuzzyController(c.p, c.q, c.n, c.M, S_u, S_y, u_bounds, c.width_floor, generator=generator)
     except ValueError as exc:
-        raise ConfigError(f"controller.{exc}") from exc
+        raise ConfigError(f"offline.controller.{exc}") from exc

@@ -15,8 +15,18 @@ import numpy as np
 
 from . import artifacts, build, closed_loop, export_c, limits, plots, tb
 from ._version import __version__
-from .config import Case3Cfg, ConfigError, ExportConfig, RunOnlineConfig, TrainOfflineConfig, resolve, validate
-from .config.schema import ONLINE_BACKENDS
+from .config import (
+    Case3Cfg,
+    ConfigError,
+    ExportConfig,
+    ProgressCfg,
+    RunOnlineConfig,
+    TrainOfflineConfig,
+    controller_period,
+    resolve,
+    validate,
+)
+from .config.nodes import period_key
 from .controllers import Controller
 from .metrics import tracking_metrics
 from .offline import load_checkpoints, load_or_train
@@ -28,34 +38,36 @@ from .signals import Reference, Tabulated
 log = logging.getLogger(__name__)
 
 
-def offline_config(cfg: RunOnlineConfig, Ts: float) -> TrainOfflineConfig:
-    """The offline stage a Case 3 run starts from: identified at the controller's own period."""
+def offline_config(cfg: RunOnlineConfig) -> TrainOfflineConfig:
+    """The offline stage a Case 3 run starts from: its `offline:` node and seed, identified at the controller's
+    period on the plant without the scenario's online-only changes."""
     scenario = dataclasses.replace(cfg.scenario, load_step=None, vin_step=None)  # changes the data never see
-    return TrainOfflineConfig(
-        plant=dataclasses.replace(cfg.plant, Ts=Ts), scenario=scenario, excitation=cfg.excitation, data=cfg.data,
-        model=cfg.model, controller=cfg.controller, seed=cfg.seed, threads=cfg.threads,
-        cache_dir=cfg.cache_dir, progress=cfg.log.progress,
-    )  # fmt: skip
+    plant = dataclasses.replace(cfg.plant, Ts=controller_period(cfg))
+    return TrainOfflineConfig(plant=plant, scenario=scenario, seed=cfg.seed, offline=cfg.offline,
+                              log=ProgressCfg(progress=cfg.log.progress))  # fmt: skip
 
 
-def case3(cfg: RunOnlineConfig, Ts: float, out_dir: Path, warn_unaccepted: bool = True) -> AdaptivePredictive:
-    """Case 3 around the offline stage: from `offline_dir`, or the cache (trained first when absent); a warning
-    when its controller failed the structure check (unless the caller refuses it instead)."""
+def case3(cfg: RunOnlineConfig, out_dir: Path, warn_unaccepted: bool = True) -> AdaptivePredictive:
+    """Case 3 at the controller's period around the offline stage: from `offline_dir`, or the cache (trained first
+    when absent); a warning when its controller failed the structure check (unless the caller refuses it
+    instead)."""
     cfg = resolve(cfg)
-    if cfg.data.path:
-        raise ConfigError("data.path identifies a plant model from a measured record; Case 3 also needs the inverse "
-                          "controller, trained on a simulated plant: leave data.path null for run-online")  # fmt: skip
+    if cfg.offline.data.path:
+        raise ConfigError("offline.data.path identifies a plant model from a measured record; Case 3 also needs the "
+                          "inverse controller, trained on a simulated plant: leave offline.data.path null for "
+                          "run-online")  # fmt: skip
     settings = build.case3_settings(cfg.case)
-    ocfg = offline_config(cfg, Ts)
+    ocfg = offline_config(cfg)
     if cfg.offline_dir:
         off = load_checkpoints(ocfg, Path(cfg.offline_dir))
         log.info("offline stage: checkpoints from %s", off.cache_dir)
     else:
         off = load_or_train(ocfg, out_dir / "offline")
-    ctrl = AdaptivePredictive.from_offline(off, settings, (cfg.scenario.u_min, cfg.scenario.u_max), Ts)
+    bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
+    ctrl = AdaptivePredictive.from_offline(off, settings, bounds, controller_period(cfg))
     if warn_unaccepted and not ctrl.structure_check.get("accepted", True):
         log.warning("%s: Case 3 runs on it but may track poorly or diverge. Retrain it (another seed, "
-                    "controller.training=...)", unaccepted(ctrl.structure_check))  # fmt: skip
+                    "offline.controller.training=...)", unaccepted(ctrl.structure_check))  # fmt: skip
     return ctrl
 
 
@@ -65,11 +77,6 @@ def unaccepted(structure: dict[str, Any]) -> str:
     loop = "" if radius is None else f", frozen loop radius = {radius:.3f}"
     return (f"the offline controller failed its structure check (S = {structure['sum_past_u_sensitivity']:.3f}, "
             f"b0 du/dy = {structure['inverse_gain_ratio']:.3f}{loop}; docs/interpretation.md)")  # fmt: skip
-
-
-def controller_period(cfg: RunOnlineConfig) -> float:
-    """The case's own period, else the plant's."""
-    return cfg.case.Ts if cfg.case.Ts is not None else cfg.plant.Ts
 
 
 def check_sampling(Ts: float, reference: Reference, key: str) -> None:
@@ -139,12 +146,12 @@ def sim_plant(cfg: RunOnlineConfig, grid: closed_loop.TimeGrid) -> Plant:
         raise ConfigError(f"{key} (the plant's step){str(exc).removeprefix('plant.Ts')}") from exc
 
 
-def online_controller(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> tuple[Controller, str]:
+def online_controller(cfg: RunOnlineConfig, out_dir: Path) -> tuple[Controller, str]:
     """Case 3 with the step `online.backend` asks for: `c` the exported C step (compiled once into
-    `<cache_dir>/c`; from `offline_dir`, into a temporary folder: such a run leaves the cache untouched),
+    `<offline.cache_dir>/c`; from `offline_dir`, into a temporary folder: such a run leaves the cache untouched),
     `python` the reference step, `auto` the C step where a compiler is on PATH and the Python step otherwise
     (or, with a warning, when the build fails). Returns the step and its backend's name."""
-    ctrl = case3(cfg, Ts, out_dir)
+    ctrl = case3(cfg, out_dir)
     backend = cfg.online.backend
     if backend == "auto":
         backend = "c" if export_c.compiler() is not None else "python"
@@ -152,7 +159,7 @@ def online_controller(cfg: RunOnlineConfig, Ts: float, out_dir: Path) -> tuple[C
     if backend == "python":
         return ctrl, backend
     try:
-        build_dir = None if cfg.offline_dir else Path(cfg.cache_dir) / "c"
+        build_dir = None if cfg.offline_dir else Path(cfg.offline.cache_dir) / "c"
         return export_c.CStep(ctrl, cfg.online.c_dtype, build_dir=build_dir), backend
     except (ValueError, RuntimeError, OSError) as exc:
         if cfg.online.backend == "c":
@@ -170,26 +177,22 @@ def run_online(cfg: RunOnlineConfig, out_dir: Path) -> dict[str, Any]:
         grid = closed_loop.TimeGrid(Ts, cfg.report_dt, cfg.duration)
     except ValueError as exc:
         raise ConfigError(f"report_dt: {exc}") from exc
-    check_size(grid, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
+    check_size(grid, period_key(cfg))
     reference = build.reference(cfg.scenario.reference)
     if isinstance(reference, Tabulated) and reference.t[-1] < cfg.duration:
         log.warning("scenario.reference: the table ends at %g s, before the end of the run (%g s); it is held at its "
                     "last value, %g", reference.t[-1], cfg.duration, reference.r[-1])  # fmt: skip
     plant = sim_plant(cfg, grid)
     u_bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
-    check_sampling(Ts, reference, "case.Ts" if cfg.case.Ts is not None else "plant.Ts")
+    check_sampling(Ts, reference, period_key(cfg))
     whole = cfg.duration / cfg.report_dt
     if abs(whole - round(whole)) > 1e-6 * max(1.0, whole):
         raise ConfigError(f"duration must be a whole number of report_dt = {cfg.report_dt:g} s (got {cfg.duration:g})")
     check_reachable(plant, reference, u_bounds, cfg.duration, cfg.report_dt)
     artifacts.check_writable(out_dir)
-    if cfg.online.backend not in ONLINE_BACKENDS:
-        raise ConfigError(f"online.backend must be 'auto', 'python' or 'c' (got {cfg.online.backend!r})")
     controller: Controller
     if isinstance(cfg.case, Case3Cfg):
-        controller, backend = online_controller(cfg, Ts, out_dir)
-    elif cfg.online.backend == "c":
-        raise ConfigError("online.backend=c exports Case 3 only (case=case3)")
+        controller, backend = online_controller(cfg, out_dir)
     else:
         controller, backend = build.controller(cfg.case, Ts, u_bounds, plant, reference), "python"
     settle = cfg.settle_s if cfg.settle_s is not None else (reference.period or 0.0)
@@ -276,17 +279,16 @@ def export(cfg: ExportConfig, out_dir: Path, run_dir: Path | None = None) -> dic
     cfg = resolve(cfg)
     if not isinstance(cfg.case, Case3Cfg):
         raise ConfigError("export-c exports Case 3 (case=case3)")
-    if cfg.export.dtype not in ("double", "float"):
-        raise ConfigError(f"export.dtype must be 'double' or 'float' (got {cfg.export.dtype!r})")
     try:
         artifacts.check_writable(out_dir)
     except OSError as exc:
         raise ConfigError(f"export.out_dir: {exc}" if cfg.export.out_dir else str(exc)) from exc
-    ctrl = case3(cfg, controller_period(cfg), run_dir or out_dir, warn_unaccepted=cfg.export.allow_unaccepted)
+    ctrl = case3(cfg, run_dir or out_dir, warn_unaccepted=cfg.export.allow_unaccepted)
     structure = ctrl.structure_check
     if not structure.get("accepted", True) and not cfg.export.allow_unaccepted:
         raise ConfigError(f"export-c: {unaccepted(structure)}: not exported. Retrain it (another seed, "
-                          "controller.training=...) or export anyway with export.allow_unaccepted=true")  # fmt: skip
+                          "offline.controller.training=...) or export anyway with "
+                          "export.allow_unaccepted=true")  # fmt: skip
     report = export_c.export(ctrl, out_dir, cfg.export.dtype)
     artifacts.write_json(out_dir / "export.json", report)
     return report

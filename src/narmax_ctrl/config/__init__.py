@@ -1,23 +1,16 @@
-"""The configuration: typed schemas (`schema`), range checks (`checks`), and their registration with Hydra."""
+"""The configuration: typed schemas (`schema`, `offline_schema`), the nodes typed (`nodes`), range checks
+(`checks`, by what they configure: `scenario_checks`, `case_checks`, `offline_checks`; their rules in `rules`),
+the command line's side (`overrides`), and their registration with Hydra."""
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
 from ..records import dataset_path
-from .checks import (
-    MAX_SEED,
-    ConfigError,
-    check_poly,
-    composition_message,
-    given_unused,
-    in_schema,
-    normalize,
-    offline_folder,
-    resolve,
-    unused_keys,
-    validate,
-    validate_data,
-)
+from .checks import MAX_SEED, offline_folder, unused_keys, validate
+from .nodes import controller_period, normalize, resolve
+from .offline_checks import check_controller, check_model, check_poly
+from .overrides import composition_message, given_unused, in_schema
+from .rules import ConfigError
 from .schema import (
     RESERVED,
     BuckCfg,
@@ -34,6 +27,7 @@ from .schema import (
     ExportConfig,
     LogCfg,
     ModelCfg,
+    OfflineCfg,
     OnlineCfg,
     OracleCfg,
     PICfg,
@@ -42,12 +36,14 @@ from .schema import (
     PluginPlantCfg,
     PluginReferenceCfg,
     PolyCfg,
+    ProgressCfg,
     PSOCfg,
     ReferenceCfg,
     RLOCfg,
     RunOnlineConfig,
     ScenarioCfg,
     StabilityCfg,
+    StageCfg,
     TankCfg,
     TrainOfflineConfig,
     TsAnalysisConfig,
@@ -72,6 +68,7 @@ __all__ = [
     "ExportConfig",
     "LogCfg",
     "ModelCfg",
+    "OfflineCfg",
     "OnlineCfg",
     "OracleCfg",
     "PICfg",
@@ -81,17 +78,22 @@ __all__ = [
     "PluginPlantCfg",
     "PluginReferenceCfg",
     "PolyCfg",
+    "ProgressCfg",
     "RLOCfg",
     "ReferenceCfg",
     "RunOnlineConfig",
     "ScenarioCfg",
     "StabilityCfg",
+    "StageCfg",
     "TankCfg",
     "TrainOfflineConfig",
     "TsAnalysisConfig",
     "ValidateModelConfig",
+    "check_controller",
+    "check_model",
     "check_poly",
     "composition_message",
+    "controller_period",
     "given_unused",
     "in_schema",
     "normalize",
@@ -100,7 +102,6 @@ __all__ = [
     "resolve",
     "unused_keys",
     "validate",
-    "validate_data",
 ]
 
 

@@ -1,11 +1,13 @@
-"""Typed schemas of the offline stage's sections (`excitation`, `data`, `model`, `controller`; Hydra
-structured configs): what Steps 1-3 read. The run's top-level configurations (`schema`) hold them."""
+"""Typed schemas of the `offline:` node (Hydra structured configs): the stage's sections (`excitation`, `data`,
+`model`, `controller`: what Steps 1-3 read), its torch threads and its cache folder. Every command that trains
+or loads the offline stage holds one `OfflineCfg` as `offline` (`schema`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..rlo_settings import RLOSettings
+from ..model_defaults import FUZZY, NARX
+from ..rlo_settings import PSOSettings, RLOSettings
 
 
 @dataclass
@@ -80,7 +82,7 @@ class DataCfg:
 @dataclass
 class PSOCfg:
     variant: str = "paper"  # paper (w = 1, c1 = c2 = 1, one random number per particle) | constriction
-    v_max: float | None = 0.5  # velocity clamp per coordinate
+    v_max: float | None = PSOSettings.v_max  # velocity clamp per coordinate; null: none
     inertia: float | None = None  # null: the variant's value
     c1: float | None = None
     c2: float | None = None
@@ -252,10 +254,10 @@ class ModelCfg:
     #: the lags of the least-squares fit that estimates `zeta` (the output's own echo beside them)
     echo_u_lags: list[int] = field(default_factory=lambda: [0, 1, 2, 3])
     echo_y_lags: list[int] = field(default_factory=lambda: [1, 2])
-    u_lags: list[int] = field(default_factory=lambda: [0, 1, 3])
-    y_lags: list[int] = field(default_factory=lambda: [1, 2])
-    hidden: int = 8
-    activation: str = "tanh"
+    u_lags: list[int] = field(default_factory=lambda: list(NARX.u_lags))
+    y_lags: list[int] = field(default_factory=lambda: list(NARX.y_lags))
+    hidden: int = NARX.hidden
+    activation: str = NARX.activation
     #: input and output scalers (31); null: 1 / the plant's input and output scales (the buck converter's:
     #: 1 and 1/24, the paper's values)
     S_u: float | None = None
@@ -269,11 +271,11 @@ class ModelCfg:
 class ControllerCfg:
     """`FuzzyController`, eqs. (6a), (7), (8), trained as an inverse of the plant."""
 
-    p: int = 2
-    q: int = 3
-    n: int = 3
-    M: int = 5
-    width_floor: float = 0.05
+    p: int = FUZZY.p
+    q: int = FUZZY.q
+    n: int = FUZZY.n
+    M: int = FUZZY.M
+    width_floor: float = FUZZY.width_floor
     training: str = "specialized"  # specialized (through the frozen model) | direct (the paper's pairs, eq. (29))
     #: while the trained controller fails its structure check, train it again from another swarm seed, at most
     #: this many times (0: once); the first accepted is kept, else the closest to accepted
@@ -287,3 +289,25 @@ class ControllerCfg:
     #: range (0.991 on one stage, whose loop then oscillated; at most 0.962 on eight good ones). null: not checked
     max_loop_radius: float | None = 0.97
     rlo: RLOCfg = field(default_factory=RLOCfg)
+
+
+@dataclass
+class StageCfg:
+    """What the offline stage reads of the `offline:` node (`offline.OfflineSettings` holds it, with the run's
+    seed and input bounds)."""
+
+    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
+    data: DataCfg = field(default_factory=DataCfg)
+    model: ModelCfg = field(default_factory=ModelCfg)
+    controller: ControllerCfg = field(default_factory=ControllerCfg)
+    #: torch threads the stage trains on, whatever the machine or launcher: the split of torch's float
+    #: reductions depends on it, and with it the trained stage (docs/results.md, "Offline stage")
+    threads: int = 2
+
+
+@dataclass
+class OfflineCfg(StageCfg):
+    """`offline:` the offline stage (Steps 1-3) train-offline trains and a Case 3 run starts from."""
+
+    #: trained checkpoints are kept under <cache_dir>/<hash of what the stage reads>/ (`offline.cache`)
+    cache_dir: str = "outputs/cache"

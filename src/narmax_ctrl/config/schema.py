@@ -4,8 +4,8 @@ The YAML files under `configs/` fill these dataclasses; a mistyped key or a wron
 by Hydra while composing. Defaults are taken from the classes they configure (`Case3Settings`,
 `RLOSettings`, the constructors' defaults, `BuckParams`), so each is stated once. A component's
 `_target_` names its class (`narmax_ctrl.build` constructs it); a user's plug-in is a plain mapping
-with `_target_`, typed by `checks.normalize` into a `Plugin*Cfg`. The offline stage's sections are in
-`offline_schema` (re-exported here).
+with `_target_`, typed by `nodes.normalize` into a `Plugin*Cfg`. The `offline:` node every command that
+trains or loads the offline stage holds is in `offline_schema` (re-exported here).
 """
 
 from __future__ import annotations
@@ -28,10 +28,12 @@ from .offline_schema import (  # noqa: F401  (re-exported: the configuration's c
     EchoEstimateCfg,
     ExcitationCfg,
     ModelCfg,
+    OfflineCfg,
     PolyCfg,
     PSOCfg,
     RLOCfg,
     StabilityCfg,
+    StageCfg,
 )
 
 
@@ -226,31 +228,28 @@ Case3Cfg.__module__ = __name__
 
 # -- logging and the run ---------------------------------------------------------------
 @dataclass
-class LogCfg:
+class ProgressCfg:
+    progress: bool = True  # progress bars (only shown on a terminal)
+
+
+@dataclass
+class LogCfg(ProgressCfg):
     tensorboard: bool = True
     tb_every: int = 100  # reporting samples between TensorBoard points
     figures: bool = True
-    progress: bool = True  # progress bar (only shown on a terminal)
 
 
 @dataclass
 class TrainOfflineConfig:
     plant: Any = MISSING  # a PlantCfg (the shipped plants' schemas) or a user's plug-in
     scenario: ScenarioCfg = MISSING
-    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
-    data: DataCfg = field(default_factory=DataCfg)
-    model: ModelCfg = field(default_factory=ModelCfg)
-    controller: ControllerCfg = field(default_factory=ControllerCfg)
     #: the case a run of the same preset controls with (`case=...`, `experiment=paper`): the stage reads only its
-    #: `Ts`, the period it is identified at, as run-online's stage does (`checks.offline_period`); null: plant.Ts
+    #: `Ts`, the period it is identified at, as run-online's stage does (`checks.controller_period`); null: plant.Ts
     case: Any = None
+    #: the run's seed; the offline stage's too (run-online seed=3 starts from the stage train-offline seed=3 trains)
     seed: int = 0
-    #: torch threads the offline stage trains on, whatever the machine or launcher: the split of torch's float
-    #: reductions depends on it, and with it the trained stage (docs/results.md, "Offline stage")
-    threads: int = 2
-    #: trained checkpoints are kept under <cache_dir>/<hash of what the stage reads of the above>/
-    cache_dir: str = "outputs/cache"
-    progress: bool = True
+    offline: OfflineCfg = field(default_factory=OfflineCfg)
+    log: ProgressCfg = field(default_factory=ProgressCfg)
 
 
 #: the values of `online.backend`
@@ -281,12 +280,9 @@ class RunOnlineConfig:
     plant: Any = MISSING  # a PlantCfg (the shipped plants' schemas) or a user's plug-in
     scenario: ScenarioCfg = MISSING
     case: Any = MISSING  # a CaseCfg (the shipped cases' schemas) or a user's plug-in
+    seed: int = 0  # the plant's noise and, for Case 3, the offline stage's (see TrainOfflineConfig.seed)
     #: the offline stage Case 3 starts from (found in the cache by its hash, or trained first)
-    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
-    data: DataCfg = field(default_factory=DataCfg)
-    model: ModelCfg = field(default_factory=ModelCfg)
-    controller: ControllerCfg = field(default_factory=ControllerCfg)
-    cache_dir: str = "outputs/cache"
+    offline: OfflineCfg = field(default_factory=OfflineCfg)
     #: Case 3: take the offline checkpoints from this folder (a train-offline run or a cache entry) instead
     #: of the cache; they must match the offline configuration
     offline_dir: str | None = None
@@ -295,9 +291,6 @@ class RunOnlineConfig:
     duration: float | None = None
     #: grid of every metric and saved trajectory [s]; null: the scenario's (1e-4 s for the buck converter)
     report_dt: float | None = None
-    seed: int = 0
-    #: torch threads of the offline stage a Case 3 run trains (see TrainOfflineConfig.threads)
-    threads: int = 2
     #: |y| beyond this counts as divergence [V]
     y_bound: float = 500.0
     #: metrics skip the first settle_s seconds (below duration); None: the reference's own period (0 if aperiodic)
@@ -323,10 +316,11 @@ class ExportConfig(RunOnlineConfig):
 
 @dataclass
 class ValidateModelConfig:
-    """`validate-model`: an identified plant model (a train-offline folder) against a measured record."""
+    """`validate-model`: an identified plant model (a train-offline folder) against a measured record, read as
+    train-offline reads one (`offline.data`: the same keys, and the same presets, `experiment=buck_measured`)."""
 
     offline_dir: str = MISSING
-    data: DataCfg = field(default_factory=DataCfg)
+    offline: OfflineCfg = field(default_factory=OfflineCfg)
     max_lag: int = 20  # lags of the correlation tests
     #: the free run has diverged where it leaves the identification record's output mean +/- this multiple of
     #: its range (the record's own, for a checkpoint that does not record it): `free_run_diverged_at`

@@ -6,7 +6,7 @@ checkpoint must match (`expected_structure`, `from_structure`), its closed-form 
 loop (`jacobian`), its terms in the exported C step (`c_terms`), and how the specialised inverse training
 predicts with the controller's input in place of `u_k` (`inverse_rows`, `with_input`). The model classes
 stay plain torch modules; a model names its kind (`model.kind`). `register` adds a kind (a plug-in's).
-The configuration's side of a kind, the `model.*` keys it reads, is `config.checks.MODEL_KIND_KEYS`.
+The configuration's side of a kind, the `model.*` keys it reads, is `config.offline_checks.MODEL_KIND_KEYS`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from torch import nn
 from .. import build, data, limits, rlo
 from ..artifacts import CheckpointError
 from ..checkpoint import DEFAULT_KIND
-from ..config import ConfigError, check_poly
+from ..config import ConfigError
 from ..offline import crossval, structure
 from ..offline.problems import narx_problem
 from ..online.jacobians import NarxJacobian, PolyJacobian
@@ -130,8 +130,8 @@ class NetworkKind(PlantKind):
         # and the full-batch activations and their gradients of the final L-BFGS (float32)
         n_val, n_train = d.parts["val"].stop - d.parts["val"].start, d.parts["train"].stop - d.parts["train"].start
         need = max(8.0 * n_val * model_rlo.particles * s.model.hidden, 3 * 4.0 * n_train * s.model.hidden)
-        what = f"model.hidden = {s.model.hidden} with {model_rlo.particles} particles on {n_train + n_val} rows"
-        limits.check_memory(need, what, "training arrays", "Lower model.hidden or model.rlo.particles")
+        what = f"offline.model.hidden = {s.model.hidden} with {model_rlo.particles} particles on {n_train + n_val} rows"
+        limits.check_memory(need, what, "training arrays", "Lower offline.model.hidden or offline.model.rlo.particles")
         log.info("plant model: RLO with %d particles x %d iterations", model_rlo.particles, model_rlo.iterations)
         res = rlo.train(narx_problem(s, d), model_rlo, s.progress, "plant model")
         return Fit(res.model, d, res.fit_s, rlo=res)
@@ -159,27 +159,21 @@ class PolynomialKind(PlantKind):
         """Every candidate lag of the search."""
         return data.Lags(tuple(range(c.poly.max_u_lag + 1)), tuple(range(1, c.poly.max_y_lag + 1)))
 
-    def check(self, c: Any) -> None:
-        try:
-            check_poly(c.poly)
-        except ValueError as exc:
-            raise ConfigError(f"model.{exc}") from exc
-
     def fit(self, s: Any, d: Any, model_rlo: rlo.RLOSettings) -> Fit:
         """By forward selection (`model.poly.selection`: on the validation part or cross-validated); the data
         narrowed to the regressors of the lags it kept. No swarm."""
         t0 = time.perf_counter()
         n_cand = structure.n_candidates(d.X.shape[1], s.model.poly.degree)
         limits.check_memory(3 * 8.0 * (d.parts["train"].stop - d.parts["train"].start) * n_cand,
-                            f"model.poly with {n_cand} candidate terms", "candidate matrices",
-                            "Lower model.poly.degree, max_u_lag or max_y_lag")  # fmt: skip
+                            f"offline.model.poly with {n_cand} candidate terms", "candidate matrices",
+                            "Lower offline.model.poly.degree, max_u_lag or max_y_lag")  # fmt: skip
         select = crossval.select if s.model.poly.selection == "cv" else structure.select
         try:
             with np.errstate(all="ignore"):  # a diverging candidate's free run saturates; the selection reports it
                 model, report, cols = select(d.X, d.Y, d.k, d.parts, d.u, d.y, d.lags, s.model.poly, s.model.S_u,
                                              s.model.S_y)  # fmt: skip
         except ValueError as exc:
-            raise ConfigError(f"model.{exc}") from exc
+            raise ConfigError(f"offline.model.{exc}") from exc
         X = d.X[:, cols]
         Xs = {p: torch.as_tensor(X[sl], dtype=torch.float32) for p, sl in d.parts.items()}
         d = dataclasses.replace(d, lags=data.Lags(model.u_lags, model.y_lags), X=X, Xs=Xs)
@@ -214,7 +208,7 @@ def register(kind: PlantKind) -> PlantKind:
 def kind_of(name: str) -> PlantKind:
     """The kind named `name` (a `ConfigError` naming the kinds otherwise)."""
     if name not in KINDS:
-        raise ConfigError(f"model.kind must be one of {tuple(KINDS)} (got {name!r})")
+        raise ConfigError(f"offline.model.kind must be one of {tuple(KINDS)} (got {name!r})")
     return KINDS[name]
 
 

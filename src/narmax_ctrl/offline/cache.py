@@ -20,8 +20,16 @@ from typing import Any
 from filelock import FileLock
 
 from .. import artifacts, build, checkpoint
-from ..config import ConfigError, DataCfg, TrainOfflineConfig, normalize, unused_keys, validate
-from ..config.checks import offline_period
+from ..config import (
+    ConfigError,
+    DataCfg,
+    StageCfg,
+    TrainOfflineConfig,
+    controller_period,
+    normalize,
+    unused_keys,
+    validate,
+)
 from ..echo import Echo
 from ..models import kinds
 from ..models.kinds import kind_of
@@ -36,21 +44,21 @@ log = logging.getLogger(__name__)
 
 #: JSON's names of the values `json.loads` returns, for messages
 JSON_KINDS = {list: "array", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
-#: the sections of the configuration the stage is told of whole (less the keys `unused_keys` names)
-STAGE_SECTIONS = ("plant", "excitation", "data", "model", "controller")
 
 
 def stage_inputs(cfg: TrainOfflineConfig) -> dict[str, Any]:
     """What the offline stage of `cfg` reads (`settings`, `objects`), by key: the plant, the scenario's input
-    bounds and reference, the excitation, data, model and controller sections, the seed and the torch threads,
-    less what `unused_keys` says this configuration does not read (the other model kind's keys, the other
-    excitation kind's, ...); and the PI gains of the frozen-loop check where it runs (`loop.correction_gains`)."""
+    bounds and reference, the stage's part of the `offline:` node (`StageCfg`: excitation, data, model,
+    controller, threads) and the seed, less what `unused_keys` says this configuration does not read (the other
+    model kind's keys, the other excitation kind's, ...); and the PI gains of the frozen-loop check where it runs
+    (`loop.correction_gains`)."""
     cfg = normalize(cfg)
-    parts: dict[str, Any] = {k: dataclasses.asdict(getattr(cfg, k)) for k in STAGE_SECTIONS}
-    parts["plant"].pop("name", None)  # the label; `_target_` says which plant
-    parts["scenario"] = {"u_min": cfg.scenario.u_min, "u_max": cfg.scenario.u_max,
-                         "reference": dataclasses.asdict(cfg.scenario.reference)}  # fmt: skip
-    parts |= {"seed": cfg.seed, "threads": cfg.threads}
+    plant = dataclasses.asdict(cfg.plant)
+    plant.pop("name", None)  # the label; `_target_` says which plant
+    offline = {f.name: dataclasses.asdict(cfg.offline)[f.name] for f in dataclasses.fields(StageCfg)}
+    parts: dict[str, Any] = {"plant": plant, "offline": offline, "seed": cfg.seed,
+                             "scenario": {"u_min": cfg.scenario.u_min, "u_max": cfg.scenario.u_max,
+                                          "reference": dataclasses.asdict(cfg.scenario.reference)}}  # fmt: skip
     for key in unused_keys(cfg):
         *path, last = key.split(".")
         node = parts
@@ -58,7 +66,7 @@ def stage_inputs(cfg: TrainOfflineConfig) -> dict[str, Any]:
             node = node.get(k) if isinstance(node, dict) else None
         if isinstance(node, dict):
             node.pop(last, None)
-    if "controller" in parts and cfg.controller.max_loop_radius is not None:
+    if "controller" in offline and cfg.offline.controller.max_loop_radius is not None:
         parts["loop_check_gains"] = correction_gains()
     return parts
 
@@ -70,10 +78,9 @@ def config_hash(cfg: TrainOfflineConfig) -> str:
 
 
 def settings(cfg: TrainOfflineConfig) -> OfflineSettings:
-    """What the stage is told of the configuration."""
-    return OfflineSettings(u_bounds=(cfg.scenario.u_min, cfg.scenario.u_max), excitation=cfg.excitation,
-                           data=cfg.data, model=cfg.model, controller=cfg.controller, seed=cfg.seed,
-                           threads=cfg.threads, progress=cfg.progress)  # fmt: skip
+    """What the stage is told of the configuration: its `offline:` node, the seed and the input bounds."""
+    bounds = (cfg.scenario.u_min, cfg.scenario.u_max)
+    return OfflineSettings.of(cfg.offline, bounds, cfg.seed, cfg.log.progress)
 
 
 def objects(cfg: TrainOfflineConfig) -> tuple[Plant, Reference, OfflineSettings]:
@@ -87,19 +94,20 @@ def provenance(cfg: TrainOfflineConfig) -> Provenance:
     return Provenance(dataclasses.asdict(normalize(cfg)), config_hash(cfg))
 
 
-def measured_records(c: DataCfg) -> list[Record]:
-    """The records of `data.path`, read with `data.columns` / `data.Ts`; a problem is one `ConfigError` line."""
+def measured_records(c: DataCfg, key: str = "data") -> list[Record]:
+    """The records of `<key>.path`, read with `<key>.columns` / `<key>.Ts` (`key`: the `offline:` node's `data`,
+    or validate-model's); a problem is one `ConfigError` line."""
     columns = {k: v for k, v in dataclasses.asdict(c.columns).items() if v is not None}
     try:
         return load_records(Path(c.path).expanduser(), columns or None, c.Ts, c.min_samples)
     except RecordError as exc:
-        raise ConfigError(f"data.path: {exc}") from exc
+        raise ConfigError(f"{key}.path: {exc}") from exc
 
 
 def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     """`train-offline`: run the stage; checkpoints go to `out_dir` and to the cache folder of the hash.
 
-    With `data.path`, the plant model alone from the measured records, into `out_dir` only (a file's
+    With `offline.data.path`, the plant model alone from the measured records, into `out_dir` only (a file's
     content is not in the hash, so it is not cached). A case's `Ts` (`case=...`, a preset's) is the period the
     stage is identified at, as in a run (`at_offline_period`): the same stage and hash as run-online's. It
     trains under the cache lock a Case 3 run takes (`load_or_train`): started beside a run (or another
@@ -107,10 +115,12 @@ def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     `out_dir`."""
     cfg = at_offline_period(cfg)
     validate(cfg)
-    if cfg.data.path:
-        return train_records(measured_records(cfg.data), settings(cfg), out_dir, provenance(cfg))
+    if cfg.offline.data.path:
+        return train_records(
+            measured_records(cfg.offline.data, "offline.data"), settings(cfg), out_dir, provenance(cfg)
+        )
     parts = objects(cfg)  # a setting the stage refuses is refused before the cache folder is made
-    artifacts.check_writable(Path(cfg.cache_dir).expanduser())
+    artifacts.check_writable(Path(cfg.offline.cache_dir).expanduser())
     with FileLock(str(_lock_path(cfg))):
         cached = load_cached(cfg)
         if cached is None:
@@ -126,7 +136,7 @@ def train_configured(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
 
 def _lock_path(cfg: TrainOfflineConfig) -> Path:
     """The lock file that serialises the writers of the cache entry of `cfg`."""
-    return Path(cfg.cache_dir).expanduser() / f".{config_hash(cfg)}.lock"
+    return Path(cfg.offline.cache_dir).expanduser() / f".{config_hash(cfg)}.lock"
 
 
 def _train_and_cache(cfg: TrainOfflineConfig, parts: tuple[Plant, Reference, OfflineSettings],
@@ -135,17 +145,17 @@ def _train_and_cache(cfg: TrainOfflineConfig, parts: tuple[Plant, Reference, Off
     its cache entry; under the entry's lock."""
     plant, reference, s = parts
     prov = provenance(cfg)
-    cache = Path(cfg.cache_dir).expanduser() / prov.config_hash
+    cache = Path(cfg.offline.cache_dir).expanduser() / prov.config_hash
     result = train(plant, reference, s, out_dir, prov)
     artifacts.replace_folder(cache, lambda folder: save(folder, result, prov))  # appears whole or not at all
     return dataclasses.replace(result, cache_dir=cache)
 
 
 def at_offline_period(cfg: TrainOfflineConfig) -> TrainOfflineConfig:
-    """`cfg` with the plant sampled at the stage's period (`offline_period`: the case's `Ts`, else the plant's)
+    """`cfg` with the plant sampled at the stage's period (`controller_period`: the case's `Ts`, else the plant's)
     and no case: what run-online's stage is told (`experiment.offline_config`)."""
     cfg = normalize(cfg)
-    return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, Ts=offline_period(cfg)), case=None)
+    return dataclasses.replace(cfg, plant=dataclasses.replace(cfg.plant, Ts=controller_period(cfg)), case=None)
 
 
 def load_checkpoints(cfg: TrainOfflineConfig, folder: Path) -> OfflineResult:
@@ -195,7 +205,7 @@ def load_cached(cfg: TrainOfflineConfig) -> OfflineResult | None:
 
     An entry that is there but unusable (truncated, corrupt, partial, not a folder) is moved aside to
     `<hash>.bad-<time>` (kept for inspection, not deleted) and reported; the caller then trains anew."""
-    cache = Path(cfg.cache_dir).expanduser() / config_hash(cfg)
+    cache = Path(cfg.offline.cache_dir).expanduser() / config_hash(cfg)
     if not cache.exists() and not cache.is_symlink():
         return None
     try:
@@ -215,7 +225,7 @@ def load_or_train(cfg: TrainOfflineConfig, out_dir: Path) -> OfflineResult:
     A lock file in the cache folder makes concurrent runs that need the same
     stage wait for the one that trains it, then reuse its checkpoints.
     """
-    cache_root = Path(cfg.cache_dir).expanduser()
+    cache_root = Path(cfg.offline.cache_dir).expanduser()
     artifacts.check_writable(cache_root)
     with FileLock(str(_lock_path(cfg))):
         cached = load_cached(cfg)

@@ -29,7 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from .. import data
-from ..config import PolyCfg, check_poly
+from ..config import PolyCfg
 from ..models.polynomial import PolyNarx
 from . import stability
 from .estimation import els
@@ -151,7 +151,6 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     """`structure.select` by cross-validation: the candidate chosen on the training and validation rows
     (`fold_scores`, `ranking`), refitted on all of them; the first in the ranking whose free run passes the
     stability check (`stability`). The model, its report and the columns of `X` it keeps."""
-    check_poly(cfg)
     if cfg.output_error:
         raise ValueError("poly.output_error: the output-error step runs with poly.selection=validation only")
     rows = np.arange(parts["val"].stop)  # the training and validation parts: the test part is not seen

@@ -24,8 +24,6 @@ from .settings import OfflineSettings
 
 log = logging.getLogger(__name__)
 
-TRAININGS = ("direct", "specialized")
-
 
 def inverse_problem(s: OfflineSettings, d: IdentificationData, model: PlantModel,
                     training: str | None = None,

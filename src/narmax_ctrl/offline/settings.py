@@ -1,33 +1,36 @@
-"""What the offline stage is told: the parts of the configuration it uses, with the run's input bounds."""
+"""What the offline stage is told: the stage's part of the `offline:` node, with the run's seed and input bounds."""
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields
 
 from .. import arguments as arg
-from ..config import ControllerCfg, DataCfg, ExcitationCfg, ModelCfg
+from ..config import ControllerCfg, DataCfg, ExcitationCfg, ModelCfg, StageCfg
 
 
-@dataclass(frozen=True)
-class OfflineSettings:
+@dataclass
+class OfflineSettings(StageCfg):
+    """`StageCfg` (excitation, data, model, controller, threads) and what the run adds to it."""
+
     u_bounds: tuple[float, float] = (-1.0, 1.0)  # the scenario's input bounds
-    excitation: ExcitationCfg = field(default_factory=ExcitationCfg)
-    data: DataCfg = field(default_factory=DataCfg)
-    model: ModelCfg = field(default_factory=ModelCfg)
-    controller: ControllerCfg = field(default_factory=ControllerCfg)
-    seed: int = 0
-    threads: int = 2  # torch threads of the training (TrainOfflineConfig.threads)
-    progress: bool = True
+    seed: int = 0  # the run's seed
+    progress: bool = True  # progress bars (log.progress)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "u_bounds", arg.bounds(self.u_bounds, "u_bounds"))
+        self.u_bounds = arg.bounds(self.u_bounds, "u_bounds")
         for name, cls in (("excitation", ExcitationCfg), ("data", DataCfg), ("model", ModelCfg),
                           ("controller", ControllerCfg)):  # fmt: skip
             arg.instance(getattr(self, name), name, cls, f"a {cls.__name__} (narmax_ctrl.config)")
         arg.seed(self.seed)
         arg.integer(self.threads, "threads", 1, arg.MAX_THREADS)
         arg.flag(self.progress, "progress")
+
+    @classmethod
+    def of(cls, node: StageCfg, u_bounds: tuple[float, float], seed: int, progress: bool) -> OfflineSettings:
+        """The settings of the stage a configuration's `offline:` node describes."""
+        stage = {f.name: getattr(node, f.name) for f in fields(StageCfg)}
+        return cls(**stage, u_bounds=u_bounds, seed=seed, progress=progress)
 
 
 def identification_only(s: OfflineSettings) -> OfflineSettings:

@@ -34,7 +34,8 @@ from torch import nn
 
 from .. import arguments as arg
 from .. import artifacts, build, checkpoint, data, models, plots, rlo, tb, validation
-from ..config import ConfigError, StabilityCfg
+from ..config import ConfigError, StabilityCfg, check_controller, check_model
+from ..config.rules import under
 from ..echo import Echo
 from ..models import FuzzyController, PlantModel
 from ..models.kinds import Fit, kind_of
@@ -50,7 +51,7 @@ from .identification import (
     reference_period,
     undelayed,
 )
-from .inverse import TRAININGS, inverse_problem, train_controller
+from .inverse import inverse_problem, train_controller
 from .loop import LoopCheck
 from .settings import OfflineSettings, identification_only
 
@@ -118,12 +119,11 @@ def check_kind(settings: OfflineSettings) -> None:
 def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
     """Structure errors before any simulation (the models, RLO, the split); the two RLO settings."""
     s = settings
-    model_rlo = build.rlo_settings(s.model.rlo, s.seed, "model.rlo")
-    ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
-    if s.controller.training not in TRAININGS:
-        raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
-    if s.controller.fallback not in (*TRAININGS, None):  # also refused with the configuration (config.checks)
-        raise ConfigError(f"controller.fallback must be one of {TRAININGS} or null (got {s.controller.fallback!r})")
+    model_rlo = build.rlo_settings(s.model.rlo, s.seed, "offline.model.rlo")
+    ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "offline.controller.rlo")
+    with under("offline"):  # settings given from Python; a configuration's passed them already (config.validate)
+        check_model(s.model)
+        check_controller(s.controller)
     build.narx_model(s.model)  # the lags, scalers, width and activation in range, whatever the kind
     kind_of(s.model.kind).check(s.model)
     build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
@@ -131,7 +131,7 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
         data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
         data.split(1000, s.data.split)
     except ValueError as exc:
-        raise ConfigError(f"model/data: {exc}") from exc
+        raise ConfigError(f"offline.model / offline.data: {exc}") from exc
     return model_rlo, ctrl_rlo
 
 
@@ -174,7 +174,7 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
     if u_test.size and np.ptp(u_test) == 0:  # the correlation tests (and any judgement of the fit) need a varying input
         raise ConfigError(f"the identification data's test part holds one input value ({u_test[0]:.4g} over "
                           f"{u_test.size} samples): nothing to validate the model on; give a longer or richer "
-                          "record (excitation.n_samples, data.split)")  # fmt: skip
+                          "record (offline.excitation.n_samples, offline.data.split)")  # fmt: skip
     res = kind_of(s.model.kind).fit(s, d, model_rlo)
     if res.rlo is not None and res.rlo.interrupted:
         _save_partial(out_dir, prov, {"model": res.rlo}, {PLANT_MODEL: res.model})
@@ -300,8 +300,8 @@ def _train(plant: Plant, reference: Reference, settings: OfflineSettings, out_di
                                                   d.Xs["test"], interrupted, loop)  # fmt: skip
     attempts, training = [a | {"training": c.training} for a in attempts], c.training
     if not structure["accepted"] and c.fallback not in (None, c.training):
-        log.warning("controller: no %s training passed the structure check; training it %s (controller.fallback)",
-                    c.training, c.fallback)  # fmt: skip
+        log.warning("controller: no %s training passed the structure check; training it %s "
+                    "(offline.controller.fallback)", c.training, c.fallback)  # fmt: skip
         problem = inverse_problem(s, d, model, c.fallback)[0]
         res_f, structure_f, more = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
                                                     d.Xs["test"], interrupted, loop)  # fmt: skip

@@ -57,7 +57,7 @@ import numpy as np
 import torch
 
 from .. import data, validation
-from ..config import PolyCfg, check_poly
+from ..config import PolyCfg
 from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
 from . import stability
 from .estimation import els, noise_columns, output_error
@@ -304,7 +304,6 @@ def select(X: np.ndarray, Y: np.ndarray, k: np.ndarray, parts: dict[str, slice],
     model, a report (terms in words, error-reduction ratios, validation free-run NRMSE per size) and
     the columns of `X` it keeps. A size whose model fails the stability check (`stability`, on the
     training and validation rows) is not chosen."""
-    check_poly(cfg)
     tr = parts["train"]
     Y = S_y * np.asarray(Y, dtype=float)  # the model predicts S_y y_k
     sr = Search(X[tr], Y[tr], k, parts, u, y, lags, cfg, S_u, S_y)
