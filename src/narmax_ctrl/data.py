@@ -279,36 +279,38 @@ def excitation_report(
         if m["y_max"] < 0:
             failures.append(
                 f"condition (27): data max y = {y_max:.4g} {U} is below max r = {r_max:.4g} {U} minus tolerance "
-                f"{tol:.3g} {U} (short by {-m['y_max']:.3g} {U}): raise the excitation's upper level `excitation.hi`"
+                f"{tol:.3g} {U} (short by {-m['y_max']:.3g} {U}): raise the excitation's upper level "
+                "`offline.excitation.hi`"
             )
         if m["y_min"] < 0:
             failures.append(
                 f"condition (27): data min y = {y_min:.4g} {U} is above min r = {r_min:.4g} {U} plus tolerance "
-                f"{tol:.3g} {U} (short by {-m['y_min']:.3g} {U}): lower the excitation's lower level `excitation.lo`"
+                f"{tol:.3g} {U} (short by {-m['y_min']:.3g} {U}): lower the excitation's lower level "
+                "`offline.excitation.lo`"
             )
         if m["u_max_bound"] < -eps:
             failures.append(
                 f"condition (27): data max u = {u_max:.4g} exceeds the upper input bound u_U = {u_U:.4g} "
-                f"by {-m['u_max_bound']:.3g}: lower `excitation.hi` to at most {u_U:.4g}"
+                f"by {-m['u_max_bound']:.3g}: lower `offline.excitation.hi` to at most {u_U:.4g}"
             )
         if m["u_min_bound"] < -eps:
             failures.append(
                 f"condition (27): data min u = {u_min:.4g} is below the lower input bound u_L = {u_L:.4g} "
-                f"by {-m['u_min_bound']:.3g}: raise `excitation.lo` to at least {u_L:.4g}"
+                f"by {-m['u_min_bound']:.3g}: raise `offline.excitation.lo` to at least {u_L:.4g}"
             )
         if m["u_max_cover"] < 0:
             failures.append(
                 f"input coverage: data max u = {u_max:.4g} is below the largest steady-state input the reference "
                 f"needs, {un_max:.4g} (tolerance {u_tol:.3g}; short by {-m['u_max_cover']:.3g}): raise "
-                f"`excitation.hi` above {un_max:.4g} (a plain APRBS sized to the output range covers too little "
-                f"input range: use excitation kind 'blocks')"
+                f"`offline.excitation.hi` above {un_max:.4g} (a plain APRBS sized to the output range covers too "
+                "little input range: use excitation kind 'blocks')"
             )
         if m["u_min_cover"] < 0:
             failures.append(
                 f"input coverage: data min u = {u_min:.4g} is above the smallest steady-state input the reference "
                 f"needs, {un_min:.4g} (tolerance {u_tol:.3g}; short by {-m['u_min_cover']:.3g}): lower "
-                f"`excitation.lo` below {un_min:.4g} (a plain APRBS sized to the output range covers too little "
-                f"input range: use excitation kind 'blocks')"
+                f"`offline.excitation.lo` below {un_min:.4g} (a plain APRBS sized to the output range covers too "
+                "little input range: use excitation kind 'blocks')"
             )
     if margins["u_needed_max_bound"] < -eps:
         failures.append(

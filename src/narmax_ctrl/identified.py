@@ -42,7 +42,7 @@ def record_arrays(u: Any, y: Any, Ts: Any, min_samples: int) -> tuple[np.ndarray
 
 def identify(u: Any, y: Any, Ts: float, settings: OfflineSettings | None = None, out_dir: str | Path | None = None,
              name: str = "arrays") -> IdentifiedModel:  # fmt: skip
-    """The plant model of the record `u`, `y` sampled every `Ts` seconds, as `train-offline data.path=...`
+    """The plant model of the record `u`, `y` sampled every `Ts` seconds, as `train-offline offline.data.path=...`
     identifies it (`settings`: its `model` and `data` parts; default `OfflineSettings()`). The checkpoint,
     metrics and figures go to `out_dir` (default: a new temporary folder)."""
     settings = arg.instance(settings, "settings", OfflineSettings | None, "an OfflineSettings or None")

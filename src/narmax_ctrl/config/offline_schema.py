@@ -191,7 +191,8 @@ class PolyCfg:
 
 @dataclass
 class EchoEstimateCfg:
-    """`model.echo: estimate`: the delayed output term of eq. (1b) found from the record (`offline.echo_estimate`)."""
+    """`offline.model.echo: estimate`: the delayed output term of eq. (1b) found from the record
+    (`offline.echo_estimate`)."""
 
     #: the longest delay scanned, as a fraction of the training part's samples
     max_delay_fraction: float = 0.05

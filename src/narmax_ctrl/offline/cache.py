@@ -55,7 +55,8 @@ def stage_inputs(cfg: TrainOfflineConfig) -> dict[str, Any]:
     cfg = normalize(cfg)
     plant = dataclasses.asdict(cfg.plant)
     plant.pop("name", None)  # the label; `_target_` says which plant
-    offline = {f.name: dataclasses.asdict(cfg.offline)[f.name] for f in dataclasses.fields(StageCfg)}
+    whole = dataclasses.asdict(cfg.offline)
+    offline = {f.name: whole[f.name] for f in dataclasses.fields(StageCfg)}  # not cache_dir: where, not what
     parts: dict[str, Any] = {"plant": plant, "offline": offline, "seed": cfg.seed,
                              "scenario": {"u_min": cfg.scenario.u_min, "u_max": cfg.scenario.u_max,
                                           "reference": dataclasses.asdict(cfg.scenario.reference)}}  # fmt: skip

@@ -297,7 +297,7 @@ def estimate(u: np.ndarray, y: np.ndarray, t: np.ndarray, Ts: float, fit: np.nda
     try:
         echo = Echo(estimate_zeta(u, y, t, sched, Ts, u_lags, y_lags, fit), sched, Ts)
     except ValueError as exc:
-        log.info("model.echo=estimate: %s", exc)
+        log.info("offline.model.echo=estimate: %s", exc)
     free = free_run_nrmse(wide, fit, check, None), free_run_nrmse(wide, fit, check, echo) if echo else math.inf
     free_gain = free_run_gain(*free)
     report: dict[str, Any] = {
@@ -312,13 +312,13 @@ def estimate(u: np.ndarray, y: np.ndarray, t: np.ndarray, Ts: float, fit: np.nda
         echo = None
     if echo is not None:
         report |= {"found": True, **_sched_dict(sched), "zeta": echo.zeta}
-        log.info("model.echo=estimate: echo found: zeta %.4f, tau(t) = %.4g + %.4g sin(%.4g t %+.3f) s; the "
+        log.info("offline.model.echo=estimate: echo found: zeta %.4f, tau(t) = %.4g + %.4g sin(%.4g t %+.3f) s; the "
                  "validation one-step residual %.1f %% and the free run %.1f %% below the ARX without it", echo.zeta,
                  sched.tau0, sched.tau1, sched.omega, sched.phi, 100 * gain, 100 * free_gain)  # fmt: skip
     else:
-        log.info("model.echo=estimate: no echo found (the best candidate lowers the validation one-step residual "
-                 "by %.1f %% and the free run by %.1f %%, below model.echo_estimate.min_gain = %.0f %%); the model "
-                 "describes y", 100 * gain, 100 * free_gain, 100 * c.min_gain)  # fmt: skip
+        log.info("offline.model.echo=estimate: no echo found (the best candidate lowers the validation one-step "
+                 "residual by %.1f %% and the free run by %.1f %%, below offline.model.echo_estimate.min_gain = "
+                 "%.0f %%); the model describes y", 100 * gain, 100 * free_gain, 100 * c.min_gain)  # fmt: skip
     report["estimate_s"] = time.perf_counter() - t0
     return EchoEstimate(echo, report)
 

@@ -72,8 +72,8 @@ def check_test_part(parts: dict[str, slice]) -> None:
     n = parts["test"].stop - parts["test"].start
     if n <= 2 * validation.DEFAULT_MAX_LAG:
         raise ConfigError(
-            f"data: the test part has {n} rows, too few for the correlation tests (lags up to "
-            f"{validation.DEFAULT_MAX_LAG}): use a longer record or a larger test share of data.split"
+            f"offline.data: the test part has {n} rows, too few for the correlation tests (lags up to "
+            f"{validation.DEFAULT_MAX_LAG}): use a longer record or a larger test share of offline.data.split"
         )
 
 
@@ -142,7 +142,8 @@ def identification_data(plant: Plant, reference: Reference, s: OfflineSettings,
     `s.model` must have its scalers resolved (`scales.model_scalers`)."""
     Ts, ex = plant.Ts, s.excitation
     lags = model_lags(s.model)
-    check_data_size(ex.n_samples, lags, f"excitation.n_samples = {ex.n_samples}", "Lower excitation.n_samples")
+    check_data_size(ex.n_samples, lags, f"offline.excitation.n_samples = {ex.n_samples}",
+                    "Lower offline.excitation.n_samples")  # fmt: skip
     r = reference_period(reference, Ts, ex.n_samples)
     u_needed = needed_inputs(plant, r)
     sc = scales.scales(plant, r, s.u_bounds)
@@ -188,15 +189,15 @@ def undelayed(d: IdentificationData, plant: Plant | None, s: OfflineSettings,
     schedule = plant.output_delay() if s.model.echo == "plant" and plant is not None else None
     if schedule is None:
         if s.model.echo == "plant":
-            log.info("model.echo: %s has no delayed output term; the model describes y", type(plant).__name__)
+            log.info("offline.model.echo: %s has no delayed output term; the model describes y", type(plant).__name__)
         return d
     t = d.times(Ts)
     try:
         zeta = estimate_zeta(d.u, d.y, t, schedule, Ts, tuple(s.model.echo_u_lags),
                              tuple(s.model.echo_y_lags), d.k[d.parts["train"]])  # fmt: skip
     except ValueError as exc:
-        raise ConfigError(f"model.{exc}: the delay reaches {Echo(0.0, schedule, Ts).span} samples back; "
-                          "raise excitation.n_samples, or set model.echo=off") from exc  # fmt: skip
+        raise ConfigError(f"offline.model.{exc}: the delay reaches {Echo(0.0, schedule, Ts).span} samples back; "
+                          "raise offline.excitation.n_samples, or set offline.model.echo=off") from exc  # fmt: skip
     return with_echo(d, Echo(zeta, schedule, Ts), s)
 
 
@@ -206,12 +207,12 @@ def with_echo(d: IdentificationData, echo: Echo, s: OfflineSettings) -> Identifi
     n0 = echo.span  # the first sample whose echo the record holds
     dropped = int(np.sum(d.k < n0 + m))
     if dropped >= d.parts["train"].stop - d.parts["train"].start:
-        raise ConfigError(f"model.echo: the delay reaches {n0} samples back, more than the training part holds: "
-                          "raise excitation.n_samples")  # fmt: skip
+        raise ConfigError(f"offline.model.echo: the delay reaches {n0} samples back, more than the training part "
+                          "holds: raise offline.excitation.n_samples")  # fmt: skip
     u, w = d.u[n0:], echo.remove(d.y, t)[n0:]
     X, Y, k = data.regressors(u, w, d.lags, s.model.S_u, s.model.S_y)
     parts = {p: slice(max(sl.start - dropped, 0), sl.stop - dropped) for p, sl in d.parts.items()}
-    log.info("model.echo: zeta %.4f; the model describes the undelayed output (delay up to %.3g s)", echo.zeta,
+    log.info("offline.model.echo: zeta %.4f; the model describes the undelayed output (delay up to %.3g s)", echo.zeta,
              echo.schedule.max)  # fmt: skip
     return dataclasses.replace(d, u=u, y=w, X=X, Y=Y, k=k, parts=parts, echo=echo, output=d.y[n0:], t=t[n0:],
                                Xs=tensors({p: X[sl] for p, sl in parts.items()}),
@@ -230,7 +231,7 @@ def record_data(records: Sequence[Record], s: OfflineSettings) -> Identification
     try:
         parts = split_parts(len(k), s.data.split)
     except ValueError as exc:
-        raise ConfigError(f"data.split: {exc}") from exc
+        raise ConfigError(f"offline.data.split: {exc}") from exc
     check_test_part(parts)
     ys, spikes = [np.array(r.y) for r in records], {}
     if s.data.despike is not None:  # before the test part's first regressor: it is scored as measured
@@ -253,7 +254,7 @@ def despiked(records: Sequence[Record], starts: np.ndarray, end: int,
         y, spikes = despike(rec.y, threshold, end - a)
         if spikes.size:
             replaced[rec.name] = [int(i) for i in spikes]
-            log.info("data.despike: %d spike(s) of %s replaced (samples %s)", spikes.size, rec.name,
+            log.info("offline.data.despike: %d spike(s) of %s replaced (samples %s)", spikes.size, rec.name,
                      ", ".join(map(str, replaced[rec.name])))  # fmt: skip
         ys.append(y)
     return ys, replaced

@@ -87,7 +87,7 @@ def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: i
             break
         if attempt < retries:
             log.warning("controller: the structure check failed (b0 du/dy = %.3g, S = %.3g%s); training it again "
-                        "from another seed (%d of controller.retries = %d)", structure["inverse_gain_ratio"],
+                        "from another seed (%d of offline.controller.retries = %d)", structure["inverse_gain_ratio"],
                         structure["sum_past_u_sensitivity"], _loop_text(structure), attempt + 1, retries)  # fmt: skip
     assert kept is not None
     return kept[0], kept[1], attempts

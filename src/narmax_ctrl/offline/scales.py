@@ -75,7 +75,8 @@ def settling_time(plant: Plant, u0: float, u1: float, steps: int = PROBE_STEPS, 
     size = abs(final - y[0])
     if size == 0:
         raise ConfigError(f"plant {type(plant).__name__}: the step probe from u = {u0:g} to {u1:g} gave a constant "
-                          "output; set the excitation's durations in seconds (excitation.block_s, ...)")  # fmt: skip
+                          "output; set the excitation's durations in seconds "
+                          "(offline.excitation.block_s, ...)")  # fmt: skip
     outside = np.flatnonzero(np.abs(y - final) > SETTLE_BAND * size)
     k = int(outside[-1]) + 1 if outside.size else 1
     if k >= steps - steps // 20:
