@@ -150,13 +150,13 @@ def online_case3(rep: Report, repeats: int, cache: Path, overrides: tuple[str, .
     from narmax_ctrl import experiment, export_c
 
     with TemporaryDirectory() as tmp:
-        ctrl = experiment.case3(compose([f"cache_dir={cache}", *overrides]), TS, Path(tmp))
+        ctrl = experiment.case3(compose([f"offline.cache_dir={cache}", *overrides]), Path(tmp))
     quiet = ["log.figures=false", "log.tensorboard=false", "log.progress=false"]  # written after the loop anyway
     backends: list[str] = []
 
     def default_run() -> float:
         with TemporaryDirectory() as tmp:
-            m = experiment.run_online(compose([f"cache_dir={cache}", *quiet]), Path(tmp) / "run")
+            m = experiment.run_online(compose([f"offline.cache_dir={cache}", *quiet]), Path(tmp) / "run")
         backends.append(m["backend"])
         return m["wall_s"] / m["steps_completed"] * 1e6
 
@@ -305,17 +305,17 @@ def offline_rlo(rep: Report, repeats: int) -> None:
     from narmax_ctrl.offline.cache import objects
 
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        cfg = OmegaConf.to_object(hydra_compose("train_offline", overrides=["model.kind=network"]))
+        cfg = OmegaConf.to_object(hydra_compose("train_offline", overrides=["offline.model.kind=network"]))
     plant_, reference, settings = objects(cfg)
     rng = np.random.default_rng(cfg.seed)
     (d, data_s), unit = rep.beside(lambda: _value_and_time(
         lambda: offline.identification_data(plant_, reference, settings, rng)))  # fmt: skip
-    n = cfg.excitation.n_samples
+    n = cfg.offline.excitation.n_samples
     per = data_s / n * 1e6
     rep.add("offline_data", "offline: identification data", f"{data_s:.3g} s for {n:,} samples, {steps(per, unit)} "
             "per sample", unit, seconds=data_s, us_per_step=per)  # fmt: skip
     problem = offline.narx_problem(settings, d)
-    s = build.rlo_settings(cfg.model.rlo, cfg.seed, "model.rlo")
+    s = build.rlo_settings(cfg.offline.model.rlo, cfg.seed, "offline.model.rlo")
     torch.set_num_threads(1)
     fit, unit = rep.beside(lambda: rlo.train(problem, s).fit_s)
     rep.add("rlo_default_network", "offline: default RLO, network model", f"{fit:.3g} s = "
@@ -353,7 +353,7 @@ def batched_sweep(rep: Report, cache: Path, n_single: int = 3) -> None:
     quiet = ["log.tensorboard=false", "log.figures=false", "log.progress=false"]
 
     def configs(*extra: str) -> list[Any]:
-        return [compose([f"case.alpha_X={a}", f"case.leak={b}", f"case.Ki_X={k}", f"cache_dir={cache}", *quiet,
+        return [compose([f"case.alpha_X={a}", f"case.leak={b}", f"case.Ki_X={k}", f"offline.cache_dir={cache}", *quiet,
                          *extra]) for a, b, k in grid]  # fmt: skip
 
     cfgs, python = configs(), configs("online.backend=python")[:n_single]
@@ -408,7 +408,7 @@ def main() -> None:
     c_step(rep, ctrl, args.repeats)
     parts(rep, ctrl)
     if args.network:
-        online_case3(rep, args.repeats, cache, ("model.kind=network",), "network")
+        online_case3(rep, args.repeats, cache, ("offline.model.kind=network",), "network")
     offline_rlo(rep, args.repeats)
     batched_sweep(rep, cache)
     wall = time.perf_counter() - t0

@@ -49,11 +49,11 @@ def run(overrides: list[str], folds: int, out: Path, offsets: list[int]) -> dict
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg: TrainOfflineConfig = OmegaConf.to_object(compose("train_offline", overrides))
     validate(cfg)
-    if not cfg.data.path:
-        raise ValueError("no record: give data.path=FILE (or experiment=buck_measured)")
-    records = measured_records(cfg.data)
+    if not cfg.offline.data.path:
+        raise ValueError("no record: give offline.data.path=FILE (or experiment=buck_measured)")
+    records = measured_records(cfg.offline.data, "offline.data")
     if len(records) != 1:
-        raise ValueError(f"{cfg.data.path} holds {len(records)} records; give a file with one")
+        raise ValueError(f"{cfg.offline.data.path} holds {len(records)} records; give a file with one")
     rec, s = records[0], settings(cfg)
     m = model_lags(s.model).max_lag
     results = []

@@ -16,10 +16,10 @@ Free-run NRMSE on the test part of the project's identification records, median 
 - `residuals`: the correlation tests on the nominal plant's test part when the record has measurement
   noise (`--noise` V), with the moving-average noise terms of `--noise-lags` and any other
   `--residual-overrides` (the number of values outside the band and the largest, per test).
-  `--output-error` sets `model.poly.output_error=true` (the chosen coefficients refined by the training
+  `--output-error` sets `offline.model.poly.output_error=true` (the chosen coefficients refined by the training
   part's free-run error); the tests then take the free-run residuals, the prediction errors of an
   output-error model, and also run on the record's own noise, for reference.
-  `--residual-overrides model.poly.max_zero=0.7` selects within the controller's invertibility bound, as
+  `--residual-overrides offline.model.poly.max_zero=0.7` selects within the controller's invertibility bound, as
   `train-offline` does on a simulated plant (here it is unconstrained, as for a measured record).
 
 Longer records need no code: `excitation.n_samples` (see docs/results.md).
@@ -55,7 +55,7 @@ SIM_ERROR_EVALUATIONS = 30  # the most free runs of the `sim_error` refinement
 def records(seed: int, overrides: list[str]) -> tuple[BuckConverter, OfflineSettings, offline.IdentificationData]:
     """One seed's plant, offline settings (the polynomial, unconstrained unless `overrides` set `max_zero`:
     they come last, so they win) and identification records."""
-    base = [f"seed={seed}", "model.kind=polynomial", "model.poly.max_zero=null"]
+    base = [f"seed={seed}", "offline.model.kind=polynomial", "offline.model.poly.max_zero=null"]
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("train_offline", overrides=[*base, *overrides]))
     plant, reference, settings = objects(cfg)
@@ -174,7 +174,7 @@ def main() -> None:
     ap.add_argument("--noise", type=float, default=0.01, help="measurement noise of the residual tests' record [V]")
     ap.add_argument("--noise-lags", default="1,2,3,4", help="the noise terms' lags there (empty: none)")
     ap.add_argument("--residual-overrides", nargs="*", default=[], help="more overrides there (model.poly.*)")
-    ap.add_argument("--output-error", action="store_true", help="there: model.poly.output_error=true")
+    ap.add_argument("--output-error", action="store_true", help="there: offline.model.poly.output_error=true")
     ap.add_argument("--residuals-only", action="store_true", help="only the residual tests")
     ap.add_argument("--json", help="write the per-seed figures here")
     a = ap.parse_args()
@@ -194,10 +194,10 @@ def main() -> None:
         noisy = [
             *NOMINAL,
             f"plant.noise_std={a.noise}",
-            f"model.poly.noise_lags=[{a.noise_lags}]",
+            f"offline.model.poly.noise_lags=[{a.noise_lags}]",
             *a.residual_overrides,
         ]
-        model, d = identified(seed, noisy + (["model.poly.output_error=true"] if a.output_error else []))
+        model, d = identified(seed, noisy + (["offline.model.poly.output_error=true"] if a.output_error else []))
         tests = residual_tests(model, d)
         print(f"seed {seed}: residual tests, nominal plant, noise {a.noise} V: {tests}", flush=True)
         if a.output_error:  # the record's own noise: the same record without it, the same input

@@ -38,7 +38,7 @@ from narmax_ctrl.offline.cache import objects
 
 def load(*overrides: str) -> TrainOfflineConfig:
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
-        return OmegaConf.to_object(compose("train_offline", overrides=["model.kind=network", *overrides]))
+        return OmegaConf.to_object(compose("train_offline", overrides=["offline.model.kind=network", *overrides]))
 
 
 def fit_model(cfg: TrainOfflineConfig, method: str) -> dict:
@@ -52,7 +52,7 @@ def fit_model(cfg: TrainOfflineConfig, method: str) -> dict:
         arx = offline.LinearARX(X[parts["train"]], Y[parts["train"]], build.narx_model(settings.model))
         m = offline.model_metrics(arx, u, y, kt, Xs["test"], predict=arx)
         return {k_: v for k_, v in m.items() if not k_.startswith("_")} | {"fit_s": 0.0}
-    s = build.rlo_settings(cfg.model.rlo, cfg.seed, "model.rlo")
+    s = build.rlo_settings(cfg.offline.model.rlo, cfg.seed, "offline.model.rlo")
     budget = s.particles * s.iterations * s.epochs
     if method == "single":
         s = dataclasses.replace(s, particles=1, iterations=1, epochs=budget, mode="multistart")
@@ -93,7 +93,7 @@ def main() -> None:
                   f"{r['free_run_nrmse']['worst']:.4f} | one-step median {r['one_step_nrmse']['median']:.4f} | "
                   f"fit {r['fit_s']['median']:.1f} s", flush=True)  # fmt: skip
     for lags in ("[1,2,3,4]", "[1,2,3,4,5,6,7,8]"):
-        rows = [fit_model(load(f"model.y_lags={lags}", f"seed={s}"), "rlo") for s in range(min(3, args.seeds))]
+        rows = [fit_model(load(f"offline.model.y_lags={lags}", f"seed={s}"), "rlo") for s in range(min(3, args.seeds))]
         out[f"full/rlo/y_lags={lags}"] = {"free_run_nrmse": summary(rows, "free_run_nrmse"),
                                           "one_step_nrmse": summary(rows, "one_step_nrmse")}  # fmt: skip
         r = out[f"full/rlo/y_lags={lags}"]

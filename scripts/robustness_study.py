@@ -13,7 +13,7 @@ and worst `sum|e|` for on and off, the worst max error, how many diverged or
 rode the input bounds, on how many seeds learning beat off) and
 `study.png`. The first run of a scenario and seed trains its offline stage
 into the cache (about 15 s each). Overrides after the options go to every
-run (`model.kind=network`: the study of the paper's network stage).
+run (`offline.model.kind=network`: the study of the paper's network stage).
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def run_one(job: Job) -> dict:
     import narmax_ctrl.cli  # noqa: F401  registers the schemas
     from narmax_ctrl.experiment import run_online
 
-    overrides = [*SCENARIOS[scenario], f"seed={seed}", f"cache_dir={cache}", "log.progress=false",
+    overrides = [*SCENARIOS[scenario], f"seed={seed}", f"offline.cache_dir={cache}", "log.progress=false",
                  "log.tensorboard=false", "log.figures=false", f"case.adapt={str(learn).lower()}"]  # fmt: skip
     overrides += [f"case.{k}={v:.6g}" for k, v in change.items()]
     overrides += list(extra)
@@ -156,7 +156,9 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="outputs/robustness")
     ap.add_argument("--cache", default="outputs/cache")
-    ap.add_argument("overrides", nargs="*", help="more run-online overrides for every run, e.g. model.kind=network")
+    ap.add_argument(
+        "overrides", nargs="*", help="more run-online overrides for every run, e.g. offline.model.kind=network"
+    )
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

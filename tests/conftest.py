@@ -23,13 +23,13 @@ STAGES = {
     "small": SMALL,
     "small_network": [*SMALL, *SMALL_NETWORK],
     "default": [],
-    "tank_small": [*TANK_SMALL, "controller.retries=0"],
+    "tank_small": [*TANK_SMALL, "offline.controller.retries=0"],
     #: a plant model of the shipped measured record on a small budget (no controller: a record has no plant)
     "measured_small": [
         "experiment=buck_measured",
-        "model.rlo.particles=2",
-        "model.rlo.iterations=1",
-        "model.rlo.final_epochs=10",
+        "offline.model.rlo.particles=2",
+        "offline.model.rlo.iterations=1",
+        "offline.model.rlo.final_epochs=10",
     ],
 }
 

@@ -23,15 +23,21 @@ from pathlib import Path
 
 #: the default (polynomial) offline stage on a small budget: seconds to train, a controller that may fail its check
 SMALL = [
-    "excitation.n_samples=6000",
-    "controller.rlo.particles=4", "controller.rlo.iterations=2", "controller.rlo.final_epochs=60",
-    "controller.retries=0",
+    "offline.excitation.n_samples=6000",
+    "offline.controller.rlo.particles=4", "offline.controller.rlo.iterations=2",
+    "offline.controller.rlo.final_epochs=60", "offline.controller.retries=0",
 ]  # fmt: skip
-#: with SMALL: the 5-8-1 network plant model (`model.kind=network`) on a small RLO budget
-SMALL_NETWORK = ["model.kind=network", "model.rlo.particles=4", "model.rlo.iterations=2", "model.rlo.final_epochs=60"]
+#: with SMALL: the 5-8-1 network plant model (`offline.model.kind=network`) on a small RLO budget
+SMALL_NETWORK = [
+    "offline.model.kind=network",
+    "offline.model.rlo.particles=4",
+    "offline.model.rlo.iterations=2",
+    "offline.model.rlo.final_epochs=60",
+]
 #: the heated tank (`experiment=tank`) on a small budget: its controller fails the structure check
-TANK_SMALL = ["experiment=tank", "excitation.n_samples=3000", "controller.rlo.particles=4",
-              "controller.rlo.iterations=2", "controller.rlo.epochs=1", "controller.rlo.final_epochs=60"]  # fmt: skip
+TANK_SMALL = ["experiment=tank", "offline.excitation.n_samples=3000", "offline.controller.rlo.particles=4",
+              "offline.controller.rlo.iterations=2", "offline.controller.rlo.epochs=1",
+              "offline.controller.rlo.final_epochs=60"]  # fmt: skip
 
 
 def compose(config_name: str, *overrides: str):
@@ -140,7 +146,7 @@ class Stages:
 
     Each stage is trained in this process (`offline.train_configured`) under a file lock, so parallel test
     workers train it once; its cache entry lands in `cache`, where a run-online of the same configuration
-    with `cache_dir=<cache>` finds it. Tests that damage a stage or its cache entry work on a copy."""
+    with `offline.cache_dir=<cache>` finds it. Tests that damage a stage or its cache entry work on a copy."""
 
     def __init__(self, root: Path, presets: dict[str, list[str]]) -> None:
         self.root, self.presets = root, presets
@@ -148,7 +154,7 @@ class Stages:
         root.mkdir(parents=True, exist_ok=True)
 
     def overrides(self, name: str) -> list[str]:
-        return [*self.presets[name], f"cache_dir={self.cache}"]
+        return [*self.presets[name], f"offline.cache_dir={self.cache}"]
 
     def run(self, name: str) -> Path:
         from filelock import FileLock
@@ -159,7 +165,7 @@ class Stages:
                 from narmax_ctrl import offline
 
                 shutil.rmtree(folder, ignore_errors=True)  # what a failed attempt left
-                offline.train_configured(compose("train_offline", *self.overrides(name), "progress=false"), folder)
+                offline.train_configured(compose("train_offline", *self.overrides(name), "log.progress=false"), folder)
                 done.touch()
         return folder
 

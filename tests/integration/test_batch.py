@@ -26,7 +26,7 @@ def cache(stages) -> Path:
 
 def load(cache: Path, *overrides: str, small: bool = True):
     """A run-online configuration; `small=False`: the default (well-trained) offline stage."""
-    ov = [*(SMALL if small else []), f"cache_dir={cache}", "duration=0.25", "log.tensorboard=false", *overrides]
+    ov = [*(SMALL if small else []), f"offline.cache_dir={cache}", "duration=0.25", "log.tensorboard=false", *overrides]
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         return OmegaConf.to_object(compose("run_online", overrides=ov))
 
@@ -65,8 +65,8 @@ def test_what_cannot_share_a_batch_is_refused(tmp_path, cache, other, why):
 
 def test_run_batch_command(tmp_path, cache):
     out = tmp_path / "out"
-    p = cli("run-batch", *SMALL, f"cache_dir={cache}", "duration=0.1", "case.alpha_X=0.1,0.3", "case.leak=1e-3,3e-3",
-            "--out", str(out), cwd=tmp_path)  # fmt: skip
+    p = cli("run-batch", *SMALL, f"offline.cache_dir={cache}", "duration=0.1", "case.alpha_X=0.1,0.3",
+            "case.leak=1e-3,3e-3", "--out", str(out), cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     jobs = [json.loads(f.read_text()) for f in out.glob("*/metrics.json")]
     assert len(jobs) == 4 and len({j["sum_abs_e"] for j in jobs}) == 4

@@ -1,6 +1,6 @@
 """The model that carries the plant's echo through train-offline, validate-model and run-online, on the full
-buck converter: estimated from the record (`model.echo=estimate`, the default) or the plant's known schedule
-(`model.echo=plant`)."""
+buck converter: estimated from the record (`offline.model.echo=estimate`, the default) or the plant's known schedule
+(`offline.model.echo=plant`)."""
 
 import json
 
@@ -16,7 +16,7 @@ Ts = 1e-4
 
 @pytest.fixture(scope="module")
 def trained(stages):
-    """The default stage (its model carries the echo it estimated, `model.echo=estimate`), as train-offline
+    """The default stage (its model carries the echo it estimated, `offline.model.echo=estimate`), as train-offline
     wrote it."""
     off = stages.run("default")
     return off, json.loads((off / "metrics.json").read_text())
@@ -45,14 +45,14 @@ def test_validate_model_applies_the_echo_on_a_fresh_record(trained, tmp_path):
     sim = BuckConverter(Ts).simulate(u)
     np.savez(tmp_path / "fresh.npz", u=sim.u, y=sim.y)
     run = tmp_path / "val"
-    p = cli("validate-model", f"offline_dir={off}", f"data.path={tmp_path / 'fresh.npz'}", f"data.Ts={Ts}",
-            f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
+    p = cli("validate-model", f"offline_dir={off}", f"offline.data.path={tmp_path / 'fresh.npz'}",
+            f"offline.data.Ts={Ts}", f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     v = json.loads((run / "validation.json").read_text())
     assert v["free_run_nrmse"] < 0.03
     # the same record sampled at another period: refused in one line, not mis-scored
-    p = cli("validate-model", f"offline_dir={off}", f"data.path={tmp_path / 'fresh.npz'}", "data.Ts=2e-4",
-            f"hydra.run.dir={run}_2", cwd=tmp_path)  # fmt: skip
+    p = cli("validate-model", f"offline_dir={off}", f"offline.data.path={tmp_path / 'fresh.npz'}",
+            "offline.data.Ts=2e-4", f"hydra.run.dir={run}_2", cwd=tmp_path)  # fmt: skip
     out = p.stdout + p.stderr
     assert p.returncode != 0 and "Traceback" not in out
     assert "sampled at 0.0002 s" in out and "at 0.0001 s: a model predicts at its own period only" in out
@@ -71,11 +71,11 @@ def test_a_record_too_short_for_the_echo_is_refused_in_one_line(tmp_path):
     """300 samples: with the known schedule the echo reaches 202 back, none of the training part is left to
     estimate `zeta` on; the estimate finds no echo there, and the one input level of the test part leaves
     nothing to validate on."""
-    short = ["train-offline", "excitation.n_samples=300", "data.y_tol_frac=10", "data.u_tol=10",
-             f"cache_dir={tmp_path / 'cache'}"]  # fmt: skip
-    p = cli(*short, "model.echo=plant", f"hydra.run.dir={tmp_path / 'plant'}", cwd=tmp_path)
+    short = ["train-offline", "offline.excitation.n_samples=300", "offline.data.y_tol_frac=10", "offline.data.u_tol=10",
+             f"offline.cache_dir={tmp_path / 'cache'}"]  # fmt: skip
+    p = cli(*short, "offline.model.echo=plant", f"hydra.run.dir={tmp_path / 'plant'}", cwd=tmp_path)
     out = p.stdout + p.stderr
-    assert p.returncode == 2 and "the delay reaches 202 samples back" in out and "model.echo=off" in out
+    assert p.returncode == 2 and "the delay reaches 202 samples back" in out and "offline.model.echo=off" in out
     assert "Traceback" not in out
     p = cli(*short, f"hydra.run.dir={tmp_path / 'estimate'}", cwd=tmp_path)
     out = p.stdout + p.stderr

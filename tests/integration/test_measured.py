@@ -14,7 +14,9 @@ from narmax_ctrl.records import dataset_path
 def trained(tmp_path_factory):
     """train-offline of the shipped record through the console script, and what it printed."""
     root = tmp_path_factory.mktemp("measured")
-    p = cli("train-offline", "experiment=buck_measured", f"hydra.run.dir={root / 'off'}", "progress=false", cwd=root)
+    p = cli(
+        "train-offline", "experiment=buck_measured", f"hydra.run.dir={root / 'off'}", "log.progress=false", cwd=root
+    )
     assert p.returncode == 0, p.stdout + p.stderr
     return root, p.stdout + p.stderr
 
@@ -50,8 +52,8 @@ def test_an_output_error_model_is_validated_on_its_free_run(tmp_path):
     validation.json (train-offline's and validate-model's, through the checkpoint) tests the free-run
     residuals. On the shipped record a refined prefix of 15 terms is kept: validation free run 0.193 -> 0.139
     measured (the test part 0.300, against the preset's 0.265)."""
-    p = cli("train-offline", "experiment=buck_measured", "model.poly.output_error=true",
-            "model.poly.selection=validation", f"hydra.run.dir={tmp_path / 'oe'}", "progress=false",
+    p = cli("train-offline", "experiment=buck_measured", "offline.model.poly.output_error=true",
+            "offline.model.poly.selection=validation", f"hydra.run.dir={tmp_path / 'oe'}", "log.progress=false",
             cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     sel = json.loads((tmp_path / "oe" / "metrics.json").read_text())["model_selection"]
@@ -80,7 +82,7 @@ def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(train
     np.savetxt(csv, np.column_stack([part["sampling_time"], part["input"], part["y"]]), delimiter=",",
                header="sampling_time,input,y", comments="")  # fmt: skip
     run = tmp_path / "val"
-    p = cli("validate-model", f"offline_dir={root / 'off'}", f"data.path={csv}", "data.columns.u=input",
+    p = cli("validate-model", f"offline_dir={root / 'off'}", f"offline.data.path={csv}", "offline.data.columns.u=input",
             f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     got = json.loads((run / "validation.json").read_text())
@@ -95,14 +97,16 @@ def test_validate_model_on_the_test_part_reproduces_train_offlines_figures(train
 
 @pytest.mark.parametrize(
     "command,args,message",
-    [("train-offline", ["data.path={bad}"], "data.path: {bad}: row 3, column 'u': NaN"),
-     ("train-offline", ["data.path={tmp}/none.csv"], "data.path:"),
+    [("train-offline", ["offline.data.path={bad}"], "data.path: {bad}: row 3, column 'u': NaN"),
+     ("train-offline", ["offline.data.path={tmp}/none.csv"], "data.path:"),
      ("run-online", ["experiment=buck_measured"], "data.path identifies a plant model from a measured record"),
      ("ts-analysis", ["experiment=buck_measured"], "a measured record has one period"),
      ("validate-model", ["offline_dir={tmp}"], "data.path must name the record file"),
-     ("validate-model", ["offline_dir={tmp}", "data.path={bad}"], "no checkpoint at"),
-     ("train-offline", ["data.path={short}"], "data: the test part has 11 rows, too few for the correlation tests"),
-     ("train-offline", ["data.path={short}", "model.kind=network"], "too few for the correlation tests")],
+     ("validate-model", ["offline_dir={tmp}", "offline.data.path={bad}"], "no checkpoint at"),
+     ("train-offline", ["offline.data.path={short}"],
+      "data: the test part has 11 rows, too few for the correlation tests"),
+     ("train-offline", ["offline.data.path={short}", "offline.model.kind=network"],
+      "too few for the correlation tests")],
 )  # fmt: skip
 def test_measured_data_mistakes_are_one_line(tmp_path, command, args, message):
     bad = tmp_path / "bad.csv"

@@ -75,8 +75,8 @@ def test_a_plant_outside_the_repository_runs_train_offline_and_case3(tmp_path):
     """No steady-state inverse, no scales, no preset: the pipeline derives what it needs from the plant (in its
     own process, the plug-in on PYTHONPATH; the small budget: the pipeline, not the controller's quality)."""
     conf = user_folder(tmp_path)
-    common = ["plant=lag", "scenario=lag_sine", f"hydra.searchpath=[file://{conf}]", f"cache_dir={tmp_path / 'cache'}",
-              *SMALL]  # fmt: skip
+    common = ["plant=lag", "scenario=lag_sine", f"hydra.searchpath=[file://{conf}]",
+              f"offline.cache_dir={tmp_path / 'cache'}", *SMALL]  # fmt: skip
     p = cli("train-offline", *common, f"hydra.run.dir={tmp_path / 'off'}", cwd=tmp_path, env=env_with(tmp_path))
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((tmp_path / "off" / "metrics.json").read_text())
@@ -112,7 +112,7 @@ def test_plug_in_mistakes_are_one_line(tmp_path, plant_yaml, message):
 def test_the_shipped_example_plant_reference_and_controller(tmp_path):
     """examples/plugin: its controller (which asks for the plant) and Case 3 on its motor and reference."""
     common = ["plant=dc_motor", "scenario=motor_square", f"hydra.searchpath=[file://{EXAMPLE / 'conf'}]", *SMALL,
-              f"cache_dir={tmp_path / 'cache'}", "duration=3.2"]  # fmt: skip
+              f"offline.cache_dir={tmp_path / 'cache'}", "duration=3.2"]  # fmt: skip
     runs = {}
     for case in ("feedforward_p", "case3"):
         run = tmp_path / case

@@ -8,14 +8,14 @@ from support import cli
 
 pytestmark = pytest.mark.slow
 
-NOMINAL = ["plant.uncertainty=false", "plant.delay=false", "model.kind=polynomial"]
-SMALL_CTRL = ["controller.rlo.particles=6", "controller.rlo.iterations=3", "controller.rlo.final_epochs=100",
-             "controller.retries=0"]  # fmt: skip
+NOMINAL = ["plant.uncertainty=false", "plant.delay=false", "offline.model.kind=polynomial"]
+SMALL_CTRL = ["offline.controller.rlo.particles=6", "offline.controller.rlo.iterations=3",
+              "offline.controller.rlo.final_epochs=100", "offline.controller.retries=0"]  # fmt: skip
 
 
 def test_polynomial_stage_identifies_runs_online_and_exports(tmp_path):
-    cache = f"cache_dir={tmp_path / 'cache'}"
-    p = cli("train-offline", *NOMINAL, *SMALL_CTRL, cache, f"hydra.run.dir={tmp_path / 'off'}", "progress=false",
+    cache = f"offline.cache_dir={tmp_path / 'cache'}"
+    p = cli("train-offline", *NOMINAL, *SMALL_CTRL, cache, f"hydra.run.dir={tmp_path / 'off'}", "log.progress=false",
             cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((tmp_path / "off" / "metrics.json").read_text())

@@ -37,7 +37,7 @@ def agrees(measured: float, text: str) -> bool:
 
 
 def run(tmp_path: Path, cache: Path, *overrides: str) -> dict:
-    ov = [f"cache_dir={cache}", "log.tensorboard=false", *overrides]
+    ov = [f"offline.cache_dir={cache}", "log.tensorboard=false", *overrides]
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
     return run_online(cfg, tmp_path / "_".join(overrides or ("default",)))
@@ -94,8 +94,8 @@ def test_the_headline_figures_are_the_medians_of_the_results_table():
     default = "**Case 3, default (learning on, the echo estimated from the record)**"
     pairs = {
         "Case 3, default": default,
-        "Case 3, `model.echo=plant`": "Case 3, the plant's known delay schedule (`model.echo=plant`)",
-        "Case 3, `model.echo=off`": "black-box model (`model.echo=off`), Case 3 default",
+        "Case 3, `offline.model.echo=plant`": "Case 3, the plant's known delay schedule (`offline.model.echo=plant`)",
+        "Case 3, `offline.model.echo=off`": "black-box model (`offline.model.echo=off`), Case 3 default",
         "the default, learning frozen (`case.adapt=false`)": f"{default} / the same, `case.adapt=false`",
         "oracle feed-forward (`case=oracle`)": "oracle feed-forward",
         "discrete PI (`case=pi`)": "discrete PI (`case=pi`)",

@@ -1,7 +1,7 @@
 """Robust online learning on the trained offline stage: each protection against the failure it prevents.
 
 The failures are real ones of the unprotected feedback-error learning (Theorem 4), found on the
-black-box network offline stage of seed 1 (paper scenario, `model.echo=off`): without leakage the
+black-box network offline stage of seed 1 (paper scenario, `offline.model.echo=off`): without leakage the
 learned feed-forward runs away within 4 s; the leakage or the trust region keeps it bounded. The other
 checks run on the default stage (the polynomial with the plant's echo): the 30 s run does not drift,
 learning beats frozen, the start-up handling helps. All on the reference (Python) online step.
@@ -27,7 +27,7 @@ def cache(tmp_path_factory) -> Path:
 
 
 def run(tmp_path: Path, cache: Path, *overrides: str) -> tuple[dict, np.ndarray]:
-    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
+    ov = [f"offline.cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
           "online.backend=python", *overrides]  # fmt: skip
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
@@ -38,12 +38,12 @@ def run(tmp_path: Path, cache: Path, *overrides: str) -> tuple[dict, np.ndarray]
 
 
 def test_leakage_and_trust_region_stop_the_burst(tmp_path, cache):
-    """On the black-box network stage (`model.kind=network model.echo=off`), where the failure was found: the
-    learning there teaches the feed-forward the echo the model lacks, and without a protection the error
+    """On the black-box network stage (`offline.model.kind=network offline.model.echo=off`), where the failure was
+    found: the learning there teaches the feed-forward the echo the model lacks, and without a protection the error
     creeps up and bursts (seed 1, half-second sums 3.8, 4.1, 5.9, 8.0, 10.1, 12.0, 13.6, 17.1 over 4 s; seed 2
     the same until 25.3, then 26,895). Without leakage the black-box polynomial stage of seed 1 creeps too
     (half-second sums 5.1, 3.5, 5.1, 6.5, 8.1, 9.2: 37.4 over 3 s, 7.5 with it)."""
-    net = ("model.kind=network", "model.echo=off", "seed=1", "duration=4")
+    net = ("offline.model.kind=network", "offline.model.echo=off", "seed=1", "duration=4")
     _, bare = run(tmp_path, cache, *net, "case.leak=0")
     assert bare[-1] > 3 * bare[0]  # the failure: the unprotected learning runs away
     for protection in ("case.leak=1e-3", "case.trust_radius=0.01"):
@@ -87,7 +87,7 @@ def test_dead_zone_keeps_learning_level_with_off_in_heavy_noise(tmp_path, cache)
 
 def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
     """|e| over the first 0.25 s of the physical scenario (12 + 4 sin 30t from rest), offline seed 0."""
-    ov = [f"cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
+    ov = [f"offline.cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",
           "online.backend=python", "scenario=physical", "duration=0.25", "seed=0", *overrides]  # fmt: skip
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("run_online", overrides=ov))
@@ -97,12 +97,12 @@ def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
 
 
 def test_jump_hold_keeps_the_start_up_out_of_the_feed_forward(tmp_path, cache):
-    """The start onto 12 V on a black-box model (`model.echo=off`): learning then teaches the feed-forward the
+    """The start onto 12 V on a black-box model (`offline.model.echo=off`): learning then teaches the feed-forward the
     missing delayed echo, which it must unlearn when the echo arrives 10 ms later. Held for 20 ms, the loop is
     the frozen one until then. (With the echo in the model there is nothing to unlearn: over the echo's
     window the sums are 0.79 learning, 0.81 held.)"""
     first_50ms, echo = slice(0, 500), slice(100, 200)
-    bb = ("model.echo=off", "case.soft_start=0")
+    bb = ("offline.model.echo=off", "case.soft_start=0")
     learning = start_up(tmp_path, cache, *bb, "case.jump_hold=0")
     frozen = start_up(tmp_path, cache, *bb, "case.adapt=false")
     held = start_up(tmp_path, cache, *bb)  # the default hold, 20 ms

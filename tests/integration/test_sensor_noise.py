@@ -14,7 +14,8 @@ def test_the_default_on_a_noisy_plant_passes_the_residual_tests_within_max_zero(
     test part pass all five correlation tests (seed 0; 7 of 10 seeds pass, docs/results.md)."""
     run = tmp_path / "noisy"
     p = cli("train-offline", "plant.uncertainty=false", "plant.delay=false", "plant.noise_std=0.02", "seed=0",
-            f"hydra.run.dir={run}", f"cache_dir={tmp_path / 'cache'}", "progress=false", cwd=tmp_path)  # fmt: skip
+            f"hydra.run.dir={run}", f"offline.cache_dir={tmp_path / 'cache'}", "log.progress=false",
+            cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     sel = json.loads((run / "metrics.json").read_text())["model_selection"]
     assert sel["output_error"] and sel["noise_lags"] == []

@@ -12,16 +12,16 @@ from narmax_ctrl.models import FuzzyController, NarxPlant
 
 
 def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
-    """The network stage (`model.kind=network`): its swarm's history, checkpoint and TensorBoard tags too."""
+    """The network stage (`offline.model.kind=network`): its swarm's history, checkpoint and TensorBoard tags too."""
     run_dir = tmp_path / "run"
     p = cli(
         "train-offline",
         *SMALL,
         *SMALL_NETWORK,
-        "model.rlo.epochs=1",
-        "controller.rlo.epochs=1",
+        "offline.model.rlo.epochs=1",
+        "offline.controller.rlo.epochs=1",
         f"hydra.run.dir={run_dir}",
-        f"cache_dir={tmp_path / 'cache'}",
+        f"offline.cache_dir={tmp_path / 'cache'}",
         cwd=tmp_path,
     )
     out = p.stdout + p.stderr
@@ -33,7 +33,7 @@ def test_train_offline_cli_writes_checkpoints_metrics_figures(tmp_path):
     assert len(m["model_pso_history"]) == 2 and m["one_step_nrmse"] < 0.2
     assert m["excitation"]["failures"] == []
     tries = m["controller_attempts"]  # every training of the controller, the kept one among them
-    # the small budget trains it once (controller.retries=0), and once more by the fallback if that fails
+    # the small budget trains it once (offline.controller.retries=0), and once more by the fallback if that fails
     assert [t["training"] for t in tries] == ["specialized", "direct"][: 1 if tries[0]["accepted"] else 2]
     checks = [{k: v for k, v in t.items() if k not in ("fit_s", "training")} for t in tries]
     assert m["controller_training"] == tries[checks.index(m["controller_structure"])]["training"]
@@ -54,7 +54,7 @@ def load(*overrides):
 
 
 def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path, stages):
-    cfg = load(*SMALL, f"cache_dir={tmp_path}")
+    cfg = load(*SMALL, f"offline.cache_dir={tmp_path}")
     assert offline.load_cached(cfg) is None
     trained = stages.result("small")  # trained by train-offline's path; its cache entry copied here
     stages.cache_copy("small", tmp_path)
@@ -64,35 +64,40 @@ def test_cache_is_found_by_hash_and_depends_on_the_config(tmp_path, stages):
     with torch.no_grad():
         assert torch.allclose(again.model(x), trained.model(x).to(again.model(x).dtype))
     assert isinstance(again.controller, FuzzyController)
-    assert offline.config_hash(load(*SMALL, f"cache_dir={tmp_path}", "seed=1")) != trained.config_hash
-    assert offline.config_hash(load(*SMALL, f"cache_dir={tmp_path / 'elsewhere'}")) == trained.config_hash
+    assert offline.config_hash(load(*SMALL, f"offline.cache_dir={tmp_path}", "seed=1")) != trained.config_hash
+    assert offline.config_hash(load(*SMALL, f"offline.cache_dir={tmp_path / 'elsewhere'}")) == trained.config_hash
 
 
 @pytest.mark.parametrize(
     "override,message",
     [
-        ("model.rlo.rho=1.5", "model.rlo.rho must lie in [0, 1]"),
-        ("model.rlo.particles=0", "model.rlo.particles, iterations, epochs must be >= 1"),
-        ("controller.M=0", "controller.M must be an integer >= 1 .got 0."),
-        ("model.y_lags=[0]", "model.y_lags must be distinct integers >= 1"),
-        ("excitation.kind=noise", "unknown excitation kind"),
-        ("model.echo=on", "model.echo must be one of .'off', 'plant'."),
-        ("model.echo_y_lags=[]", "model.echo_y_lags must be one or more distinct integers >= 1"),
-        ("model.echo_u_lags=[0,0]", "model.echo_u_lags must be distinct integers >= 0"),
+        ("offline.model.rlo.rho=1.5", "model.rlo.rho must lie in [0, 1]"),
+        ("offline.model.rlo.particles=0", "model.rlo.particles, iterations, epochs must be >= 1"),
+        ("offline.controller.M=0", "controller.M must be an integer >= 1 .got 0."),
+        ("offline.model.y_lags=[0]", "model.y_lags must be distinct integers >= 1"),
+        ("offline.excitation.kind=noise", "unknown excitation kind"),
+        ("offline.model.echo=on", "model.echo must be one of .'off', 'plant'."),
+        ("offline.model.echo_y_lags=[]", "model.echo_y_lags must be one or more distinct integers >= 1"),
+        ("offline.model.echo_u_lags=[0,0]", "model.echo_u_lags must be distinct integers >= 0"),
     ],
 )
 def test_offline_config_errors_name_the_key(tmp_path, override, message):
     from narmax_ctrl.config import ConfigError
 
     with pytest.raises(ConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
-        offline.train_configured(load(*SMALL, override, f"cache_dir={tmp_path}"), tmp_path / "run")
+        offline.train_configured(load(*SMALL, override, f"offline.cache_dir={tmp_path}"), tmp_path / "run")
 
 
 def test_plain_aprbs_is_refused_for_missing_input_coverage(tmp_path):
     """A plain APRBS whose output spans the reference covers too little of the input range it needs."""
     from narmax_ctrl.config import ConfigError
 
-    cfg = load("excitation.kind=aprbs", "excitation.lo=-0.13", "excitation.hi=0.26", f"cache_dir={tmp_path}")
+    cfg = load(
+        "offline.excitation.kind=aprbs",
+        "offline.excitation.lo=-0.13",
+        "offline.excitation.hi=0.26",
+        f"offline.cache_dir={tmp_path}",
+    )
     with pytest.raises(ConfigError, match="excitation.lo"):
         offline.train_configured(cfg, tmp_path / "run")
 
@@ -113,8 +118,8 @@ def test_second_plant_goes_through_the_same_pipeline(tmp_path, stages):
 def test_ts_analysis_end_to_end(tmp_path):
     """ts-analysis on a small grid and budget: the figure, the JSON, a corner on the grid, the stability limits."""
     run = tmp_path / "ts"
-    small = [*SMALL[1:], *SMALL_NETWORK[1:], "model.rlo.epochs=1", "controller.rlo.epochs=1"]
-    p = cli("ts-analysis", "ts_grid=[5e-5,1e-4,2e-4,5e-4,1e-3]", *small, f"cache_dir={tmp_path / 'c'}",
+    small = [*SMALL[1:], *SMALL_NETWORK[1:], "offline.model.rlo.epochs=1", "offline.controller.rlo.epochs=1"]
+    p = cli("ts-analysis", "ts_grid=[5e-5,1e-4,2e-4,5e-4,1e-3]", *small, f"offline.cache_dir={tmp_path / 'c'}",
             f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     res = json.loads((run / "ts_analysis.json").read_text())
@@ -130,10 +135,10 @@ def test_a_failed_controller_is_trained_again_from_other_seeds(tmp_path):
     """The tank's small-budget controller fails its structure check: with retries, the first training is the
     single one, every attempt is recorded under its own seed, and the kept one is the first accepted, or,
     when none is, the nearest to accepted (smallest |log(b0 du/dy)| among the right signs)."""
-    common = [*TANK_SMALL, "progress=false",
-              f"cache_dir={tmp_path / 'cache'}", "controller.fallback=null"]  # fmt: skip
-    once = offline.cache.train_configured(load(*common, "controller.retries=0"), tmp_path / "once").metrics
-    m = offline.cache.train_configured(load(*common, "controller.retries=2"), tmp_path / "retried").metrics
+    common = [*TANK_SMALL, "log.progress=false",
+              f"offline.cache_dir={tmp_path / 'cache'}", "offline.controller.fallback=null"]  # fmt: skip
+    once = offline.cache.train_configured(load(*common, "offline.controller.retries=0"), tmp_path / "once").metrics
+    m = offline.cache.train_configured(load(*common, "offline.controller.retries=2"), tmp_path / "retried").metrics
     assert not once["controller_structure"]["accepted"]
     tries = [{k: v for k, v in t.items() if k not in ("fit_s", "training")} for t in m["controller_attempts"]]
     assert tries[0] == once["controller_structure"] and len({t["seed"] for t in tries}) == len(tries)
@@ -156,9 +161,11 @@ def test_the_fallback_method_trains_only_after_every_training_failed(tmp_path):
     """The tank's small-budget controller fails every specialized training: the direct ones follow, each
     recorded with its method and seed (the same seeds again); the kept controller is the first accepted direct
     one, or, when none passes, the specialized one the same stage keeps without the fallback."""
-    common = [*TANK_SMALL, "progress=false",
-              f"cache_dir={tmp_path / 'cache'}", "controller.retries=1"]  # fmt: skip
-    alone = offline.cache.train_configured(load(*common, "controller.fallback=null"), tmp_path / "alone").metrics
+    common = [*TANK_SMALL, "log.progress=false",
+              f"offline.cache_dir={tmp_path / 'cache'}", "offline.controller.retries=1"]  # fmt: skip
+    alone = offline.cache.train_configured(
+        load(*common, "offline.controller.fallback=null"), tmp_path / "alone"
+    ).metrics
     m = offline.cache.train_configured(load(*common), tmp_path / "fallback").metrics
     assert not alone["controller_structure"]["accepted"]
     tries = m["controller_attempts"]

@@ -45,7 +45,7 @@ OTHER_COMMANDS = [
     ("train-offline", ["plant=nosuch"], "Could not find 'plant/nosuch' (available: buck, tank)"),
     ("export-c", ["export.dtype=1e3", "export.nosuch=1"], "export.nosuch: Key 'nosuch' not in"),
     ("ts-analysis", ["ts_grid=fast"], "ts_grid: Invalid value assigned: str is not a ListConfig"),
-    ("validate-model", ["data.Ts=fast"], "data.Ts: Value 'fast' of type 'str' could not be converted to Float"),
+    ("validate-model", ["offline.data.Ts=fast"], "data.Ts: Value 'fast' of type 'str' could not be converted to Float"),
     ("validate-model", ["=x"], "the override '=x' names no key"),
 ]
 
@@ -163,8 +163,8 @@ RECORDS = [  # (file, how it is written, extra overrides, message)
     ("r.csv", lambda p: p.write_text(_csv(header="t,u,u,y")), [], "names column 'u' 2 times"),  # (first one taken)
     ("r.csv", lambda p: p.write_text(_csv(sep=";", header="t;u;y")), [], "is one column: separate the columns with"),
     ("r.csv", lambda p: p.write_text(_csv(cell="3e-05,1_000,2")), [], "row 4, column 'u': not a number ('1_000')"),
-    ("r.csv", lambda p: p.write_text(_csv()), ["data.columns.u=y"], "column 'y' is both u and y"),  # (accepted)
-    ("r.npz", lambda p: _npz(p), ["data.columns.t=u"], "array 'u' is both u and t"),
+    ("r.csv", lambda p: p.write_text(_csv()), ["offline.data.columns.u=y"], "column 'y' is both u and y"),  # (accepted)
+    ("r.npz", lambda p: _npz(p), ["offline.data.columns.t=u"], "array 'u' is both u and t"),
     ("r.npz", lambda p: p.write_bytes(_npy(np.zeros(5))), [], "not a zip archive"),  # (a traceback: an .npy)
     ("r.npz", lambda p: p.write_text("u,y\n1,2\n"), [], "not a zip archive"),  # (it suggested allow_pickle)
     ("r.npz", lambda p: _zip(p, {"u.npy": b"raw", "y.npy": b"raw"}), [], "member 'u' is not a NumPy array"),
@@ -196,7 +196,7 @@ def model_dir(stages):
 def test_record_files_validate_model(tmp_path, model_dir, name, write, extra, message):
     write(tmp_path / name)
     run = tmp_path / "run"
-    p = cli("validate-model", f"offline_dir={model_dir}", f"data.path={tmp_path / name}", *extra,
+    p = cli("validate-model", f"offline_dir={model_dir}", f"offline.data.path={tmp_path / name}", *extra,
             f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
     refused(p, message)
     no_results(run)
@@ -234,8 +234,12 @@ def test_run_batch_mistakes(tmp_path, args, message):
 # -- values the schema types but the run cannot use --------------------------------------------------------------
 VALUES = [
     ("run-online", ["case=case3", "online.backend=c", "online.c_dtype=half"], "online.c_dtype must be 'double' or"),
-    ("train-offline", ["cache_dir="], "cache_dir must be a folder (empty would write into the working directory)"),
-    ("run-online", ["case=case3", "cache_dir= "], "cache_dir must be a folder"),
+    (
+        "train-offline",
+        ["offline.cache_dir="],
+        "cache_dir must be a folder (empty would write into the working directory)",
+    ),
+    ("run-online", ["case=case3", "offline.cache_dir= "], "cache_dir must be a folder"),
     # (an OverflowError when the delay history was allocated; 1e-12 s tried to allocate tens of GB)
     ("run-online", ["case=pi", "plant.Ts=1e-300"], "duration = 1 s at plant.Ts = 1e-300 s is 1e+300 controller steps"),
     ("run-online", ["case=pi", "plant.delay=false", "plant.Ts=1e-12"], "Shorten duration or lengthen plant.Ts"),
@@ -271,8 +275,8 @@ OFFLINE_DIR = [
 def test_validate_model_offline_dir(tmp_path, value, message):
     (tmp_path / "afile").write_text("x")
     (tmp_path / "plant_model.pt").write_text("x")  # what an empty offline_dir would have read
-    p = cli("validate-model", f"offline_dir={value.replace('{tmp}', str(tmp_path))}", f"data.path={tmp_path / 'afile'}",
-            f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
+    p = cli("validate-model", f"offline_dir={value.replace('{tmp}', str(tmp_path))}",
+            f"offline.data.path={tmp_path / 'afile'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
     refused(p, message.replace("{tmp}", str(tmp_path)))
     no_results(tmp_path / "run")
 
@@ -306,17 +310,19 @@ THIRD_PASS = [
      "offline_dir must be a train-offline run folder, the one with plant_model.pt and controller.pt"),  # (no key)
     ("run-online", ["case=case3", "offline_dir={tmp}/nosuch"], "offline_dir: no such folder"),  # (no key)
     ("run-online", ["case=case3", "offline_dir="], "offline_dir must name a train-offline run folder"),  # (cache)
-    ("train-offline", ["excitation.kind=aprbs", "excitation.hold_min=0", "excitation.hold_max=1000000000000"],
-     "excitation.hold_min must be in [1, excitation.hold_max"),
-    ("train-offline", ["excitation.block=-1"], "excitation.block must be > 0 (x time scale) (got -1.0)"),
-    ("train-offline", ["excitation.margin=-1"], "excitation.margin must be >= 0"),  # (named lo, hi)
-    ("train-offline", ["excitation.kind=multisine", "excitation.n_freqs=1000000000000"],
-     "excitation.n_freqs must be in [1, excitation.n_samples / 2"),  # (tried to allocate it)
-    ("train-offline", ["excitation.kind=chirp", "excitation.f_max=1e9"], "excitation.f_max must be below the Nyquist"),
-    ("train-offline", ["excitation.slow_hold_min_s=0.5", "excitation.slow_hold_max_s=0.1"],
-     "excitation.slow_hold_max_s must be >= excitation.slow_hold_min_s"),
-    ("train-offline", ["excitation.kind=nosuch"], "excitation.kind: unknown excitation kind 'nosuch'; allowed"),
-    ("train-offline", ["cache_dir={tmp}/afile"], "cache_dir: folder"),  # (a traceback while checking)
+    ("train-offline", ["offline.excitation.kind=aprbs", "offline.excitation.hold_min=0",
+                       "offline.excitation.hold_max=1000000000000"],
+     "excitation.hold_min must be in [1, offline.excitation.hold_max"),
+    ("train-offline", ["offline.excitation.block=-1"], "excitation.block must be > 0 (x time scale) (got -1.0)"),
+    ("train-offline", ["offline.excitation.margin=-1"], "excitation.margin must be >= 0"),  # (named lo, hi)
+    ("train-offline", ["offline.excitation.kind=multisine", "offline.excitation.n_freqs=1000000000000"],
+     "excitation.n_freqs must be in [1, offline.excitation.n_samples / 2"),  # (tried to allocate it)
+    ("train-offline", ["offline.excitation.kind=chirp", "offline.excitation.f_max=1e9"],
+     "excitation.f_max must be below the Nyquist"),
+    ("train-offline", ["offline.excitation.slow_hold_min_s=0.5", "offline.excitation.slow_hold_max_s=0.1"],
+     "excitation.slow_hold_max_s must be >= offline.excitation.slow_hold_min_s"),
+    ("train-offline", ["offline.excitation.kind=nosuch"], "excitation.kind: unknown excitation kind 'nosuch'; allowed"),
+    ("train-offline", ["offline.cache_dir={tmp}/afile"], "cache_dir: folder"),  # (a traceback while checking)
     ("run-online", ["case=pi", "scenario.reference.omega=0"], "scenario.reference.omega must be > 0"),  # (a constant)
     ("run-online", ["case=pi", "scenario.reference.kind=step", "scenario.reference.step_time=-1"],
      "scenario.reference.step_time must be >= 0"),  # (accepted)
@@ -329,22 +335,23 @@ THIRD_PASS = [
     ("ts-analysis", ["ts_grid=[1e3]"], "ts_grid: the period 1000 s: plant.history_dt"),  # (after the other periods)
     ("export-c", ["export.out_dir="], "export.out_dir must be a folder, or null for the run folder"),  # (run folder)
     ("export-c", ["export.out_dir={tmp}/afile"], "export.out_dir: folder {tmp}/afile cannot be written"),
-    ("train-offline", ["model.kind=polynomial", "model.poly.max_zero=0"],
+    ("train-offline", ["offline.model.kind=polynomial", "offline.model.poly.max_zero=0"],
      "model.poly.max_zero must be a number > 0 or null (got 0.0)"),  # (no term would ever be admitted)
-    ("run-online", ["controller.retries=-1"], "controller.retries must be >= 0 (got -1)"),  # (trained none)
-    ("train-offline", ["model.kind=auto"], "model.kind must be one of ('polynomial', 'network') (got 'auto')"),
-    ("train-offline", ["model.poly.noise_lags=[]", "model.poly.noise_u_lags=[0]"],
-     "model.poly.noise_u_lags = [0] needs noise terms: poly.noise_lags is empty"),  # (no term to multiply)
-    ("train-offline", ["model.poly.noise_u_lags=[4]"],
-     "model.poly.noise_u_lags must be distinct input lags in 0..poly.max_u_lag = 3 (got [4])"),  # (KeyError)
-    ("train-offline", ["model.poly.noise_passes=-1"], "model.poly.noise_passes must be an integer >= 0 (got -1)"),
-    ("train-offline", ["model.poly.output_error_evaluations=0"],
+    ("run-online", ["offline.controller.retries=-1"], "controller.retries must be >= 0 (got -1)"),  # (trained none)
+    ("train-offline", ["offline.model.kind=auto"], "model.kind must be one of ('polynomial', 'network') (got 'auto')"),
+    ("train-offline", ["offline.model.poly.noise_lags=[]", "offline.model.poly.noise_u_lags=[0]"],
+     "model.poly.noise_u_lags = [0] needs noise terms: offline.model.poly.noise_lags is empty"),  # (no term)
+    ("train-offline", ["offline.model.poly.noise_u_lags=[4]"],
+     "noise_u_lags must be distinct input lags in 0..offline.model.poly.max_u_lag = 3 (got [4])"),  # (KeyError)
+    ("train-offline", ["offline.model.poly.noise_passes=-1"],
+     "model.poly.noise_passes must be an integer >= 0 (got -1)"),
+    ("train-offline", ["offline.model.poly.output_error_evaluations=0"],
      "model.poly.output_error_evaluations must be an integer >= 1 (got 0)"),
-    ("train-offline", ["controller.fallback=pairs"],
+    ("train-offline", ["offline.controller.fallback=pairs"],
      "controller.fallback must be one of ('direct', 'specialized') or null (got 'pairs')"),  # (never used)
-    ("train-offline", ["experiment=buck_measured", "data.despike=0"],
+    ("train-offline", ["experiment=buck_measured", "offline.data.despike=0"],
      "data.despike must be > 0 (output units) or null (got 0.0)"),  # (every one-sample wiggle replaced)
-    ("train-offline", ["experiment=buck_measured", "data.despike=inf"], "data.despike must be a finite number"),
+    ("train-offline", ["experiment=buck_measured", "offline.data.despike=inf"], "data.despike must be a finite number"),
 ]  # fmt: skip
 
 
@@ -375,24 +382,30 @@ def test_a_multisine_is_evaluated_in_parts(monkeypatch):
 
 # -- keys the command does not read: a warning names each (a sweep may vary a key only some jobs read) ----------
 UNUSED = [  # (config, overrides, the keys warned about)
-    ("run_online", ["case=pi", "offline_dir=/x", "model.hidden=3", "excitation.n_samples=500"],
-     ["offline_dir", "model.hidden", "excitation.n_samples"]),
+    ("run_online", ["case=pi", "offline_dir=/x", "offline.model.hidden=3", "offline.excitation.n_samples=500"],
+     ["offline_dir", "offline.model.hidden", "offline.excitation.n_samples"]),
     ("run_online", ["case=pi", "scenario.reference.file=r.csv", "online.c_dtype=float"],
      ["scenario.reference.file", "online.c_dtype"]),
-    ("run_online", ["case=case3", "excitation.hold_min=3", "model.hidden=3", "cache_dir=c"],
-     ["excitation.hold_min", "model.hidden"]),  # the default plant model is the polynomial
-    ("run_online", ["case=case3", "model.kind=network", "model.poly.degree=1"], ["model.poly.degree"]),
-    ("train_offline", ["data.path=r.csv", "excitation.kind=white", "controller.M=3", "cache_dir=c"],
-     ["excitation.kind", "controller.M", "cache_dir"]),
-    ("train_offline", ["data.columns.u=x", "model.kind=polynomial", "model.hidden=3", "model.poly.degree=1"],
-     ["data.columns.u", "model.hidden"]),
-    ("ts_analysis", ["excitation.n_samples=500", "controller.p=1", "plant.Ts=1e-5", "model.u_lags=[0]"],
-     ["excitation.n_samples", "controller.p", "plant.Ts", "model.u_lags"]),
+    ("run_online", ["case=case3", "offline.excitation.hold_min=3", "offline.model.hidden=3", "offline.cache_dir=c"],
+     ["offline.excitation.hold_min", "offline.model.hidden"]),  # the default plant model is the polynomial
+    ("run_online", ["case=case3", "offline.model.kind=network", "offline.model.poly.degree=1"],
+     ["offline.model.poly.degree"]),
+    ("train_offline", ["offline.data.path=r.csv", "offline.excitation.kind=white", "offline.controller.M=3",
+                       "offline.cache_dir=c"],
+     ["offline.excitation.kind", "offline.controller.M", "offline.cache_dir"]),
+    ("train_offline", ["offline.data.columns.u=x", "offline.model.kind=polynomial", "offline.model.hidden=3",
+                       "offline.model.poly.degree=1"],
+     ["offline.data.columns.u", "offline.model.hidden"]),
+    ("ts_analysis", ["offline.excitation.n_samples=500", "offline.controller.p=1", "plant.Ts=1e-5",
+                     "offline.model.u_lags=[0]"],
+     ["offline.excitation.n_samples", "offline.controller.p", "plant.Ts", "offline.model.u_lags"]),
     ("export_c", ["duration=2", "log.figures=false", "online.backend=c", "case.alpha_X=0.2"],
      ["duration", "log.figures", "online.backend"]),
-    ("validate_model", ["offline_dir=x", "data.split=[0.5,0.25,0.25]", "max_lag=5"], ["data.split"]),
-    ("train_offline", ["data.path=r.csv", "model.poly.max_zero=0.3"], ["model.poly.max_zero"]),  # no controller
-    ("ts_analysis", ["model.poly.max_zero=0.3"], ["model.poly.max_zero"]),
+    ("validate_model", ["offline_dir=x", "offline.data.split=[0.5,0.25,0.25]", "max_lag=5"],
+     ["offline.data.split"]),
+    ("train_offline", ["offline.data.path=r.csv", "offline.model.poly.max_zero=0.3"],
+     ["offline.model.poly.max_zero"]),  # no controller
+    ("ts_analysis", ["offline.model.poly.max_zero=0.3"], ["offline.model.poly.max_zero"]),
 ]  # fmt: skip
 
 

@@ -36,7 +36,7 @@ def test_a_case_on_a_plant_runs_or_is_refused_in_one_line(tmp_path, stages, case
         if case.startswith("case3"):
             stages.run(STAGES[plant])
     else:
-        stage = [*SMALL, *plant_preset(plant), f"cache_dir={tmp_path / 'cache'}"]
+        stage = [*SMALL, *plant_preset(plant), f"offline.cache_dir={tmp_path / 'cache'}"]
     report_dt = compose("run_online", *stage).scenario.report_dt
     run = tmp_path / "run"
     p = cli("run-online", *stage, f"case={case}", f"duration={SAMPLES * report_dt}", "online.backend=python",

@@ -14,8 +14,8 @@ def trained(stages):
 
 def run_with(tmp_path, folder, *extra):
     args = [*SMALL, "duration=0.02", "log.tensorboard=false", f"offline_dir={folder}"]
-    return cli("run-online", *args, f"cache_dir={tmp_path / 'cache'}", *extra, f"hydra.run.dir={tmp_path / 'run'}",
-               cwd=tmp_path)  # fmt: skip
+    return cli("run-online", *args, f"offline.cache_dir={tmp_path / 'cache'}", *extra,
+               f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)  # fmt: skip
 
 
 def refused(p, message):
@@ -43,11 +43,11 @@ def test_truncated(tmp_path, trained):
 
 
 def test_other_structure(tmp_path, trained, stages):
-    refused(run_with(tmp_path, trained, "model.kind=network"), "trained with kind = polynomial, but the config asks "
-            "for network")  # fmt: skip
+    refused(run_with(tmp_path, trained, "offline.model.kind=network"), "trained with kind = polynomial, but the "
+            "config asks for network")  # fmt: skip
     network = stages.run("small_network")
     refused(
-        run_with(tmp_path, network, *SMALL_NETWORK, "model.hidden=12"),
+        run_with(tmp_path, network, *SMALL_NETWORK, "offline.model.hidden=12"),
         "trained with hidden = 8, but the config asks for 12",
     )
 
@@ -141,7 +141,7 @@ def test_a_bad_cache_entry_is_moved_aside_and_retrained(tmp_path, stages, damage
     else:
         shutil.rmtree(entry)
         entry.write_text("not a folder")
-    args = [*SMALL, "duration=0.02", "log.tensorboard=false", f"cache_dir={cache}"]
+    args = [*SMALL, "duration=0.02", "log.tensorboard=false", f"offline.cache_dir={cache}"]
     p = cli("run-online", *args, f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     out = p.stdout + p.stderr
     assert p.returncode == 0 and "moved to" in out and "Traceback" not in out, out

@@ -11,7 +11,7 @@ from support import SMALL
 def test_two_processes_share_one_training(tmp_path):
     cache = tmp_path / "cache"
     exe = shutil.which("run-online", path=str(Path(sys.executable).parent))
-    common = [*SMALL, "duration=0.01", "log.tensorboard=false", f"cache_dir={cache}"]
+    common = [*SMALL, "duration=0.01", "log.tensorboard=false", f"offline.cache_dir={cache}"]
     procs = [subprocess.Popen([exe, *common, f"hydra.run.dir={tmp_path / name}"], cwd=tmp_path, text=True,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT) for name in ("a", "b")]  # fmt: skip
     outs = [p.communicate(timeout=300)[0] for p in procs]

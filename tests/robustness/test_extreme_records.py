@@ -141,7 +141,7 @@ def test_a_compressed_npz_is_read(tmp_path):
 @pytest.mark.parametrize("write,message", [CSV_REFUSED[0], CSV_REFUSED[3], CSV_REFUSED[7]])
 def test_train_offline_refuses_an_extreme_record(tmp_path, write, message):
     path = csv_file(tmp_path / "r.csv", **write)
-    p = cli("train-offline", f"data.path={path}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    p = cli("train-offline", f"offline.data.path={path}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     out = p.stdout + p.stderr
     assert p.returncode == 2 and "Traceback" not in out, out
     assert len([ln for ln in out.splitlines() if message in ln]) == 1, out

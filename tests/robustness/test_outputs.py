@@ -84,21 +84,24 @@ def test_a_full_disk_during_a_run_is_one_line_and_keeps_the_metrics(tmp_path):
 
 
 def test_sizes_out_of_reach_are_refused_before_allocation(tmp_path):
-    p = cli("train-offline", "model.kind=network", "model.hidden=100000", f"hydra.run.dir={tmp_path / 'off'}",
-            f"cache_dir={tmp_path / 'cache'}", "progress=false", cwd=tmp_path)  # fmt: skip
+    p = cli("train-offline", "offline.model.kind=network", "offline.model.hidden=100000",
+            f"hydra.run.dir={tmp_path / 'off'}", f"offline.cache_dir={tmp_path / 'cache'}", "log.progress=false",
+            cwd=tmp_path)  # fmt: skip
     out = p.stdout + p.stderr
     assert p.returncode == 2 and "GiB of training arrays" in out and "Traceback" not in out
     p = cli("run-batch", "duration=1e5", "case.alpha_X=0.1,0.2", "--out", str(tmp_path / "b"), cwd=tmp_path)
     out = p.stdout + p.stderr
     assert p.returncode == 2 and "GiB of batch arrays" in out and "Traceback" not in out
     for kind in ("network", "polynomial"):  # the record itself, before it is simulated
-        p = cli("train-offline", "excitation.n_samples=100000000000", f"model.kind={kind}",
-                f"hydra.run.dir={tmp_path / kind}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)  # fmt: skip
+        p = cli("train-offline", "offline.excitation.n_samples=100000000000", f"offline.model.kind={kind}",
+                f"hydra.run.dir={tmp_path / kind}", f"offline.cache_dir={tmp_path / 'cache'}",
+                cwd=tmp_path)  # fmt: skip
         out = p.stdout + p.stderr
         assert p.returncode == 2 and "excitation.n_samples" in out and "GiB of identification data" in out
         assert "Traceback" not in out
-    p = cli("train-offline", "model.kind=polynomial", "model.poly.max_y_lag=400", "model.poly.degree=3",
-            f"hydra.run.dir={tmp_path / 'poly'}", f"cache_dir={tmp_path / 'cache'}", cwd=tmp_path)  # fmt: skip
+    p = cli("train-offline", "offline.model.kind=polynomial", "offline.model.poly.max_y_lag=400",
+            "offline.model.poly.degree=3", f"hydra.run.dir={tmp_path / 'poly'}",
+            f"offline.cache_dir={tmp_path / 'cache'}", cwd=tmp_path)  # fmt: skip
     out = p.stdout + p.stderr
     assert p.returncode == 2 and "GiB of candidate matrices" in out and "Traceback" not in out
 

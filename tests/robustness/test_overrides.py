@@ -28,8 +28,10 @@ REFUSED = [
     ("run-online", ["case=pi", "++case.alpha_X=0.2"], "++case.alpha_X=0.2 adds a key the schema does not have"),
     ("run-online", ["++scenario.reference.frequency=3"], "++scenario.reference.frequency=3 adds a key"),
     ("run-online", ["++nosuch=1"], "++nosuch=1 adds a key the schema does not have"),
-    ("train-offline", ["++model.poly.degrees=2"], "++model.poly.degrees=2 adds a key the schema does not have"),
-    ("validate-model", ["offline_dir=.", "data.path=x.csv", "++data.foo=1"], "++data.foo=1 adds a key"),
+    ("train-offline", ["++offline.model.poly.degrees=2"],
+     "++offline.model.poly.degrees=2 adds a key the schema does not have"),
+    ("validate-model", ["offline_dir=.", "offline.data.path=x.csv", "++offline.data.foo=1"],
+     "++offline.data.foo=1 adds a key"),
     ("run-online", ["case=case3", "case.b0_band=[0.5]"], "case.b0_band must have 2 values (lo, hi) (got 1: [0.5])"),
     ("run-online", ["case=case3", "case.b0_band=[0.5,2,3]"], "case.b0_band must have 2 values (lo, hi) (got 3"),
     ("run-online", ["case=case3", "case.b0_band=[]"], "case.b0_band must have 2 values (lo, hi) (got 0: [])"),
@@ -41,10 +43,11 @@ REFUSED = [
     ("run-online", ["plant.x0=[1]"], "plant.x0 must have 2 values (i_L, v_C) (got 1: [1.0])"),
     ("run-online", ["scenario.load_step=[1,2,3]"], "scenario.load_step must have 2 values (time, value) (got 3"),
     ("run-online", ["scenario.vin_step=[1]"], "scenario.vin_step must have 2 values (time, value) (got 1"),
-    ("train-offline", ["data.split=[0.5,0.5]"], "data.split must have 3 values (train, validation, test) (got 2"),
-    ("train-offline", ["data.split=[0.2,0.2,0.2,0.4]"], "must have 3 values (train, validation, test) (got 4"),
-    ("train-offline", ["model.echo_estimate.simplex=[1,2]"], "model.echo_estimate.simplex must have 4 values"),
-    ("train-offline", ["model.echo_estimate.fine_simplex=[1,2,3,4,5]"], "fine_simplex must have 4 values"),
+    ("train-offline", ["offline.data.split=[0.5,0.5]"],
+     "data.split must have 3 values (train, validation, test) (got 2"),
+    ("train-offline", ["offline.data.split=[0.2,0.2,0.2,0.4]"], "must have 3 values (train, validation, test) (got 4"),
+    ("train-offline", ["offline.model.echo_estimate.simplex=[1,2]"], "model.echo_estimate.simplex must have 4 values"),
+    ("train-offline", ["offline.model.echo_estimate.fine_simplex=[1,2,3,4,5]"], "fine_simplex must have 4 values"),
     ("run-online", ["scenario.reference.kind=table", "scenario.reference.table_t=[0,2,1]",
                     "scenario.reference.table_r=[0,1,2]"], "scenario.reference.table_t must increase strictly"),
 ]  # fmt: skip
@@ -53,7 +56,8 @@ REFUSED = [
 @pytest.mark.parametrize("command,overrides,message", REFUSED)
 def test_overrides_refused_before_any_work(tmp_path, command, overrides, message):
     run = tmp_path / "run"
-    p = cli(command, *overrides, f"cache_dir={tmp_path / 'cache'}" if command != "validate-model" else "max_lag=20",
+    p = cli(command, *overrides,
+            f"offline.cache_dir={tmp_path / 'cache'}" if command != "validate-model" else "max_lag=20",
             f"hydra.run.dir={run}", cwd=tmp_path)  # fmt: skip
     refused(p, message)
     no_results(tmp_path)

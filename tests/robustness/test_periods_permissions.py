@@ -43,7 +43,7 @@ def test_the_checkpoint_knows_its_period(model_dir):
 @pytest.mark.parametrize("factor", [2.0, 0.5, 1.01])  # (accepted: a fit of -365 %)
 def test_validate_model_refuses_a_record_at_another_period(tmp_path, model_dir, factor):
     rec = shipped_at(tmp_path / "r.csv", factor)
-    p = cli("validate-model", f"offline_dir={model_dir}", f"data.path={rec}", f"hydra.run.dir={tmp_path / 'v'}",
+    p = cli("validate-model", f"offline_dir={model_dir}", f"offline.data.path={rec}", f"hydra.run.dir={tmp_path / 'v'}",
             cwd=tmp_path)  # fmt: skip
     refused(p, f"is sampled at {1e-5 * factor:g} s, the model of")
     assert "at 1e-05 s" in p.stdout + p.stderr
@@ -52,7 +52,7 @@ def test_validate_model_refuses_a_record_at_another_period(tmp_path, model_dir, 
 
 def test_validate_model_takes_a_record_at_its_period(tmp_path, model_dir):
     rec = shipped_at(tmp_path / "r.csv", 1.0 + 1e-6)  # within the records' tolerance of the period
-    p = cli("validate-model", f"offline_dir={model_dir}", f"data.path={rec}", f"hydra.run.dir={tmp_path / 'v'}",
+    p = cli("validate-model", f"offline_dir={model_dir}", f"offline.data.path={rec}", f"hydra.run.dir={tmp_path / 'v'}",
             cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     assert (tmp_path / "v" / "validation.json").is_file()
@@ -92,8 +92,8 @@ def test_an_unreadable_checkpoint_is_permission_denied(tmp_path, model_dir, unre
     folder.mkdir()
     (folder / "plant_model.pt").write_bytes((model_dir / "plant_model.pt").read_bytes())
     unreadable(folder / "plant_model.pt")
-    p = cli("validate-model", f"offline_dir={folder}", f"data.path={dataset_path('buck_id.csv')}",
-            "data.columns.u=input", "data.columns.t=sampling_time", f"hydra.run.dir={tmp_path / 'v'}",
+    p = cli("validate-model", f"offline_dir={folder}", f"offline.data.path={dataset_path('buck_id.csv')}",
+            "offline.data.columns.u=input", "offline.data.columns.t=sampling_time", f"hydra.run.dir={tmp_path / 'v'}",
             cwd=tmp_path)  # fmt: skip
     refused(p, "plant_model.pt cannot be read: Permission denied")
     assert "truncated" not in p.stdout + p.stderr
@@ -144,7 +144,7 @@ def test_a_denied_reference_file_is_one_line(tmp_path, monkeypatch):
 def test_an_offline_dir_below_an_unreadable_folder_is_permission_denied(tmp_path, unreadable):
     (tmp_path / "locked" / "off").mkdir(parents=True)
     unreadable(tmp_path / "locked")
-    p = cli("validate-model", f"offline_dir={tmp_path / 'locked' / 'off'}", f"data.path={tmp_path / 'r.csv'}",
+    p = cli("validate-model", f"offline_dir={tmp_path / 'locked' / 'off'}", f"offline.data.path={tmp_path / 'r.csv'}",
             f"hydra.run.dir={tmp_path / 'v'}", cwd=tmp_path)  # fmt: skip
     refused(p, "cannot be read (Permission denied)")
     assert "no such folder" not in p.stdout + p.stderr

@@ -86,8 +86,8 @@ SCENARIO = textwrap.dedent("""
 """)
 N_STEPS = 100  # duration / report_dt
 #: the excitation's durations in seconds: train-offline skips the step probe
-NO_PROBE = ["excitation.block_s=0.4", "excitation.slow_hold_min_s=0.04", "excitation.slow_hold_max_s=0.16",
-            "excitation.lp_tau_s=0.008"]  # fmt: skip
+NO_PROBE = ["offline.excitation.block_s=0.4", "offline.excitation.slow_hold_min_s=0.04",
+            "offline.excitation.slow_hold_max_s=0.16", "offline.excitation.lp_tau_s=0.008"]  # fmt: skip
 
 
 def user_folder(tmp_path: Path) -> Path:
@@ -206,7 +206,7 @@ OFFLINE = [
 def test_train_offline_refuses_a_plant_fault_in_one_line(tmp_path, plant, fault, at, overrides, words):
     cache = tmp_path / "cache"
     p = run(tmp_path, "train-offline", *SMALL, *overrides, f"plant.fault={fault}", f"plant.at={at}",
-            f"cache_dir={cache}", f"hydra.run.dir={tmp_path / 'off'}", plant=plant)  # fmt: skip
+            f"offline.cache_dir={cache}", f"hydra.run.dir={tmp_path / 'off'}", plant=plant)  # fmt: skip
     assert p.returncode == 2, p.stdout + p.stderr
     line = assert_one_line(p, words)
     assert ("under the offline stage's excitation" if overrides else "step probe") in line
@@ -219,7 +219,7 @@ def test_case3_after_a_refused_stage_trains_and_keeps_a_faulty_runs_steps(tmp_pa
     """train-offline refused on the fault, then trained in the same folder; Case 3 from that cache with the fault
     armed mid-run (exit 3, the steps before it kept), then the same run without it in the same folder."""
     trigger = tmp_path / "armed"
-    stage = [*SMALL, f"cache_dir={tmp_path / 'cache'}", "plant.fault=step_raises", "plant.at=40",
+    stage = [*SMALL, f"offline.cache_dir={tmp_path / 'cache'}", "plant.fault=step_raises", "plant.at=40",
              f"plant.trigger={trigger}"]  # fmt: skip
     off = tmp_path / "off"
     trigger.touch()
@@ -249,7 +249,7 @@ def test_case3_after_a_refused_stage_trains_and_keeps_a_faulty_runs_steps(tmp_pa
 )  # fmt: skip
 def test_a_faulty_steady_input_is_refused_before_any_work(tmp_path, command, fault, words):
     run_dir = tmp_path / "run"
-    args = ["case=pi"] if command == "run-online" else [*SMALL, f"cache_dir={tmp_path / 'cache'}"]
+    args = ["case=pi"] if command == "run-online" else [*SMALL, f"offline.cache_dir={tmp_path / 'cache'}"]
     p = run(tmp_path, command, *args, f"plant.fault={fault}", f"hydra.run.dir={run_dir}")
     assert p.returncode == 2, p.stdout + p.stderr
     assert_one_line(p, words)

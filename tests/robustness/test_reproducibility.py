@@ -23,7 +23,7 @@ def numbers(path):
 
 def test_train_offline_same_seed_same_metrics(tmp_path, stages):
     def train(name, *extra):
-        p = cli("train-offline", *SMALL, *extra, f"cache_dir={tmp_path / name / 'cache'}",
+        p = cli("train-offline", *SMALL, *extra, f"offline.cache_dir={tmp_path / name / 'cache'}",
                 f"hydra.run.dir={tmp_path / name}", cwd=tmp_path)  # fmt: skip
         assert p.returncode == 0, p.stdout + p.stderr
         return numbers(tmp_path / name / "metrics.json")
@@ -39,7 +39,7 @@ def test_the_stage_does_not_depend_on_the_threads_of_the_process(tmp_path):
 
     def train(name, *extra, omp="2"):  # the network's RLO: the polynomial's least squares is thread-independent
         env = os.environ | {"OMP_NUM_THREADS": omp}
-        p = cli("train-offline", *SMALL, *SMALL_NETWORK, *extra, f"cache_dir={tmp_path / name / 'cache'}",
+        p = cli("train-offline", *SMALL, *SMALL_NETWORK, *extra, f"offline.cache_dir={tmp_path / name / 'cache'}",
                 f"hydra.run.dir={tmp_path / name}", cwd=tmp_path, env=env)  # fmt: skip
         assert p.returncode == 0, p.stdout + p.stderr
         return numbers(tmp_path / name / "metrics.json")
@@ -48,7 +48,9 @@ def test_the_stage_does_not_depend_on_the_threads_of_the_process(tmp_path):
     assert one == three
     # what a pin to another thread count changes is too small to assert on every machine; the configuration
     # hash tells the pinned stages apart
-    pinned = [offline.config_hash(compose("train_offline", *SMALL, *SMALL_NETWORK, f"threads={n}")) for n in (1, 3)]
+    pinned = [
+        offline.config_hash(compose("train_offline", *SMALL, *SMALL_NETWORK, f"offline.threads={n}")) for n in (1, 3)
+    ]
     assert len({one["config_hash"], *pinned}) == 3
 
 

@@ -67,15 +67,21 @@ def test_sigterm_in_run_online_is_ctrl_c_with_exit_143(tmp_path):
 def test_sigterm_in_validate_model(tmp_path):
     """SIGTERM while the model is simulated on a long record: a log line, exit 143, no half-written report."""
     off = tmp_path / "off"
-    p = cli("train-offline", "experiment=buck_measured", "model.rlo.particles=2", "model.rlo.iterations=1",
-            "model.rlo.final_epochs=10", "progress=false", f"hydra.run.dir={off}", cwd=tmp_path)  # fmt: skip
+    p = cli("train-offline", "experiment=buck_measured", "offline.model.rlo.particles=2",
+            "offline.model.rlo.iterations=1", "offline.model.rlo.final_epochs=10", "log.progress=false",
+            f"hydra.run.dir={off}", cwd=tmp_path)  # fmt: skip
     assert p.returncode == 0, p.stdout + p.stderr
     n = 400_000  # about 10 s of one-step and free-run simulation after the record is loaded
     k = np.arange(n)
     record = np.c_[k * 1e-5, 2 + 0.3 * np.sign(np.sin(k * 0.01)), 14 + np.sin(k * 0.01)]
     np.savetxt(tmp_path / "long.csv", record, delimiter=",", header="sampling_time,input,y", comments="", fmt="%.8g")
     run = tmp_path / "run"
-    args = ["validate-model", f"offline_dir={off}", f"data.path={tmp_path / 'long.csv'}", f"hydra.run.dir={run}"]
+    args = [
+        "validate-model",
+        f"offline_dir={off}",
+        f"offline.data.path={tmp_path / 'long.csv'}",
+        f"hydra.run.dir={run}",
+    ]
     p, out = interrupt(args, tmp_path, "loaded 1 record(s)", sig=signal.SIGTERM)
     assert p.returncode == 143, out
     assert f"terminated (SIGTERM): validate-model interrupted ({run})" in out and "Traceback" not in out, out
@@ -84,7 +90,7 @@ def test_sigterm_in_validate_model(tmp_path):
 
 def test_sigterm_in_train_offline(tmp_path):
     run, cache = tmp_path / "run", tmp_path / "cache"
-    p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"cache_dir={cache}"], tmp_path, "RLO with",
+    p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"offline.cache_dir={cache}"], tmp_path, "RLO with",
                        sig=signal.SIGTERM)  # fmt: skip
     assert p.returncode == 143, out
     assert json.loads((run / "metrics.json").read_text())["interrupted"] and (run / "plant_model.pt").is_file()
@@ -93,7 +99,7 @@ def test_sigterm_in_train_offline(tmp_path):
 
 def test_ctrl_c_in_train_offline(tmp_path):
     run, cache = tmp_path / "run", tmp_path / "cache"
-    p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"cache_dir={cache}"], tmp_path, "RLO with")
+    p, out = interrupt(["train-offline", f"hydra.run.dir={run}", f"offline.cache_dir={cache}"], tmp_path, "RLO with")
     assert p.returncode == 130, out
     m = json.loads((run / "metrics.json").read_text())
     assert m["interrupted"] and "model" in m["pso_history"]  # the iterations done so far (maybe none yet)

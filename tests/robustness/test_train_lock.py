@@ -25,8 +25,8 @@ def _entries(cache):
 
 def test_train_offline_and_run_online_started_together_train_once(tmp_path):
     cache = tmp_path / "cache"
-    common = [*SMALL, f"cache_dir={cache}"]
-    procs = [_start("train-offline", [*common, "progress=false", f"hydra.run.dir={tmp_path / 'off'}"], tmp_path),
+    common = [*SMALL, f"offline.cache_dir={cache}"]
+    procs = [_start("train-offline", [*common, "log.progress=false", f"hydra.run.dir={tmp_path / 'off'}"], tmp_path),
              _start("run-online", [*common, "duration=0.01", "log.tensorboard=false", "log.figures=false",
                                    f"hydra.run.dir={tmp_path / 'run'}"], tmp_path)]  # fmt: skip
     off, run = (p.communicate(timeout=600)[0] for p in procs)
@@ -40,7 +40,7 @@ def test_train_offline_and_run_online_started_together_train_once(tmp_path):
 
 def test_a_second_train_offline_reuses_the_cached_stage(tmp_path):
     cache = tmp_path / "cache"
-    common = [*SMALL, "progress=false", f"cache_dir={cache}"]
+    common = [*SMALL, "log.progress=false", f"offline.cache_dir={cache}"]
     first = _start("train-offline", [*common, f"hydra.run.dir={tmp_path / 'a'}"], tmp_path).communicate(timeout=600)[0]
     p = _start("train-offline", [*common, f"hydra.run.dir={tmp_path / 'b'}"], tmp_path)
     second = p.communicate(timeout=600)[0]

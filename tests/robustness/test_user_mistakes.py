@@ -22,28 +22,28 @@ RUN_ONLINE = [
     (["case=case3", "case.switch_s=true"], "case.switch_s and theorem4 exclude each other"),
     (["seed=1180591620717411303424"], "seed must be an integer in [0, 4294967295]"),  # 2**70
     (["seed=-1"], "seed must be an integer in"),  # (it said "plant.expected ...")
-    (["threads=0"], "threads must be an integer in [1, 1024]"),
+    (["offline.threads=0"], "threads must be an integer in [1, 1024]"),
     (["case=case3", "case.jump_hold=1e300"], "case.jump_hold must be at most 2,147,483,647 periods"),  # (C: undefined)
     (["case=case3", "case.soft_start=0.5", "duration=0.1"], "case.soft_start must be < duration"),  # (never reached r)
-    (["threads=1.5"], "threads"),
+    (["offline.threads=1.5"], "threads"),
     (["duration=0.00015"], "duration must be a whole number of report_dt"),  # (it shortened the run silently)
     (["+case.kp=1"], "adds a key the schema does not have"),  # (it was accepted and ignored)
     (["scenario.load_step=[1.0,-4.0]"], "scenario.load_step must be"),  # (it named plant.load_step)
     (["experiment=tank", "case=pi", "scenario.load_step=[1.0,4.0]"], "plant=tank has neither"),
     (["scenario.reference.kind=file", "scenario.reference.file={tmp}/header_only.csv"], "needs at least 2"),
-    (["data.batch_size=0"], "data.batch_size must be >= 1"),
+    (["offline.data.batch_size=0"], "data.batch_size must be >= 1"),
 ]
 TRAIN_OFFLINE = [
-    (["model.rlo.rho=1.5"], "model.rlo.rho must lie in [0, 1]"),
-    (["model.rlo.particles=0"], "model.rlo.particles, iterations, epochs must be >= 1"),
-    (["model.u_lags=[-1,0]"], "model.u_lags must be distinct integers >= 0"),
-    (["controller.M=0"], "controller.M must be an integer >= 1 (got 0)"),
-    (["excitation.kind=noise"], "unknown excitation kind"),
+    (["offline.model.rlo.rho=1.5"], "model.rlo.rho must lie in [0, 1]"),
+    (["offline.model.rlo.particles=0"], "model.rlo.particles, iterations, epochs must be >= 1"),
+    (["offline.model.u_lags=[-1,0]"], "model.u_lags must be distinct integers >= 0"),
+    (["offline.controller.M=0"], "controller.M must be an integer >= 1 (got 0)"),
+    (["offline.excitation.kind=noise"], "unknown excitation kind"),
     (["scenario.u_min=0"], "no excitation"),  # unreachable: said before any training
-    (["data.batch_size=0"], "data.batch_size must be >= 1"),
-    (["data.y_tol_frac=-1"], "data.y_tol_frac must be >= 0"),
-    (["model.y_lags=[1,100000]"], "model.y_lags must be a lag below half the smallest data part"),
-    (["data.split=[0.5,0.5]"], "data.split must have 3 values (train, validation, test)"),
+    (["offline.data.batch_size=0"], "data.batch_size must be >= 1"),
+    (["offline.data.y_tol_frac=-1"], "data.y_tol_frac must be >= 0"),
+    (["offline.model.y_lags=[1,100000]"], "model.y_lags must be a lag below half the smallest data part"),
+    (["offline.data.split=[0.5,0.5]"], "data.split must have 3 values (train, validation, test)"),
 ]
 TS_ANALYSIS = [
     (["ts_grid=[0.0,1e-4]"], "ts_grid must be a non-empty list of periods > 0"),
@@ -72,14 +72,18 @@ def test_run_online_mistakes(tmp_path, args, message):
 
 @pytest.mark.parametrize("args,message", TRAIN_OFFLINE)
 def test_train_offline_mistakes(tmp_path, args, message):
-    p = cli("train-offline", *args, f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'c'}", cwd=tmp_path)
+    p = cli(
+        "train-offline", *args, f"hydra.run.dir={tmp_path / 'run'}", f"offline.cache_dir={tmp_path / 'c'}", cwd=tmp_path
+    )
     check(p, message)
     assert not list((tmp_path / "run").glob("*.pt"))
 
 
 @pytest.mark.parametrize("args,message", TS_ANALYSIS)
 def test_ts_analysis_mistakes(tmp_path, args, message):
-    p = cli("ts-analysis", *args, f"hydra.run.dir={tmp_path / 'run'}", f"cache_dir={tmp_path / 'c'}", cwd=tmp_path)
+    p = cli(
+        "ts-analysis", *args, f"hydra.run.dir={tmp_path / 'run'}", f"offline.cache_dir={tmp_path / 'c'}", cwd=tmp_path
+    )
     check(p, message)
     assert not (tmp_path / "run" / "ts_analysis.json").exists()
 
@@ -89,5 +93,5 @@ def test_unwritable_output_folder_is_reported_before_any_work(tmp_path):
     blocker.write_text("")
     p = cli("run-online", "case=pi", f"hydra.run.dir={blocker / 'run'}", cwd=tmp_path)
     assert p.returncode == 2 and "cannot be written" in p.stderr and "Traceback" not in p.stdout + p.stderr
-    p = cli("run-online", f"cache_dir={blocker / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    p = cli("run-online", f"offline.cache_dir={blocker / 'cache'}", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     check(p, "cannot be written")

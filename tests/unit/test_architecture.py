@@ -149,7 +149,7 @@ def test_no_module_imports_from_a_higher_layer():
     ("module", "target"),
     [
         ("narmax_ctrl.experiment", "narmax_ctrl.offline.cache"),  # `from .offline import load_or_train`: lazy map
-        ("narmax_ctrl.limits", "narmax_ctrl.config.checks"),  # `from .config import ConfigError`: eager re-export
+        ("narmax_ctrl.limits", "narmax_ctrl.config.rules"),  # `from .config import ConfigError`: eager re-export
         ("narmax_ctrl.cli", "narmax_ctrl.experiment"),  # `from . import experiment` inside a function
         ("narmax_ctrl.offline", "narmax_ctrl.offline.cache"),  # the package's own lazy exports
     ],

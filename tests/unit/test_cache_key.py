@@ -26,7 +26,7 @@ def polynomial() -> TrainOfflineConfig:
 
 @pytest.fixture(scope="module")
 def network() -> TrainOfflineConfig:
-    return load("model.kind=network")
+    return load("offline.model.kind=network")
 
 
 def changed(cfg: Any, key: str, value: Any) -> Any:
@@ -36,38 +36,38 @@ def changed(cfg: Any, key: str, value: Any) -> Any:
 
 
 NOT_READ = [
-    ("model.rlo.particles", 3),  # the network's
-    ("model.rlo.pso.variant", "constriction"),
-    ("model.hidden", 12),
-    ("model.u_lags", [0, 1]),
-    ("model.val_free_run", False),
-    ("progress", False),
-    ("cache_dir", "elsewhere"),
+    ("offline.model.rlo.particles", 3),  # the network's
+    ("offline.model.rlo.pso.variant", "constriction"),
+    ("offline.model.hidden", 12),
+    ("offline.model.u_lags", [0, 1]),
+    ("offline.model.val_free_run", False),
+    ("log.progress", False),
+    ("offline.cache_dir", "elsewhere"),
     ("scenario.duration", 3.0),
     ("scenario.report_dt", 2e-4),
     ("scenario.name", "other"),
     ("scenario.load_step", [1.0, 4.0]),
     ("plant.name", "label"),
-    ("excitation.hold_min", 5),  # aprbs's: the default kind is blocks
-    ("excitation.f_max", 500.0),
+    ("offline.excitation.hold_min", 5),  # aprbs's: the default kind is blocks
+    ("offline.excitation.f_max", 500.0),
     ("scenario.reference.step_final", 6.0),  # the default reference is a sine
-    ("data.min_samples", 100),  # a record's: the plant is simulated
+    ("offline.data.min_samples", 100),  # a record's: the plant is simulated
 ]
 
 READ = [
-    ("model.poly.degree", 3),
-    ("model.poly.max_zero", 0.5),
-    ("model.echo", "off"),
-    ("model.S_u", 2.0),
-    ("controller.M", 7),
-    ("controller.rlo.particles", 3),
-    ("controller.max_loop_radius", 0.95),
-    ("excitation.n_samples", 10_000),
-    ("excitation.block", 4.0),
-    ("excitation.kind", "aprbs"),
-    ("data.split", [0.5, 0.25, 0.25]),
+    ("offline.model.poly.degree", 3),
+    ("offline.model.poly.max_zero", 0.5),
+    ("offline.model.echo", "off"),
+    ("offline.model.S_u", 2.0),
+    ("offline.controller.M", 7),
+    ("offline.controller.rlo.particles", 3),
+    ("offline.controller.max_loop_radius", 0.95),
+    ("offline.excitation.n_samples", 10_000),
+    ("offline.excitation.block", 4.0),
+    ("offline.excitation.kind", "aprbs"),
+    ("offline.data.split", [0.5, 0.25, 0.25]),
     ("seed", 1),
-    ("threads", 1),
+    ("offline.threads", 1),
     ("plant.R_nom", 5.0),
     ("plant.Ts", 2e-4),
     ("scenario.u_max", 0.9),
@@ -87,15 +87,16 @@ def test_a_key_the_polynomial_stage_reads_changes_the_hash(polynomial, key, valu
 
 def test_the_network_reads_its_own_keys_and_not_the_polynomials(network, polynomial):
     assert config_hash(network) != config_hash(polynomial)
-    for key, value in [("model.rlo.particles", 3), ("model.rlo.pso.variant", "constriction"), ("model.hidden", 12),
-                       ("model.u_lags", [0, 1]), ("model.val_free_run", False)]:  # fmt: skip
+    for key, value in [("offline.model.rlo.particles", 3), ("offline.model.rlo.pso.variant", "constriction"),
+                       ("offline.model.hidden", 12), ("offline.model.u_lags", [0, 1]),
+                       ("offline.model.val_free_run", False)]:  # fmt: skip
         assert config_hash(changed(network, key, value)) != config_hash(network), key
-    for key, value in [("model.poly.degree", 3), ("model.poly.max_zero", 0.5)]:
+    for key, value in [("offline.model.poly.degree", 3), ("offline.model.poly.max_zero", 0.5)]:
         assert config_hash(changed(network, key, value)) == config_hash(network), key
 
 
 def test_the_loop_checks_gains_are_in_the_hash_while_it_runs(polynomial, monkeypatch):
-    unchecked = changed(polynomial, "controller.max_loop_radius", None)
+    unchecked = changed(polynomial, "offline.controller.max_loop_radius", None)
     before = config_hash(polynomial), config_hash(unchecked)
     default = Case3Settings()
     monkeypatch.setattr(loop, "Case3Settings", lambda: dataclasses.replace(default, Kp_X=2 * default.Kp_X))

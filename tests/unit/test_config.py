@@ -60,7 +60,7 @@ def test_case3_presets_match_their_settings():
 )  # fmt: skip
 def test_case3_settings_are_checked_before_any_training(tmp_path, override, message):
     with pytest.raises(ConfigError, match=message):
-        case3(load(override, f"cache_dir={tmp_path}"), 1e-4, tmp_path)
+        case3(load(override, f"offline.cache_dir={tmp_path}"), tmp_path)
     assert not any(tmp_path.iterdir())  # nothing trained
 
 

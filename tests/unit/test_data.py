@@ -172,11 +172,13 @@ def test_check_passes_and_reports_margins():
 def test_check_y_bounds_name_the_level_to_change():
     r, u_needed = _sine_case()
     u = np.linspace(-0.4, 0.4, 50)
-    with pytest.raises(DataCoverageError, match=r"max y = 10.2 V is below max r = 12 V.*`excitation.hi`") as err:
+    with pytest.raises(
+        DataCoverageError, match=r"max y = 10.2 V is below max r = 12 V.*`offline\.excitation\.hi`"
+    ) as err:
         check_excitation(u, np.linspace(-12, 10.2, 50), r, u_needed, (-1.0, 1.0))
     assert "short by 0.6 V" in str(err.value) and "min y" not in str(err.value)
     assert err.value.report.margins["y_max"] == pytest.approx(-0.6, rel=1e-3)
-    with pytest.raises(DataCoverageError, match=r"min y = -10.5 V is above min r = -12 V.*`excitation.lo`"):
+    with pytest.raises(DataCoverageError, match=r"min y = -10.5 V is above min r = -12 V.*`offline.excitation.lo`"):
         check_excitation(u, np.linspace(-10.5, 12, 50), r, u_needed, (-1.0, 1.0))
     # an absolute tolerance replaces the fraction
     check_excitation(u, np.linspace(-10.5, 12, 50), r, u_needed, (-1.0, 1.0), y_tol=2.0)
@@ -189,7 +191,7 @@ def test_check_u_bounds():
         check_excitation(np.linspace(-0.5, 1.2, 50), y, r, u_needed, (-1.0, 1.0))
     with pytest.raises(DataCoverageError, match=r"min u = -0.5 is below the lower input bound u_L = 0") as err:
         check_excitation(np.linspace(-0.5, 0.5, 50), y, r, 0.03 * r + 0.4, (0.0, 1.0))
-    assert "`excitation.lo`" in str(err.value)
+    assert "`offline.excitation.lo`" in str(err.value)
     # data exactly at the bounds are inside
     check_excitation(np.linspace(-1.0, 1.0, 50), y, r, u_needed, (-1.0, 1.0))
 
@@ -244,7 +246,7 @@ def test_paper_levels_violate_the_physical_input_bounds():
     u, y = collect(plant, ex.blocks(np.random.default_rng(0), N, TS, *ex.LEVELS["paper"]))
     with pytest.raises(DataCoverageError, match=r"min u = -0.45 is below the lower input bound u_L = 0 by 0.45") as err:
         check_excitation(u, y, r, plant.steady_input(r), bounds)
-    assert "raise `excitation.lo` to at least 0" in str(err.value)
+    assert "raise `offline.excitation.lo` to at least 0" in str(err.value)
 
 
 def test_collect_is_from_rest():
@@ -270,7 +272,7 @@ def test_plain_aprbs_sized_to_the_output_fails_coverage():
     # ... but covers too little of the input range the reference needs
     assert re.search(r"input coverage: data max u = 0\.2[56]\d* is below .* needs, 0\.38", msg)
     assert re.search(r"input coverage: data min u = -0\.1[23]\d* is above .* needs, -0\.32", msg)
-    assert "`excitation.hi`" in msg and "'blocks'" in msg
+    assert "`offline.excitation.hi`" in msg and "'blocks'" in msg
     assert "max y" not in msg and "min y" not in msg
     rep = err.value.report
     assert rep.y_range[0] < -10.8 and rep.y_range[1] > 10.8

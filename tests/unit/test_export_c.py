@@ -160,7 +160,7 @@ def test_library_is_self_contained_and_static(tmp_path, case3):
 
 @pytest.fixture(scope="module")
 def echo_case3(trained):
-    """Case 3 on the default offline stage, whose model carries the plant's echo (`model.echo=plant`)."""
+    """Case 3 on the default offline stage, whose model carries the plant's echo (`offline.model.echo=plant`)."""
     off = trained
     assert off.echo is not None
 

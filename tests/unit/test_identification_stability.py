@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from narmax_ctrl import assess, checkpoint, data, validation
-from narmax_ctrl.config import ColumnsCfg, DataCfg, PolyCfg, StabilityCfg, ValidateModelConfig
+from narmax_ctrl.config import ColumnsCfg, DataCfg, OfflineCfg, PolyCfg, StabilityCfg, ValidateModelConfig
 from narmax_ctrl.models import PolyNarx
 from narmax_ctrl.models.polynomial import term_index
 from narmax_ctrl.offline import crossval, stability
@@ -128,7 +128,8 @@ def test_validate_model_reports_where_the_free_run_diverges_in_one_line(divergin
     u, y = rng.uniform(0, 1, n), rng.uniform(0, 1, n)
     csv = tmp_path / "rec.csv"
     np.savetxt(csv, np.column_stack([np.arange(n) * 1e-3, u, 2 * y]), delimiter=",", header="t,u,y", comments="")
-    cfg = ValidateModelConfig(offline_dir=str(diverging_model), data=DataCfg(path=str(csv), columns=ColumnsCfg()))
+    record = OfflineCfg(data=DataCfg(path=str(csv), columns=ColumnsCfg()))
+    cfg = ValidateModelConfig(offline_dir=str(diverging_model), offline=record)
     out = tmp_path / "val"
     out.mkdir()
     with warnings.catch_warnings(), caplog.at_level(logging.WARNING):
@@ -164,7 +165,7 @@ def test_the_validate_model_command_says_diverged_and_exits_0(diverging_model, t
     csv = tmp_path / "rec.csv"
     np.savetxt(csv, np.column_stack([np.arange(n) * 1e-3, rng.uniform(0, 1, n), rng.uniform(0, 1, n)]),
                delimiter=",", header="t,u,y", comments="")  # fmt: skip
-    p = cli("validate-model", f"offline_dir={diverging_model}", f"data.path={csv}", cwd=tmp_path)
+    p = cli("validate-model", f"offline_dir={diverging_model}", f"offline.data.path={csv}", cwd=tmp_path)
     text = p.stdout + p.stderr
     assert p.returncode == 0, text
     assert "free run diverged (left [-1.5, 2.5] at sample" in text

@@ -18,7 +18,7 @@ from narmax_ctrl import cli, plants
 out = {"exports": narmax_ctrl.BuckConverter is plants.BuckConverter
        and narmax_ctrl.Case3Settings.__module__ == "narmax_ctrl.online.settings"
        and set(narmax_ctrl.__all__) <= set(dir(narmax_ctrl)), "codes": []}
-for argv in (["run-online", "plant.Ts=-1"], ["train-offline", "excitation.n_samples=-5"],
+for argv in (["run-online", "plant.Ts=-1"], ["train-offline", "offline.excitation.n_samples=-5"],
              ["run-online", "case.nosuchkey=1"]):
     sys.argv = [*argv, "hydra.run.dir=run"]
     os.environ.pop("HYDRA_FULL_ERROR", None)  # each run as from a shell (the entry point sets it)

@@ -11,7 +11,7 @@ from torch import nn
 
 from narmax_ctrl import checkpoint, rlo
 from narmax_ctrl.config import ConfigError, ModelCfg
-from narmax_ctrl.config.checks import MODEL_KIND_KEYS
+from narmax_ctrl.config.offline_checks import MODEL_KIND_KEYS
 from narmax_ctrl.models import FuzzyController, NarxPlant, PolyNarx, kinds
 from narmax_ctrl.models.kinds import KINDS, Fit, PlantKind, from_structure, kind_of, model_kind
 from narmax_ctrl.models.narx import simulate_parallel
@@ -185,7 +185,7 @@ def test_a_registered_kind_trains_the_specialized_inverse(arx):
 
 def test_the_shipped_kinds_and_their_dispatch():
     """The registry names each shipped kind once, its model class by `model.kind`, with the configuration's
-    side of each (`config.checks.MODEL_KIND_KEYS`); an unknown name is refused with the kinds listed."""
+    side of each (`config.offline_checks.MODEL_KIND_KEYS`); an unknown name is refused with the kinds listed."""
     assert set(KINDS) == set(MODEL_KIND_KEYS) == {"network", "polynomial"}
     net, poly = NarxPlant(), PolyNarx((0,), (1,), [[0], [1]])
     assert model_kind(net) is KINDS["network"] and model_kind(poly) is KINDS["polynomial"]
