@@ -137,7 +137,7 @@ def test_export_checks_the_structure_it_was_given(tmp_path, monkeypatch):
         def __init__(self) -> None:
             self.structure_check = {"accepted": False, "sum_past_u_sensitivity": 0.9, "inverse_gain_ratio": 0.1}
 
-    monkeypatch.setattr(experiment, "case3", lambda cfg, Ts, out, **_: Stub())
+    monkeypatch.setattr(experiment, "case3", lambda cfg, out, **_: Stub())
     with initialize_config_module(version_base="1.3", config_module="narmax_ctrl.conf"):
         cfg = OmegaConf.to_object(compose("export_c"))
     with pytest.raises(ConfigError, match="S = 0.900, b0 du/dy = 0.100"):
