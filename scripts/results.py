@@ -47,13 +47,13 @@ MEASURED = ("src", "configs", "examples", "scripts/bench.py", "pyproject.toml")
 OVERRIDES: dict[str, tuple[str, ...]] = {
     "seed": ("seed={seed}",),
     "quiet": ("log.progress=false", "log.tensorboard=false", "log.figures=false"),
-    "quiet_offline": ("progress=false",),
-    "own_cache": ("cache_dir={folder}/cache",),
+    "quiet_offline": ("log.progress=false",),
+    "own_cache": ("offline.cache_dir={folder}/cache",),
     "1s": ("duration=1",),
     "3s": ("duration=3",),
     "frozen": ("case.adapt=false",),
-    "echo_plant": ("model.echo=plant",),
-    "echo_off": ("model.echo=off",),
+    "echo_plant": ("offline.model.echo=plant",),
+    "echo_off": ("offline.model.echo=off",),
     "paper_preset": ("experiment=paper",),
     "case3_paper": ("case=case3_paper",),
     "oracle": ("case=oracle",),
@@ -76,7 +76,7 @@ READS = {
     "tau0": "plant.tau0",
     "tau_omega": "plant.tau_omega",
     "zeta": "plant.zeta",
-    "n_samples": "excitation.n_samples",
+    "n_samples": "offline.excitation.n_samples",
 }
 #: what the console commands always get (`bench` is a script with its own arguments)
 ALWAYS = {"run-online": ("seed", "quiet"), "train-offline": ("seed", "quiet_offline"), "bench": ()}
@@ -84,7 +84,7 @@ ALWAYS = {"run-online": ("seed", "quiet"), "train-offline": ("seed", "quiet_offl
 #: the knowledge each line used
 ESTIMATED = "none (estimated echo)"
 BLACK_BOX = "none (black-box)"
-SCHEDULE = "known delay schedule (`model.echo=plant`)"
+SCHEDULE = "known delay schedule (`offline.model.echo=plant`)"
 ORACLE = "known plant (oracle)"
 STATE = "the plant's measured state (`i_L`, `v_C`)"
 NO_MODEL = "none (no model; gains tuned on the buck converter, `scripts/tune_pi.py`)"
@@ -92,9 +92,9 @@ NO_MODEL_NEURON = "none (no model)"
 
 #: what each label means (the document's header)
 KNOWLEDGE = {
-    ESTIMATED: "the model carries the echo `model.echo=estimate` found in the identification record (input, "
+    ESTIMATED: "the model carries the echo `offline.model.echo=estimate` found in the identification record (input, "
     "output and `Ts`; nothing from the plant object), or none where it found none",
-    BLACK_BOX: "a model of the output alone (`model.echo=off`)",
+    BLACK_BOX: "a model of the output alone (`offline.model.echo=off`)",
     SCHEDULE: "the plant's delay schedule given to the model, its gain estimated",
     ORACLE: "the plant's exact quasi-static inverse (`case=oracle`), with its delay and the scenario's changes",
     STATE: "Case 1's state feedback with the paper's gains",
@@ -643,13 +643,13 @@ def sections() -> list[Section]:
                 _ln("frozen", "the same, `case.adapt=false`", ESTIMATED, "3s", "frozen"),
                 _ln(
                     "plant",
-                    "Case 3, the plant's known delay schedule (`model.echo=plant`)",
+                    "Case 3, the plant's known delay schedule (`offline.model.echo=plant`)",
                     SCHEDULE,
                     "3s",
                     "echo_plant",
                 ),
                 _ln("plant_frozen", "the same, `case.adapt=false`", SCHEDULE, "3s", "echo_plant", "frozen"),
-                _ln("off", "black-box model (`model.echo=off`), Case 3 default", BLACK_BOX, "3s", "echo_off"),
+                _ln("off", "black-box model (`offline.model.echo=off`), Case 3 default", BLACK_BOX, "3s", "echo_off"),
                 _ln("off_frozen", "the same, `case.adapt=false`", BLACK_BOX, "3s", "echo_off", "frozen"),
                 _ln("paper_preset", "the paper-literal preset (`experiment=paper`)", BLACK_BOX, "3s", "paper_preset"),
                 _ln("case3_paper", "`case=case3_paper` (the paper's online stage)", ESTIMATED, "3s", "case3_paper"),
@@ -658,8 +658,8 @@ def sections() -> list[Section]:
                 _ln("case1", "Case 1, eq. (38) (`case=case1`)", STATE, "3s", "case1", seeds=ONE),
                 _ln("case2", "Case 2, eq. (39) (`case=case2`)", NO_MODEL_NEURON, "3s", "case2", seeds=ONE),
                 _ln("stage", "the default (the echo estimated)", ESTIMATED, command=stage),
-                _ln("stage_plant", "`model.echo=plant`", SCHEDULE, "echo_plant", command=stage),
-                _ln("stage_off", "`model.echo=off`", BLACK_BOX, "echo_off", command=stage),
+                _ln("stage_plant", "`offline.model.echo=plant`", SCHEDULE, "echo_plant", command=stage),
+                _ln("stage_off", "`offline.model.echo=off`", BLACK_BOX, "echo_off", command=stage),
                 _ln("stage_paper", "`experiment=paper` (the network)", BLACK_BOX, "paper_preset", command=stage),
             ),
             render_paper,
@@ -667,7 +667,7 @@ def sections() -> list[Section]:
         Section(
             "echo",
             "The echo estimated from the record",
-            "`train-offline seed=k`, k = 0-4 (the default `model.echo=estimate`, `offline/echo_estimate.py`: "
+            "`train-offline seed=k`, k = 0-4 (the default `offline.model.echo=estimate`, `offline/echo_estimate.py`: "
             "input, output and `Ts` only): the delay schedule `tau0 + tau1 sin(omega t + phi)` and the gain "
             "`zeta` the estimate found, against the plant's law `tau0 (1 + sin(tau_omega t))` read from the "
             "run's configuration; the schedule's RMS error over the identification record, in samples; the "
@@ -678,11 +678,11 @@ def sections() -> list[Section]:
         Section(
             "no_echo",
             "Plants without an echo",
-            "What `model.echo=estimate` answers where there is no echo to find: the buck converter without "
+            "What `offline.model.echo=estimate` answers where there is no echo to find: the buck converter without "
             "its delayed term (`train-offline plant.delay=false`) and the heated tank (`experiment=tank`), "
             "seeds 0-4, and the measured buck record (`experiment=buck_measured`, which has no seed). An echo "
             "is kept where it lowers the validation one-step residual or the free run by "
-            '`model.echo_estimate.min_gain`; otherwise "none found" and the model is the black-box one.',
+            '`offline.model.echo_estimate.min_gain`; otherwise "none found" and the model is the black-box one.',
             (
                 _ln("no_delay", "buck, `plant.delay=false`", ESTIMATED, "no_delay", command=stage),
                 _ln("tank", "heated tank, `experiment=tank`", ESTIMATED, "tank", command=stage),

@@ -26,8 +26,6 @@ from .settings import OfflineSettings
 
 log = logging.getLogger(__name__)
 
-TRAININGS = ("direct", "specialized")
-
 
 @dataclass
 class ControllerFit:
@@ -68,8 +66,8 @@ def fit_controller(s: OfflineSettings, d: IdentificationData, model: PlantModel,
                                                   d.Xs["test"], interrupted, loop)  # fmt: skip
     attempts, training = [a | {"training": c.training} for a in attempts], c.training
     if not structure["accepted"] and c.fallback not in (None, c.training):
-        log.warning("controller: no %s training passed the structure check; training it %s (controller.fallback)",
-                    c.training, c.fallback)  # fmt: skip
+        log.warning("controller: no %s training passed the structure check; training it %s "
+                    "(offline.controller.fallback)", c.training, c.fallback)  # fmt: skip
         problem = inverse_problem(s, d, model, c.fallback)[0]
         res_f, structure_f, more = train_controller(problem, ctrl_rlo, c.retries, s.progress, model, D_test,
                                                     d.Xs["test"], interrupted, loop)  # fmt: skip
@@ -145,7 +143,7 @@ def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: i
             break
         if attempt < retries:
             log.warning("controller: the structure check failed (b0 du/dy = %.3g, S = %.3g%s); training it again "
-                        "from another seed (%d of controller.retries = %d)", structure["inverse_gain_ratio"],
+                        "from another seed (%d of offline.controller.retries = %d)", structure["inverse_gain_ratio"],
                         structure["sum_past_u_sensitivity"], _loop_text(structure), attempt + 1, retries)  # fmt: skip
     assert kept is not None
     return kept[0], kept[1], attempts

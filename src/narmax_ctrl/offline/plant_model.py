@@ -64,7 +64,7 @@ def fit_model(s: OfflineSettings, d: IdentificationData, model_rlo: rlo.RLOSetti
     if u_test.size and np.ptp(u_test) == 0:  # the correlation tests (and any judgement of the fit) need a varying input
         raise ConfigError(f"the identification data's test part holds one input value ({u_test[0]:.4g} over "
                           f"{u_test.size} samples): nothing to validate the model on; give a longer or richer "
-                          "record (excitation.n_samples, data.split)")  # fmt: skip
+                          "record (offline.excitation.n_samples, offline.data.split)")  # fmt: skip
     res = kind_of(s.model.kind).fit(s, d, model_rlo)
     if res.rlo is not None and res.rlo.interrupted:
         save_partial(out_dir, prov, {"model": res.rlo}, {PLANT_MODEL: res.model})

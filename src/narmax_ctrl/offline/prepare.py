@@ -13,13 +13,13 @@ import torch
 
 from .. import arguments as arg
 from .. import build, data, rlo
-from ..config import ConfigError
+from ..config import ConfigError, check_controller, check_model
+from ..config.rules import under
 from ..models.kinds import kind_of
 from ..plants import Plant
 from ..signals import Reference
 from . import scales
 from .identification import reference_period
-from .inverse import TRAININGS
 from .settings import OfflineSettings
 
 
@@ -46,12 +46,11 @@ def check_kind(settings: OfflineSettings) -> None:
 def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
     """Structure errors before any simulation (the models, RLO, the split); the two RLO settings."""
     s = settings
-    model_rlo = build.rlo_settings(s.model.rlo, s.seed, "model.rlo")
-    ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "controller.rlo")
-    if s.controller.training not in TRAININGS:
-        raise ConfigError(f"controller.training must be one of {TRAININGS} (got {s.controller.training!r})")
-    if s.controller.fallback not in (*TRAININGS, None):  # also refused with the configuration (config.checks)
-        raise ConfigError(f"controller.fallback must be one of {TRAININGS} or null (got {s.controller.fallback!r})")
+    model_rlo = build.rlo_settings(s.model.rlo, s.seed, "offline.model.rlo")
+    ctrl_rlo = build.rlo_settings(s.controller.rlo, s.seed + 1, "offline.controller.rlo")
+    with under("offline"):  # settings given from Python; a configuration's passed them already (config.validate)
+        check_model(s.model)
+        check_controller(s.controller)
     build.narx_model(s.model)  # the lags, scalers, width and activation in range, whatever the kind
     kind_of(s.model.kind).check(s.model)
     build.fuzzy_controller(s.controller, s.model.S_u, s.model.S_y, s.u_bounds)
@@ -59,7 +58,7 @@ def check(settings: OfflineSettings) -> tuple[rlo.RLOSettings, rlo.RLOSettings]:
         data.Lags(tuple(s.model.u_lags), tuple(s.model.y_lags))
         data.split(1000, s.data.split)
     except ValueError as exc:
-        raise ConfigError(f"model/data: {exc}") from exc
+        raise ConfigError(f"offline.model / offline.data: {exc}") from exc
     return model_rlo, ctrl_rlo
 
 
