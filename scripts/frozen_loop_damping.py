@@ -13,7 +13,8 @@ all modes and the oscillatory ones (|angle| > 0.3 rad: the slow integral mode is
 and for the two signs of `y`. A radius near 1 is a lightly damped mode, which the real plant's echo,
 delay and drift can push over the edge; the structure check of the offline stage (medians of `S` and
 of `b0 du/dy`) does not see it; `controller.max_loop_radius` bounds the oscillatory radius's 99th
-percentile over all rows (docs/identification.md, "Why output error is the default for a noisy plant").
+percentile over all rows (docs/identification.md, "Why output error on a noisy plant needs the
+controller's loop check").
 """
 
 from __future__ import annotations

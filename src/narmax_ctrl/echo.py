@@ -1,6 +1,6 @@
 """`Echo`: the plant's delayed self-term `zeta v_o(t - tau(t))` of eq. (1b), carried by the model.
 
-A black-box model cannot follow an echo whose delay sweeps 0-200 samples (docs/results.md, "the floor").
+A black-box model cannot follow an echo whose delay sweeps 0-200 samples (docs/identification.md, "the floor").
 Given the delay schedule, the echo is one coefficient: the model's core (network or polynomial) describes
 the undelayed output `w_k = y_k - zeta y(t_k - tau(t_k))`, the output between samples interpolated
 linearly, and the echo maps the core's predictions back to the output. `estimate_zeta` finds the

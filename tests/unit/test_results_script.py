@@ -94,19 +94,25 @@ def test_the_paper_table_is_the_one_the_readme_test_reads(results, tmp_path):
     text = results.render_section(sec, results.results_of(sec, tmp_path))
     table = text[text.index("Paper scenario, 3 s, offline seeds 0-4") :]
     for label in ["**Case 3, default (learning on, the echo estimated from the record)**",
-                  "Case 3, the plant's known delay schedule (`model.echo=plant`)",
-                  "black-box model (`model.echo=off`), Case 3 default", "oracle feed-forward",
+                  "Case 3, the plant's known delay schedule (`offline.model.echo=plant`)",
+                  "black-box model (`offline.model.echo=off`), Case 3 default", "oracle feed-forward",
                   "discrete PI (`case=pi`)"]:  # fmt: skip
         assert row(table, label)[2].strip("*") == "2.00", label
     assert row(table, "the same, `case.adapt=false`")[5] == "none (estimated echo)"  # the first "the same"
     assert row(table, "oracle feed-forward")[5] == "known plant (oracle)"
-    assert row(table, "black-box model (`model.echo=off`), Case 3 default")[5] == "none (black-box)"
-    assert row(table, "`model.echo=plant`")[1:3] == ["0.00500 / 0.00500 / 0.00500 / 0.00500 / 0.00500", "0.00500"]
+    assert row(table, "black-box model (`offline.model.echo=off`), Case 3 default")[5] == "none (black-box)"
+    assert row(table, "`offline.model.echo=plant`")[1:3] == [
+        "0.00500 / 0.00500 / 0.00500 / 0.00500 / 0.00500",
+        "0.00500",
+    ]
 
 
 def test_the_schedule_error_is_in_samples_against_the_plants_law(results, tmp_path):
     Ts, tau0, n = 1e-4, 0.01, 2000
-    config = f"plant:\n  Ts: {Ts}\n  tau0: {tau0}\n  tau_omega: 10.0\n  zeta: 0.1\nexcitation:\n  n_samples: {n}\n"
+    config = (
+        f"plant:\n  Ts: {Ts}\n  tau0: {tau0}\n  tau_omega: 10.0\n  zeta: 0.1\n"
+        f"offline:\n  excitation:\n    n_samples: {n}\n"
+    )
     echo = {"found": True, "tau0": tau0 + 1.5 * Ts, "tau1": tau0, "omega": 10.0, "phi": 0.0, "zeta": 0.098,
             "estimate_s": 2.0}  # fmt: skip
     finished(tmp_path / "r", {"echo_estimate": echo, "fit_s": 8.0, "free_run_nrmse": 0.005}, config=config)

@@ -146,7 +146,7 @@ class PolyCfg:
     stability: StabilityCfg = field(default_factory=StabilityCfg)
 
     #: 3 against 2: the nominal plant's free run 0.00003 against 0.00017 and the full plant's 0.0053 against
-    #: 0.0056, but the measured record's cross-validation 0.320 against 0.240 and Case 3 level (docs/results.md,
+    #: 0.0056, but the measured record's cross-validation 0.320 against 0.240 and Case 3 level (docs/identification.md,
     #: "Degree 3")
     degree: int = 2
     max_u_lag: int = 3
@@ -159,12 +159,12 @@ class PolyCfg:
     noise_lags: list[int] = field(default_factory=lambda: [1, 2, 3, 4])
     #: input lags i whose u_{k-i} multiplies each noise term (c_ij u_{k-i} e_{k-j}; need noise_lags). [0, 1] with
     #: degree 3 and noise_passes 2: 2 of 5 noisy nominal records pass every residual test (1 of 5 without;
-    #: docs/results.md, "Residual tests"); the measured one (single split, not despiked) 0.295 with [0]
+    #: docs/identification.md, "Residual tests"); the measured one (single split, not despiked) 0.295 with [0]
     #: against 0.253 without
     noise_u_lags: list[int] = field(default_factory=list)
     #: forward selections repeated with the noise part projected out (offline.structure; 0: one selection).
     #: On the measured record's blocked cross-validation (20 folds, data.despike 0.5) 1 and 2 passes are worse
-    #: (median free run 0.240 / 0.289 for 0 / 1; docs/results.md, "The measured buck record")
+    #: (median free run 0.240 / 0.289 for 0 / 1; docs/identification.md, "The measured buck record")
     noise_passes: int = 0
     els_iterations: int = 10
     #: output error: the process coefficients by the training part's free-run error (`offline.structure`: the
@@ -174,7 +174,7 @@ class PolyCfg:
     #: passes every residual test on 7 of 10 seeds (least squares 1 of 10), but Case 3 does not gain from it
     #: (full plant, 0.02 V, 3 s, seeds 0-4: sum|e| within 1.2 % of least squares' either way) and the stage
     #: takes 2-4x as long; on the measured record the held-out free run is 0.300 with it against 0.265 without
-    #: (docs/results.md). Turn it on where the model itself must be unbiased under sensor noise
+    #: (docs/identification.md). Turn it on where the model itself must be unbiased under sensor noise
     output_error: bool = False
     #: the most model evaluations (free runs of the training part) of that refinement
     output_error_evaluations: int = 30
@@ -185,7 +185,7 @@ class PolyCfg:
     #: (the inverse controller's poles); a term that breaks it is not selected. Only where a controller is
     #: trained on the model (not for a measured record or in ts-analysis); null: unconstrained. 0.7: Case 3
     #: on the polynomial 6.7 against 390 unconstrained (paper, 3 s), level with 0.5 there and better on the
-    #: physical scenario; at 0.9 seed 0 diverged (one training, before the controller retries; docs/results.md)
+    #: physical scenario; at 0.9 seed 0 diverged (one training, before the controller retries; docs/identification.md)
     max_zero: float | None = 0.7
 
 
@@ -240,7 +240,7 @@ class ModelCfg:
     #: polynomial: terms and lags chosen from the data by forward selection (`poly`), coefficients by
     #: (extended) least squares; network: the paper's MLP on the lags below, trained by RLO. The
     #: polynomial fits the nominal plant 45x better (0.00017 against 0.0077) and its Case 3 is level or
-    #: better on median over ten offline seeds (docs/results.md, "The polynomial NARMAX model")
+    #: better on median over ten offline seeds (docs/identification.md, "The polynomial NARMAX model")
     kind: str = "polynomial"
     poly: PolyCfg = field(default_factory=PolyCfg)
     #: the plant's delayed output term `zeta y(t - tau(t))` (eq. (1b)) in the model, which then describes the
@@ -248,7 +248,7 @@ class ModelCfg:
     #: internals): the schedule (fixed or `tau0 + tau1 sin(omega t + phi)`) and `zeta` found from the record
     #: alone (`offline.echo_estimate`, `echo_estimate`); "no echo found" -> the black-box model. `plant`: the
     #: grey-box option "known delay schedule" (`Plant.output_delay`; nothing where the plant has none).
-    #: `off`: a black-box model of `y`. Figures: docs/results.md, "The echo in the model"
+    #: `off`: a black-box model of `y`. Figures: docs/identification.md, "The echo in the model"
     echo: str = "estimate"
     #: how `echo: estimate` looks for the echo
     echo_estimate: EchoEstimateCfg = field(default_factory=EchoEstimateCfg)
@@ -302,7 +302,7 @@ class StageCfg:
     model: ModelCfg = field(default_factory=ModelCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     #: torch threads the stage trains on, whatever the machine or launcher: the split of torch's float
-    #: reductions depends on it, and with it the trained stage (docs/results.md, "Offline stage")
+    #: reductions depends on it, and with it the trained stage (docs/offline_study.md, "RLO against equal-budget baselines")
     threads: int = 2
 
 

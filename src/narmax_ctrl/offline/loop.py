@@ -9,7 +9,8 @@ its state `[y_{k-1}, ..., u_{k-1}, ..., integral]` advances by a matrix whose ei
 loop's modes. The structure check (`evaluation.inverse_structure`) takes the medians of an inverse's
 structure; a controller can pass it and still leave an oscillatory mode near the unit circle over
 part of the operating range, which the plant's echo, delay and drift then push over the edge (the
-seed 0 stage in 0.05 V noise: docs/results.md, "Why output error is the default for a noisy plant").
+seed 0 stage in 0.05 V noise: docs/identification.md, "Why output error on a noisy plant needs the
+controller's loop check").
 """
 
 from __future__ import annotations

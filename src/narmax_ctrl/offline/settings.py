@@ -36,6 +36,6 @@ class OfflineSettings(StageCfg):
 def identification_only(s: OfflineSettings) -> OfflineSettings:
     """The settings of a stage that trains no controller (a measured record, `ts-analysis`): the model is
     the product, so it need not be invertible (`model.poly.max_zero` off; the bound costs the full plant's
-    free run: 0.057 against 0.035 unconstrained, docs/results.md)."""
+    free run: 0.057 against 0.035 unconstrained, docs/identification.md)."""
     poly = dataclasses.replace(s.model.poly, max_zero=None)
     return dataclasses.replace(s, model=dataclasses.replace(s.model, poly=poly))

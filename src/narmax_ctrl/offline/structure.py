@@ -32,7 +32,7 @@ the residuals of extended least squares on the terms chosen so far give the nois
 candidates and `y` are projected orthogonally to them before the next forward selection. On a noisy
 record the first pass chooses terms that fit the noise's colour (past outputs stand in for past noise);
 the later passes choose on what the noise does not explain (measured on the nominal plant with 0.02 V
-of measurement noise: docs/results.md, "Selection with the noise part out").
+of measurement noise: docs/identification.md, "Selection with the noise part out").
 
 The chosen model keeps only the lags its terms use. The report gives the largest zero of its input
 polynomial over the training rows (`input_zero_max`; null where `d yhat / d u_k = 0` at some row).
