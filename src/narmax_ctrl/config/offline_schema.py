@@ -302,7 +302,7 @@ class StageCfg:
     model: ModelCfg = field(default_factory=ModelCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     #: torch threads the stage trains on, whatever the machine or launcher: the split of torch's float
-    #: reductions depends on it, and with it the trained stage (docs/offline_study.md, "RLO against equal-budget baselines")
+    #: reductions depends on it, and with it the trained stage (docs/offline_study.md)
     threads: int = 2
 
 
