@@ -98,14 +98,15 @@ def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
 
 def test_jump_hold_keeps_the_start_up_out_of_the_feed_forward(tmp_path, cache):
     """The start onto 12 V on a black-box model (`offline.model.echo=off`): learning then teaches the feed-forward the
-    missing delayed echo, which it must unlearn when the echo arrives 10 ms later. Held for 20 ms, the loop is
-    the frozen one until then. (With the echo in the model there is nothing to unlearn: over the echo's
-    window the sums are 0.79 learning, 0.81 held.)"""
+    missing delayed echo, which it must unlearn when the echo arrives 10 ms later. Held for 20 ms
+    (`case.jump_hold=0.02`: a black-box model knows no echo, so its default hold is 0), the loop is the frozen
+    one until then. (With the echo in the model there is nothing to unlearn: over the echo's window the sums
+    are 0.79 learning, 0.81 held.)"""
     first_50ms, echo = slice(0, 500), slice(100, 200)
     bb = ("offline.model.echo=off", "case.soft_start=0")
     learning = start_up(tmp_path, cache, *bb, "case.jump_hold=0")
     frozen = start_up(tmp_path, cache, *bb, "case.adapt=false")
-    held = start_up(tmp_path, cache, *bb)  # the default hold, 20 ms
+    held = start_up(tmp_path, cache, *bb, "case.jump_hold=0.02")
     assert np.array_equal(held[:200], frozen[:200])  # nothing learned during the hold
     assert learning[echo].sum() > 1.2 * held[echo].sum()  # the failure: 12.8 against 9.7 measured
     assert held[first_50ms].sum() < 0.9 * learning[first_50ms].sum()  # 39.4 against 47.6
