@@ -39,7 +39,7 @@ from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
 import narmax_ctrl.cli  # noqa: F401  registers the schemas
-from narmax_ctrl import data, models, offline, validation
+from narmax_ctrl import correlation, data, models, offline, validation
 from narmax_ctrl.models.kinds import PolynomialKind
 from narmax_ctrl.models.polynomial import PolyNarx, features, free_run_poly
 from narmax_ctrl.offline import OfflineSettings, estimation
@@ -152,7 +152,7 @@ def with_echo_windows(model: PolyNarx, d: offline.IdentificationData, windows: i
 
 def verdict(u: np.ndarray, e: np.ndarray) -> str:
     """The correlation tests of residuals `e`: `passed|failed (band): name outside/max|value| ...`."""
-    c = validation.correlation_tests(u, e)
+    c = correlation.correlation_tests(u, e)
     tests = " ".join(f"{name} {t['n_outside']}/{t['max_abs']:.3f}" for name, t in c["tests"].items())
     return f"{'passed' if c['passed'] else 'failed'} (band {c['band']:.3f}): {tests}"
 

@@ -50,13 +50,9 @@ from sysidentpy.model_structure_selection import FROLS  # noqa: E402  (after _li
 from sysidentpy.parameter_estimation import LeastSquares  # noqa: E402  (after _light_package)
 from sysidentpy.utils.display_results import results as frols_terms  # noqa: E402  (after _light_package)
 
+from narmax_ctrl.correlation import DEFAULT_MAX_LAG, correlation_tests  # noqa: E402  (after _light_package)
 from narmax_ctrl.records import RecordError, dataset_path, despike, load_records  # noqa: E402  (after _light_package)
-from narmax_ctrl.validation import (  # noqa: E402  (after _light_package)
-    DEFAULT_MAX_LAG,
-    blocked_folds,
-    correlation_tests,
-    nrmse,
-)
+from narmax_ctrl.validation import blocked_folds, nrmse  # noqa: E402
 
 log = logging.getLogger("peer_sysidentpy")
 
@@ -90,7 +86,7 @@ def split_samples(n: int, fractions: Sequence[float] = DEFAULT_SPLIT) -> tuple[s
 
 def _scores(u: np.ndarray, y: np.ndarray, free: np.ndarray, one: np.ndarray, max_lag: int) -> dict[str, Any]:
     """NRMSE and fit % of a part, on its samples after the `max_lag` initial conditions, and the
-    correlation tests of its one-step residuals (`narmax_ctrl.validation.correlation_tests`)."""
+    correlation tests of its one-step residuals (`narmax_ctrl.correlation.correlation_tests`)."""
     u, y, free, one = u[max_lag:], y[max_lag:], free[max_lag:], one[max_lag:]
     out: dict[str, Any] = {"n_scored": int(y.size)}
     for name, yhat in (("free_run", free), ("one_step", one)):

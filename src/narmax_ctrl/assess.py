@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from . import artifacts, checkpoint, data, models, plots, validation
+from . import artifacts, checkpoint, correlation, data, models, plots, validation
 from .config import ConfigError, ValidateModelConfig, offline_folder, validate
 from .echo import Echo
 from .models import PlantModel, kinds
@@ -141,7 +141,7 @@ def validate_model(cfg: ValidateModelConfig, out_dir: Path) -> dict[str, Any]:
     rep["offline_dir"] = str(Path(cfg.offline_dir).expanduser().resolve())
     (out_dir / "figures").mkdir(parents=True, exist_ok=True)
     t = np.arange(1, y_all.size + 1) * records[0].Ts
-    for name, fig in (("correlation", validation.correlation_figure(rep)),
+    for name, fig in (("correlation", correlation.correlation_figure(rep)),
                       ("model_fit", plots.model_fit_figure(t, y_all, one_all, free_all))):  # fmt: skip
         fig.savefig(out_dir / "figures" / f"{name}.png", dpi=120)
         plots.close(fig)

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import arguments as arg
 from . import assess, data, models
+from .correlation import DEFAULT_MAX_LAG
 from .echo import Echo
 from .models import NarxPlant, PlantModel, PolyNarx
 from .models.polynomial import features
@@ -28,7 +29,6 @@ from .offline.prepare import folder_argument
 from .offline.settings import OfflineSettings
 from .plants import Plant
 from .records import Record
-from .validation import DEFAULT_MAX_LAG
 
 #: the free run's divergence bound of `validate` (x the identification record's output range), validate-model's
 DIVERGENCE_BOUND = 10.0

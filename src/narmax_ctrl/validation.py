@@ -1,7 +1,7 @@
 """Validation statistics of identified models: NRMSE / fit, the validation report of a record (with the correlation
 tests of Billings & Voon, `correlation`), blocked cross-validation folds, divergence and extrapolation checks.
 
-The correlation tests' names are importable from here too (`correlation_tests`, `correlation_figure`, their limits).
+The correlation tests themselves are in `correlation`.
 """
 
 from __future__ import annotations
@@ -13,43 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from .correlation import (
-    BAND_Z,
-    CHANCE_LEVEL,
-    DEFAULT_MAX_LAG,
-    MIN_FRACTION_INSIDE,
-    NULL_DRAWS,
-    P_OUTSIDE,
-    SPIKE_LEVEL,
-    TESTS,
-    chance_limit,
-    correlated_limits,
-    correlation_figure,
-    correlation_tests,
-    spike_band,
-)
+from .correlation import DEFAULT_MAX_LAG, correlation_tests
 
 __all__ = [
-    "BAND_Z",
-    "CHANCE_LEVEL",
-    "DEFAULT_MAX_LAG",
-    "MIN_FRACTION_INSIDE",
-    "NULL_DRAWS",
-    "P_OUTSIDE",
-    "SPIKE_LEVEL",
-    "TESTS",
     "blocked_folds",
-    "chance_limit",
-    "correlated_limits",
-    "correlation_figure",
-    "correlation_tests",
     "divergence",
     "extrapolation",
     "fit_percent",
     "nrmse",
     "record_range",
     "report_to_json",
-    "spike_band",
     "validation_report",
 ]
 

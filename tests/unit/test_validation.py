@@ -9,19 +9,15 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from narmax_ctrl.validation import (
+from narmax_ctrl.correlation import (
     TESTS,
-    blocked_folds,
     chance_limit,
     correlated_limits,
     correlation_figure,
     correlation_tests,
-    fit_percent,
-    nrmse,
-    report_to_json,
     spike_band,
-    validation_report,
 )
+from narmax_ctrl.validation import blocked_folds, fit_percent, nrmse, report_to_json, validation_report
 
 N = 5000
 TOL = 0.04  # sampling error of a correlation estimate at N = 5000 is about 0.015

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from .. import data, excitation, limits, validation
+from .. import correlation, data, excitation, limits
 from ..config import ConfigError, ExcitationCfg, ModelCfg
 from ..echo import Echo, estimate_zeta
 from ..models.kinds import kind_of
@@ -70,10 +70,10 @@ def split_parts(n: int, fractions: list[float]) -> dict[str, slice]:
 def check_test_part(parts: dict[str, slice]) -> None:
     """The test part must be long enough for the correlation tests train-offline runs on it."""
     n = parts["test"].stop - parts["test"].start
-    if n <= 2 * validation.DEFAULT_MAX_LAG:
+    if n <= 2 * correlation.DEFAULT_MAX_LAG:
         raise ConfigError(
             f"offline.data: the test part has {n} rows, too few for the correlation tests (lags up to "
-            f"{validation.DEFAULT_MAX_LAG}): use a longer record or a larger test share of offline.data.split"
+            f"{correlation.DEFAULT_MAX_LAG}): use a longer record or a larger test share of offline.data.split"
         )
 
 

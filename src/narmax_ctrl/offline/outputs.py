@@ -14,7 +14,7 @@ from typing import Any
 
 from torch import nn
 
-from .. import artifacts, checkpoint, plots, rlo, tb, validation
+from .. import artifacts, checkpoint, correlation, plots, rlo, tb, validation
 from ..echo import Echo
 from ..models import FuzzyController, PlantModel
 from ..plants import Plant
@@ -64,7 +64,7 @@ def write_outputs(out_dir: Path, figs: dict[str, Any], results: dict[str, rlo.RL
                   metrics: dict[str, Any], report: dict[str, Any]) -> None:  # fmt: skip
     """metrics.json (first: it survives a full disk), validation.json, figures, TensorBoard (each figure drawn
     once, for its PNG file and TensorBoard; `results`: the RLO runs, None for a model no swarm trained)."""
-    figs = figs | {"correlation": validation.correlation_figure(report)}
+    figs = figs | {"correlation": correlation.correlation_figure(report)}
     images = functools.cache(lambda: {name: plots.render(fig, FIGURE_DPI) for name, fig in figs.items()})
 
     def figures() -> None:

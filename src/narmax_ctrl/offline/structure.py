@@ -24,7 +24,7 @@ bound goes back along its way to the last point within it (`BISECTIONS`). Where 
 lies beyond the bound, its free run, a record as the plant would give it without the noise, is
 selected on again within the bound (`denoised`), and that model refined too. Of the refined models
 within the bound, and no worse than the chosen one by more than `parsimony`, those whose free-run
-residuals on the validation part pass the correlation tests (`validation.correlation_tests`) come
+residuals on the validation part pass the correlation tests (`correlation.correlation_tests`) come
 first, then the best validation free run (mostly noise there, so no margin).
 
 With noise terms, step 2 is repeated `noise_passes` times on the data with the noise part taken out:
@@ -56,7 +56,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from .. import data, validation
+from .. import correlation, data
 from ..config import PolyCfg
 from ..models.polynomial import PolyNarx, features, free_run_poly, term_index
 from . import stability
@@ -175,12 +175,12 @@ class Search:
 
     def validation_tests(self, th: np.ndarray) -> tuple[float, bool]:
         """The validation free-run NRMSE of the single model `th`, and whether its free-run residuals pass
-        the correlation tests (`validation.correlation_tests`)."""
+        the correlation tests (`correlation.correlation_tests`)."""
         v, us, es = self._validation(th)
         e = np.concatenate(es)
-        if not (np.isfinite(e).all() and e.size > 2 * validation.DEFAULT_MAX_LAG):
+        if not (np.isfinite(e).all() and e.size > 2 * correlation.DEFAULT_MAX_LAG):
             return float(v[0]), False
-        return float(v[0]), bool(validation.correlation_tests(np.concatenate(us), e)["passed"])
+        return float(v[0]), bool(correlation.correlation_tests(np.concatenate(us), e)["passed"])
 
     def _validation(self, th: np.ndarray) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
         u, y, lags, m = self.u, self.y, self.lags, self.lags.max_lag
