@@ -31,6 +31,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy.linalg import toeplitz
 
+from .figure_layout import Margins, fix_layout
+
 __all__ = [
     "BAND_Z",
     "CHANCE_LEVEL",
@@ -258,7 +260,7 @@ def correlation_figure(report: dict[str, Any]) -> Figure:
     """
     corr = report.get("correlation", report)
     tests = corr["tests"]
-    fig = Figure(figsize=(_FIGURE_WIDTH_IN, _PANEL_HEIGHT_IN * len(tests)), layout="constrained")
+    fig = Figure(figsize=(_FIGURE_WIDTH_IN, _PANEL_HEIGHT_IN * len(tests)))
     axes = fig.subplots(len(tests), 1, squeeze=False)[:, 0]
     for ax, (key, result) in zip(axes, tests.items(), strict=True):
         lags, values, band = np.asarray(result["lags"]), np.asarray(result["values"]), float(result["band"])
@@ -273,4 +275,4 @@ def correlation_figure(report: dict[str, Any]) -> Figure:
         ax.set_title(f"{TESTS.get(key, key)}: {verdict} ({100 * result['fraction_inside']:.0f} % inside)")
         ax.set_xlabel(r"$\tau$")
         ax.set_xlim(lags.min() - 1, lags.max() + 1)
-    return fig
+    return fix_layout(fig, Margins(row_gap=0.85))

@@ -95,7 +95,7 @@ def _config_header(ctrl: AdaptivePredictive, dtype: str) -> tuple[str, str]:
         "SWITCH_S": s.switch_s, "ERROR_PLANT": s.controller_error == "plant", "HIST_APPLIED": s.ctrl_hist == "applied",
         "JAC_DIFFERENCE": s.plant_jacobian == "difference", "THEOREM4": s.theorem4, "MODEL_SWITCH": s.model_switch,
         "POLY": terms.poly, "B0_GUARD": s.b0_guard, "ADAPT": s.adapt, "TEACH_INTEGRAL": s.teach == "integral",
-        "ECHO": echo is not None,
+        "KEEP_BACKLOG": s.keep_backlog, "ECHO": echo is not None,
     }  # fmt: skip
     reals = {"TS": ctrl.Ts, "S_U": P.S_u, "S_Y": P.S_y, "U_LO": ctrl.u_lo, "U_HI": ctrl.u_hi,
              "FLOOR": C.width_floor, "C_SU": C.S_u, "C_SY": C.S_y}  # fmt: skip

@@ -13,13 +13,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .closed_loop import Trajectory
+from .figure_layout import Margins, fix_layout
 
 
 def response_figure(traj: Trajectory, title: str) -> Figure:
     """Output against reference, tracking error, and the applied input (cf. Figs. 3-5)."""
     n = traj.n_valid
     t = traj.t[:n]
-    fig, (ax_y, ax_e, ax_u) = plt.subplots(3, 1, sharex=True, figsize=(8, 7), layout="constrained")
+    fig, (ax_y, ax_e, ax_u) = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
     ax_y.plot(t, traj.r[:n], "k--", lw=1, label="reference $r$")
     ax_y.plot(t, traj.y[:n], lw=1, label="output $y = v_o$")
     ax_y.set_ylabel("[V]")
@@ -34,7 +35,8 @@ def response_figure(traj: Trajectory, title: str) -> Figure:
     if traj.stop_reason:
         title += f"\nstopped: {traj.stop_reason}"
     ax_y.set_title(title, fontsize=10)
-    return fig
+    # the panels share t: no tick labels between them
+    return fix_layout(fig, Margins(top=0.4 + 0.2 * title.count("\n"), row_gap=0.25))
 
 
 def close(fig: Figure) -> None:
@@ -62,7 +64,7 @@ def save_png(path, image: np.ndarray, dpi: float) -> None:
 
 def model_fit_figure(t, y, one_step, free_run, zoom_s: float = 0.02) -> Figure:
     """The plant model on test data: one-step (28) and free-run (30) against the measured output."""
-    fig, (ax_full, ax_zoom, ax_err) = plt.subplots(3, 1, figsize=(8, 8), layout="constrained")
+    fig, (ax_full, ax_zoom, ax_err) = plt.subplots(3, 1, figsize=(8, 8))
     for ax, sl in ((ax_full, slice(None)), (ax_zoom, t < t[0] + zoom_s)):
         ax.plot(t[sl], y[sl], "k", lw=1, label="measured $y$")
         ax.plot(t[sl], one_step[sl], "--", lw=1, label="one-step (28)")
@@ -78,24 +80,26 @@ def model_fit_figure(t, y, one_step, free_run, zoom_s: float = 0.02) -> Figure:
     ax_err.set_xlabel("t [s]")
     ax_err.legend(loc="upper right")
     ax_err.grid(alpha=0.3)
-    return fig
+    return fix_layout(fig)
 
 
 def inverse_fit_figure(t, u, u_fit, method: str) -> Figure:
     """The inverse controller on the test pairs (29): the recorded `u_k` against `C_F(y_k, ..., u_{k-1}, ...)`."""
-    fig, ax = plt.subplots(figsize=(8, 3.5), layout="constrained")
+    fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(t, u, "k", lw=0.8, label="recorded $u_k$")
     ax.plot(t, u_fit, lw=0.8, label=f"controller ({method} training)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("$u$")
     ax.legend(loc="upper right")
     ax.grid(alpha=0.3)
-    return fig
+    return fix_layout(fig)
 
 
 def fitness_figure(histories: dict[str, list[dict[str, float]]]) -> Figure:
-    """Best fitness so far and the swarm's range per RLO iteration."""
-    fig, axes = plt.subplots(1, len(histories), figsize=(4 * len(histories), 3.2), layout="constrained", squeeze=False)
+    """Best fitness so far and the swarm's range per RLO iteration (a model fitted without a swarm, such as the
+    polynomial's least squares, has no history and no panel)."""
+    histories = {name: hist for name, hist in histories.items() if hist} or histories
+    fig, axes = plt.subplots(1, len(histories), figsize=(4 * len(histories), 3.2), squeeze=False)
     for ax, (name, hist) in zip(axes[0], histories.items(), strict=True):
         it = [h["iteration"] for h in hist]
         ax.plot(it, [h["best_fitness"] for h in hist], "o-", label="best so far")
@@ -106,7 +110,7 @@ def fitness_figure(histories: dict[str, list[dict[str, float]]]) -> Figure:
         ax.set_ylabel("fitness $1/(\\Xi + 0.01)$")
         ax.grid(alpha=0.3)
         ax.legend()
-    return fig
+    return fix_layout(fig)
 
 
 def comparison_figure(runs: list[tuple[str, dict]], detail: tuple[float, float] = (0.45, 0.55)) -> Figure:
@@ -115,7 +119,7 @@ def comparison_figure(runs: list[tuple[str, dict]], detail: tuple[float, float] 
     Runs come best first and are drawn last (on top); runs whose error leaves the reference's span
     (unstable, limit cycles) appear in the running sum only, so the others stay readable.
     """
-    fig, axes = plt.subplots(4, 1, figsize=(9, 11), layout="constrained")
+    fig, axes = plt.subplots(4, 1, figsize=(9, 11))
     ax_y, ax_d, ax_e, ax_s = axes
     t0, r0 = runs[0][1]["t"], runs[0][1]["r"]
     span = float(np.ptp(r0)) or 1.0
@@ -152,13 +156,13 @@ def comparison_figure(runs: list[tuple[str, dict]], detail: tuple[float, float] 
     ax_s.set_xlabel("t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
-    return fig
+    return fix_layout(fig)
 
 
 def case3_figure(tr: dict, title: str) -> Figure:
     """Fig. 3: sums of W_P and W_C, tracking, model error, u_X, total u; and how far learning took W_C."""
     t = tr["t"]
-    fig, axes = plt.subplots(4, 2, figsize=(10, 10), layout="constrained", sharex=True)
+    fig, axes = plt.subplots(4, 2, figsize=(10, 10), sharex=True)
     e = tr["r"] - tr["y"]
     panels = [
         ("(a) $\\sum W_P$", tr["ctrl_W_P_sum"]),
@@ -177,13 +181,13 @@ def case3_figure(tr: dict, title: str) -> Figure:
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     fig.suptitle(title, fontsize=10)
-    return fig
+    return fix_layout(fig, Margins(row_gap=0.4), suptitle=True)
 
 
 def case2_figure(tr: dict, title: str) -> Figure:
     """Fig. 4: Case 2's tracking and its adaptive parameters."""
     t = tr["t"]
-    fig, (ax_y, ax_p) = plt.subplots(2, 1, figsize=(8, 6), layout="constrained", sharex=True)
+    fig, (ax_y, ax_p) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     ax_y.plot(t, tr["r"], "k--", lw=1, label="reference")
     ax_y.plot(t, tr["y"], lw=0.9, label="output")
     ax_y.set_ylabel("[V]")
@@ -195,7 +199,7 @@ def case2_figure(tr: dict, title: str) -> Figure:
     for ax in (ax_y, ax_p):
         ax.grid(alpha=0.3)
     fig.suptitle(title, fontsize=10)
-    return fig
+    return fix_layout(fig, Margins(row_gap=0.25), suptitle=True)
 
 
 def ts_figure(res: dict, radii: dict[str, tuple[np.ndarray, np.ndarray]]) -> Figure:

@@ -85,6 +85,19 @@ def test_dead_zone_keeps_learning_level_with_off_in_heavy_noise(tmp_path, cache)
     assert on["sum_abs_e"] <= 1.002 * off["sum_abs_e"]
 
 
+def test_keep_backlog_lets_learning_beat_the_frozen_controller_on_a_step(tmp_path, cache):
+    """A step from 0 to 10 V, seed 0, 1 s: when learning starts after the jump's hold, the integral holds the
+    start's correction. Taught at once (`case.keep_backlog=false`), the feed-forward overshoots and the loop
+    loses to the frozen controller (measured 11.27 against 11.16); left to the integral, learning wins (10.97)."""
+    step = ("scenario.reference.kind=step", "scenario.reference.step_initial=0", "scenario.reference.step_final=10",
+            "duration=1")  # fmt: skip
+    frozen, _ = run(tmp_path, cache, *step, "case.adapt=false")
+    kept, _ = run(tmp_path, cache, *step)
+    taught, _ = run(tmp_path, cache, *step, "case.keep_backlog=false")
+    assert taught["sum_abs_e"] > frozen["sum_abs_e"]  # the failure keep_backlog is for
+    assert kept["sum_abs_e"] < 0.99 * frozen["sum_abs_e"]
+
+
 def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
     """|e| over the first 0.25 s of the physical scenario (12 + 4 sin 30t from rest), offline seed 0."""
     ov = [f"offline.cache_dir={cache}", "log.tensorboard=false", "log.figures=false", "log.progress=false",

@@ -49,7 +49,7 @@ def test_the_stage_does_not_depend_on_the_threads_of_the_process(tmp_path):
     # what a pin to another thread count changes is too small to assert on every machine; the configuration
     # hash tells the pinned stages apart
     pinned = [
-        offline.config_hash(compose("train_offline", *SMALL, *SMALL_NETWORK, f"offline.threads={n}")) for n in (1, 3)
+        offline.config_hash(compose("train_offline", *SMALL, *SMALL_NETWORK, f"offline.threads={n}")) for n in (2, 3)
     ]
     assert len({one["config_hash"], *pinned}) == 3
 

@@ -67,7 +67,7 @@ READ = [
     ("offline.excitation.kind", "aprbs"),
     ("offline.data.split", [0.5, 0.25, 0.25]),
     ("seed", 1),
-    ("offline.threads", 1),
+    ("offline.threads", 2),
     ("plant.R_nom", 5.0),
     ("plant.Ts", 2e-4),
     ("scenario.u_max", 0.9),

@@ -138,7 +138,7 @@ def test_noise_estimate_reads_white_noise():
     """The running estimate sqrt(mean((e_k - e_{k-1})^2) / 2) is that statistic of the run's tracking error,
     and on a noisy measurement it is at least the noise's std: in the loop, the controller's reaction to the
     noise adds to the differences (1.20-1.26 times the std over plant seeds 0-5; 0.0007 V noise-free)."""
-    s = Case3Settings(adapt=False, noise_tau=200)
+    s = Case3Settings(adapt=False, noise_tau=200, learn_band=0.0)  # no band: every period counts
     model, ctrl = models()
     c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
     plant = BuckConverter(Ts, noise_std=0.05, seed=1)
@@ -147,6 +147,45 @@ def test_noise_estimate_reads_white_noise():
     e = (traj.r - traj.y)[1000:]
     assert noise == pytest.approx(np.sqrt(np.mean(np.diff(e) ** 2) / 2), rel=0.1)
     assert 0.05 <= noise <= 1.35 * 0.05
+
+
+def test_the_noise_estimate_leaves_out_the_periods_outside_the_learning_band():
+    """A start from rest onto 12 V: the estimate gathers `(e_k - e_{k-1})^2 / 2` only where both errors lie within
+    the band, recomputed here from the run's errors; the start's transient then leaves it far below the
+    estimate over every period."""
+    model, ctrl = models()
+    raised = Sine(amplitude=4.0, offset=12.0)
+    est = {}
+    for band in (0.0, 1.0):
+        s = Case3Settings(adapt=False, noise_tau=50, learn_band=band, soft_start=0.0, jump_hold=0.0)
+        c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
+        traj = run(BuckConverter(Ts), c3, raised, TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
+        e = np.concatenate(([0.0], traj.r - traj.y))  # the error step k sees: r_{k-1} - y_{k-1} (0 at rest)
+        inside = np.abs(e) <= band * 0.05 if band > 0 else np.ones(len(e), bool)
+        ms, expected = 0.0, []
+        for k in range(N):
+            if k >= 1 and inside[k] and inside[k - 1]:
+                ms += (0.5 * (e[k] - e[k - 1]) ** 2 - ms) / 50
+            expected.append(np.sqrt(ms))
+        est[band] = traj.signals[:, c3.signal_names.index("noise")]
+        assert np.allclose(est[band], expected, rtol=1e-9, atol=1e-15), band
+    assert est[1.0][-1] < 0.1 * est[0.0][-1]
+
+
+def test_keep_backlog_leaves_what_the_integral_holds_when_teaching_starts_to_it():
+    """After a 50-period learning hold the integral holds the start's correction: with `keep_backlog` the first
+    teaching period teaches nothing of it (without leakage `W_C` is still the offline one), without it the whole
+    integral is taught at once; both learn afterwards."""
+    model, ctrl = models()
+    raised = Sine(amplitude=4.0, offset=12.0)
+    dist = {}
+    for keep in (True, False):
+        s = Case3Settings(jump_hold=50 * Ts, learn_band=0.0, leak=0.0, keep_backlog=keep)
+        c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
+        traj = run(BuckConverter(Ts), c3, raised, TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
+        dist[keep] = traj.signals[:, c3.signal_names.index("dist_C")]
+        assert np.all(dist[keep][:50] == 0) and dist[keep][-1] > 0, keep
+    assert dist[True][50] == 0 and dist[False][50] > 0
 
 
 def test_switch_s_and_theorem4_exclude_each_other():

@@ -49,6 +49,7 @@ VARIANTS = [
     {"teach": "u_X", "alpha_X": 0.1, "leak": 0.0},
     {"trust_radius": 0.005, "leak": 0.0},
     {"dead_zone": 2.0, "learn_band": 0.2, "noise_tau": 50},
+    {"keep_backlog": False, "learn_band": 0.2},
     {"adapt": False},
     {"adapt_controller": True, "adapt_model": True, "leak": 3e-3},
     PAPER(),
@@ -100,7 +101,8 @@ class Jumps(Reference):
 
 
 @pytest.mark.parametrize("settings", [{}, {"soft_start": 0.0}, {"jump_hold": 5e-3, "soft_start": 5e-4},
-                                      {"adapt": False}, {"jump_hold": 0.0}], ids=_name)  # fmt: skip
+                                      {"adapt": False}, {"jump_hold": 0.0}, {"keep_backlog": False}],
+                         ids=_name)  # fmt: skip
 def test_reference_jumps_match_step_by_step(tmp_path, case3, settings):
     """The learning hold and the soft start after a reference jump: u_k within 1e-9 over 1,000 steps."""
     py, c = case3(**settings), export_c.CStep(case3(**settings), "double", build_dir=tmp_path)

@@ -302,8 +302,9 @@ class StageCfg:
     model: ModelCfg = field(default_factory=ModelCfg)
     controller: ControllerCfg = field(default_factory=ControllerCfg)
     #: torch threads the stage trains on, whatever the machine or launcher: the split of torch's float
-    #: reductions depends on it, and with it the trained stage (docs/offline_study.md)
-    threads: int = 2
+    #: reductions depends on it, and with it the trained stage (docs/offline_study.md). One is the fastest:
+    #: the stage's tensors are small, and a second thread costs more to start than it saves (docs/performance.md)
+    threads: int = 1
 
 
 @dataclass

@@ -302,10 +302,13 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     s->hist[0][R] = r_k;
     real yh1 = s->hist[1][YH];
     int started = s->started;
-    if (started) {
+    /* the noise estimate gathers the periods whose error, and the one before, lie within the learning band */
+    int in_band = !(NC_LEARN_BAND > 0 && NC_FABS(s->hist[1][R] - y1) > NC_LEARN_BAND * NC_RMSE);
+    if (started && in_band && s->in_band_prev) {
         real de = (s->hist[1][R] - y1) - s->e_last;
         s->noise_ms += ((real)0.5 * de * de - s->noise_ms) / NC_NOISE_TAU;
     }
+    s->in_band_prev = in_band;
     s->e_last = s->hist[1][R] - y1;
     s->e_f += (s->e_last - s->e_f) / NC_NOISE_TAU;
     int learn = NC_ADAPT;
@@ -397,9 +400,13 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     if (NC_THEOREM4 && sw && started && learn) {
         if (quiet) {
             s->counts[NC_COUNT_PAUSED]++;
+            s->teaching = 0;
         } else {
+            /* keep_backlog: what the integral holds as teaching (re)starts stays with it */
+            if (NC_KEEP_BACKLOG && !s->teaching) s->backlog = s->integral_x;
+            s->teaching = 1;
             /* through the integral the teaching signal is itself integrated: the bound is 1 / |g|^2, not 2 */
-            real teach = NC_TEACH_INTEGRAL ? s->integral_x : u_x;
+            real teach = NC_TEACH_INTEGRAL ? s->integral_x - s->backlog : u_x;
             real bound = (NC_TEACH_INTEGRAL ? (real)1 : (real)2) / (dot(du_dw, du_dw, NC_NC) + NC_EPS);
             real eta = rmin(NC_ETA_BAR_X, NC_ALPHA_X * soft * bound);
             for (int i = 0; i < NC_NC; i++) s->theta_c[i] += eta * teach * du_dw[i];

@@ -39,9 +39,12 @@ typedef struct {
     real sens[NC_L + 1][NC_NP + 3 * NC_NC];  /* d yhat/dW_P, d u/dW_C, d u_F/dW_C, d yhat/dW_C per lag */
     real x_prev[NC_NIN], d_prev[NC_DIM];
     real secant, integral_x, sx_prev;
+    real backlog;                        /* the integral's part Theorem 4 does not teach (keep_backlog) */
+    int teaching;                        /* Theorem 4 taught in its last period (not paused) */
     int started, secant_valid, switched, good_steps;
     long counts[NC_NCOUNTS];             /* event counters, named by the enum above */
     real noise_ms, e_last, e_f;          /* the noise estimate and the low-passed error */
+    int in_band_prev;                    /* the last period's error was within the learning band */
     real r_raw, dr_raw, shift;           /* the last reference given, its last change, what the soft start holds back */
     long hold;                           /* periods of the learning hold after a reference jump still to go */
     int s_prev;

@@ -142,6 +142,7 @@ class AdaptivePredictive(Controller):
         self.d_prev = None  # controller input of step k-1
         self.secant = None  # (yhat_1 - yhat_2) / du of step k-1 (plant_jacobian: difference)
         self.integral_X = 0.0
+        self.backlog, self.resuming = 0.0, True  # what Theorem 4 leaves to the integral (`keep_backlog`)
         self.switched = False
         self.good_steps = 0
         self.counts = dict.fromkeys(COUNTS, 0)
@@ -152,6 +153,7 @@ class AdaptivePredictive(Controller):
         self.thC0 = C.theta.copy()
         self.radius = self.s.trust_radius * float(np.linalg.norm(self.thC0))
         self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
+        self.in_band_prev = False
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
         self.hold_steps, self.hold = int(self.s.jump_hold / self.Ts + 0.5), 0  # as the C step rounds
         # the last reference given, its last one-period change, what the soft start still holds back
@@ -186,9 +188,13 @@ class AdaptivePredictive(Controller):
         self._sig[:] = 0.0
         started = self.x_prev is not None
         r1 = float(self.r_hist[1])
-        if started:
+        # the noise estimate gathers the periods whose error, and the one before, lie within the learning band:
+        # a transient's increments (the start-up, a load step) are not noise
+        in_band = not (s.learn_band > 0 and abs(r1 - y1) > s.learn_band * self.rmse)
+        if started and in_band and self.in_band_prev:
             de = (r1 - y1) - self.e_last
             self.noise_ms += (0.5 * de * de - self.noise_ms) / s.noise_tau
+        self.in_band_prev = in_band
         self.e_last = r1 - y1
         self.e_f += (self.e_last - self.e_f) / s.noise_tau
         noise = math.sqrt(self.noise_ms)
@@ -305,10 +311,14 @@ class AdaptivePredictive(Controller):
         if s.theorem4 and pred.s and period.started and s.adapt:
             if period.quiet:
                 self.counts["paused"] += 1
+                self.resuming = True
             else:
+                if self.resuming and s.keep_backlog:  # the integral keeps what it holds at this period
+                    self.backlog = self.integral_X
+                self.resuming = False
                 # through the integral the teaching signal is itself integrated: the quasi-static loop of
                 # feed-forward and integral is stable for eta |g|^2 < 1 (Jury), not the static map's 2
-                teach, path = (pred.u_X, 2.0) if s.teach == "u_X" else (self.integral_X, 1.0)
+                teach, path = (pred.u_X, 2.0) if s.teach == "u_X" else (self.integral_X - self.backlog, 1.0)
                 bound = path / (du_dW @ du_dW + s.eps)
                 C.theta += min(s.eta_bar_X, s.alpha_X * period.soft * bound) * teach * du_dW
                 self.counts["theorem4_updates"] += 1

@@ -42,6 +42,9 @@ class Case3Settings:
     # -- robust online learning (docs/interpretation.md, "Robust online learning")
     adapt: bool = True  # False freezes every online update (Theorems 2, 3 and 4) at once
     teach: str = "integral"  # Theorem 4's teaching signal: integral (the correction's integral part) | u_X (all of it)
+    #: with teach=integral: what the integral holds when teaching starts or resumes (what it built up while
+    #: learning paused: a start-up, a jump) stays with it, and Theorem 4 teaches what it gathers from then on
+    keep_backlog: bool = True
     leak: float = 1e-3  # sigma-modification: W_C -= leak (W_C - W_C,offline) every period (0: off)
     trust_radius: float = 0.0  # projection: |W_C - W_C,offline| <= trust_radius |W_C,offline| (0: off)
     learn_band: float = 1.0  # learning pauses while |e_{k-1}| > learn_band * the offline one-step RMSE (0: off)
