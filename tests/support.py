@@ -63,7 +63,8 @@ def scalar_tags(tb_dir: Path) -> tuple[set[str], object]:
 
 def _entry(name: str):
     (ep,) = [ep for ep in entry_points(group="console_scripts") if ep.name == name]
-    return ep.load()
+    script = ep.load()
+    return getattr(script, "__wrapped__", script)  # in-process: the entry point, without the process's own exit
 
 
 def cli_subprocess(name: str, *args: str, cwd: Path, env: dict | None = None, timeout: float = 600):

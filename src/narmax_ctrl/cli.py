@@ -9,6 +9,7 @@ passed, so a refused configuration loads none of them.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import os
 import signal
@@ -335,6 +336,30 @@ def _main(app: Callable[[], Any]) -> None:
         sys.exit(EXIT_USAGE)
 
 
+def _process(main: Callable[[], None]) -> Callable[[], None]:
+    """`main` as a console script's whole process: run it, flush the output streams and the log handlers, and
+    end the process with its exit code, without the interpreter's teardown of every module it loaded (about
+    a second once torch is in). Its files are closed by then (`artifacts` writes each whole, atomically).
+    An uncaught exception leaves as usual, with its traceback. In-process callers (the tests) call
+    `__wrapped__`, the entry point itself."""
+
+    @functools.wraps(main)
+    def script() -> None:
+        try:
+            main()
+            code = 0
+        except SystemExit as exc:
+            if exc.code is not None and not isinstance(exc.code, int):
+                print(exc.code, file=sys.stderr)
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+    return script
+
+
 def run_online_main() -> None:
     """Console entry point of `run-online`."""
     _main(run_online)
@@ -358,3 +383,11 @@ def ts_analysis_main() -> None:
 def validate_model_main() -> None:
     """Console entry point of `validate-model`."""
     _main(validate_model)
+
+
+#: the console scripts (`pyproject.toml`): each entry point as a process of its own
+run_online_script = _process(run_online_main)
+train_offline_script = _process(train_offline_main)
+export_c_script = _process(export_c_main)
+ts_analysis_script = _process(ts_analysis_main)
+validate_model_script = _process(validate_model_main)
