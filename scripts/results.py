@@ -253,7 +253,8 @@ def execute(command: str, argv: list[str], folder: str, extra_path: str | None) 
         os.chdir(ROOT)
         with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
             try:
-                result = ep.load()()
+                script = ep.load()
+                result = getattr(script, "__wrapped__", script)()  # the entry point, without the process's exit
                 code = result if isinstance(result, int) else 0
             except SystemExit as exc:
                 code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
