@@ -38,6 +38,8 @@ def test_case1_run_writes_complete_results(tmp_path):
     assert "hparam/sum_abs_e" in tags  # hparams written into this run, not a sub-run
     assert [d for d in (run_dir / "tb").iterdir() if d.is_dir()] == []
     assert "sum|e|" in p.stderr + p.stdout
+    # the process ends without the interpreter's teardown (`cli._process`): the log file is flushed first
+    assert "sum|e|" in (run_dir / "run_online.log").read_text().splitlines()[-1]
 
 
 def test_default_run_is_case3_with_its_offline_stage(tmp_path):

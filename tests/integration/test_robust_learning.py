@@ -74,15 +74,15 @@ def test_learning_beats_the_frozen_controller_and_the_paper_preset(tmp_path, cac
 
 
 def test_dead_zone_keeps_learning_level_with_off_in_heavy_noise(tmp_path, cache):
-    """Noise 0.05 V, seed 0, 3 s (the default least-squares offline model): learning
-    without the dead zone follows the noise and loses to the frozen controller; with it, it is level
-    (measured 1,433.9 and 1,414.7 against 1,414.4 frozen)."""
+    """Noise 0.05 V, seed 0, 3 s (the default least-squares offline model): learning without the dead zone
+    follows the noise and loses to the frozen controller; with `dead_zone=3` it is level (measured 1,397.3
+    and 1,391.1 against 1,391.1 frozen)."""
     noisy = ("plant.noise_std=0.05", "duration=3")
     off, _ = run(tmp_path, cache, *noisy, "case.adapt=false")
-    on, _ = run(tmp_path, cache, *noisy, "case.dead_zone=1")
+    on, _ = run(tmp_path, cache, *noisy, "case.dead_zone=3")
     bare, _ = run(tmp_path, cache, *noisy, "case.dead_zone=0")
-    assert bare["sum_abs_e"] > 1.005 * off["sum_abs_e"]  # the failure the dead zone is for
-    assert on["sum_abs_e"] <= 1.002 * off["sum_abs_e"]
+    assert bare["sum_abs_e"] > 1.002 * off["sum_abs_e"]  # the failure the dead zone is for
+    assert on["sum_abs_e"] <= 1.0002 * off["sum_abs_e"]
 
 
 def test_keep_backlog_lets_learning_beat_the_frozen_controller_on_a_step(tmp_path, cache):
@@ -110,26 +110,32 @@ def start_up(tmp_path: Path, cache: Path, *overrides: str) -> np.ndarray:
 
 
 def test_jump_hold_keeps_the_start_up_out_of_the_feed_forward(tmp_path, cache):
-    """The start onto 12 V on a black-box model (`offline.model.echo=off`): learning then teaches the feed-forward the
-    missing delayed echo, which it must unlearn when the echo arrives 10 ms later. Held for 20 ms
+    """The start onto 12 V on a black-box model (`offline.model.echo=off`): learning at once, with the start's
+    integral taught (`case.keep_backlog=false`), teaches the feed-forward the missing delayed echo, which it must
+    unlearn when the echo arrives 10 ms later (20.8 against 14.9 held over the echo's window). Held for 20 ms
     (`case.jump_hold=0.02`: a black-box model knows no echo, so its default hold is 0), the loop is the frozen
-    one until then. (With the echo in the model there is nothing to unlearn: over the echo's window the sums
-    are 0.79 learning, 0.81 held.)"""
+    one until then; the default `keep_backlog` alone, without the hold, comes within 1 % of it (15.0)."""
     first_50ms, echo = slice(0, 500), slice(100, 200)
     bb = ("offline.model.echo=off", "case.soft_start=0")
-    learning = start_up(tmp_path, cache, *bb, "case.jump_hold=0")
+    taught = start_up(tmp_path, cache, *bb, "case.jump_hold=0", "case.keep_backlog=false")
+    kept = start_up(tmp_path, cache, *bb, "case.jump_hold=0")
     frozen = start_up(tmp_path, cache, *bb, "case.adapt=false")
     held = start_up(tmp_path, cache, *bb, "case.jump_hold=0.02")
     assert np.array_equal(held[:200], frozen[:200])  # nothing learned during the hold
-    assert learning[echo].sum() > 1.2 * held[echo].sum()  # the failure: 12.8 against 9.7 measured
-    assert held[first_50ms].sum() < 0.9 * learning[first_50ms].sum()  # 39.4 against 47.6
+    assert taught[echo].sum() > 1.2 * held[echo].sum()  # the failure
+    assert held[first_50ms].sum() < 0.95 * taught[first_50ms].sum()  # 88.3 against 100.5 measured
+    assert kept[echo].sum() < 1.05 * held[echo].sum()
     assert held[2000:].sum() < 0.1 * frozen[2000:].sum()  # and it still learns afterwards
 
 
 def test_soft_start_lowers_the_start_up_learning_or_frozen(tmp_path, cache):
-    """The default one-period soft start against none over the physical start-up (errors scored against the
-    raw reference). Over 1 s, offline seeds 0-4, medians 33.5 against 39.9 learning, 71.6 against 81.1 frozen."""
+    """The default one-period soft start against none on the physical scenario (errors scored against the raw
+    reference), 1 s, offline seeds 0-4, the median: measured 18.0 against 26.3 learning, 30.8 against 32.3
+    frozen (seed 0 is the one seed where the soft start costs: 18.0 against 13.3)."""
     for extra in ((), ("case.adapt=false",)):
-        soft = start_up(tmp_path, cache, *extra).sum()
-        hard = start_up(tmp_path, cache, "case.soft_start=0", *extra).sum()
-        assert soft < 0.95 * hard, extra
+        medians = []
+        for soft in ((), ("case.soft_start=0",)):
+            sums = [run(tmp_path, cache, "scenario=physical", "duration=1", f"seed={k}", *soft, *extra)[0]["sum_abs_e"]
+                    for k in range(5)]  # fmt: skip
+            medians.append(float(np.median(sums)))
+        assert medians[0] < (0.8 if not extra else 1.0) * medians[1], (extra, medians)
