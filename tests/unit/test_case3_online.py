@@ -172,6 +172,21 @@ def test_the_noise_estimate_leaves_out_the_periods_outside_the_learning_band():
     assert est[1.0][-1] < 0.1 * est[0.0][-1]
 
 
+def test_the_dead_zone_reads_the_errors_whiteness():
+    """The noise estimate's square over the error's mean square (the dead zone's threshold scales with it): 1
+    for a white error (its increments' half mean square is its mean square), near 0 for a smooth one. With
+    these untrained models the tracking error is large, so measurement noise of 0.05 V is a quarter of the
+    error's mean square (0.23 measured); the noise-free loop's error is smooth (4e-6)."""
+    white = {}
+    for noise in (0.0, 0.05):
+        s = Case3Settings(adapt=False, noise_tau=200, learn_band=0.0)
+        model, ctrl = models()
+        c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
+        run(BuckConverter(Ts, noise_std=noise, seed=1), c3, Sine(), TimeGrid(Ts, Ts, 3000 * Ts), -1.0, 1.0, 1e3)
+        white[noise] = c3.noise_ms / c3.e_ms
+    assert 0.1 < white[0.05] <= 1.0 and white[0.0] < 1e-4, white
+
+
 def test_keep_backlog_leaves_what_the_integral_holds_when_teaching_starts_to_it():
     """After a 50-period learning hold the integral holds the start's correction: with `keep_backlog` the first
     teaching period teaches nothing of it (without leakage `W_C` is still the offline one), without it the whole

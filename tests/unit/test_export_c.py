@@ -50,6 +50,7 @@ VARIANTS = [
     {"trust_radius": 0.005, "leak": 0.0},
     {"dead_zone": 2.0, "learn_band": 0.2, "noise_tau": 50},
     {"keep_backlog": False, "learn_band": 0.2},
+    {"dead_zone": 1.0, "dead_zone_whiteness": 0.0},
     {"adapt": False},
     {"adapt_controller": True, "adapt_model": True, "leak": 3e-3},
     PAPER(),

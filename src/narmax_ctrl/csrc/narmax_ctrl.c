@@ -307,6 +307,7 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     if (started && in_band && s->in_band_prev) {
         real de = (s->hist[1][R] - y1) - s->e_last;
         s->noise_ms += ((real)0.5 * de * de - s->noise_ms) / NC_NOISE_TAU;
+        s->e_ms += ((s->hist[1][R] - y1) * (s->hist[1][R] - y1) - s->e_ms) / NC_NOISE_TAU;
     }
     s->in_band_prev = in_band;
     s->e_last = s->hist[1][R] - y1;
@@ -314,7 +315,10 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     int learn = NC_ADAPT;
     real noise = NC_SQRT(s->noise_ms);
     /* soft dead zone (Theorem 4 slows while the low-passed error is within the noise); pause on large errors */
-    real nf = NC_DEAD_ZONE * noise / NC_SQRT((real)2 * NC_NOISE_TAU), nf2 = nf * nf, ef2 = s->e_f * s->e_f;
+    /* in proportion to how white the error is: the noise estimate's square over the error's mean square */
+    real white = s->e_ms > 0 ? rmin(s->noise_ms / s->e_ms, (real)1) : (real)0;
+    real nf = NC_DEAD_ZONE * noise / NC_SQRT((real)2 * NC_NOISE_TAU);
+    real nf2 = nf * nf * NC_POW(white, NC_DZ_WHITENESS), ef2 = s->e_f * s->e_f;
     real soft = nf2 > 0 ? ef2 / (ef2 + nf2) : (real)1;
     int quiet = (NC_LEARN_BAND > 0 && NC_FABS(s->e_last) > NC_LEARN_BAND * NC_RMSE) || s->hold > 0;
     if (s->hold > 0) s->hold--;

@@ -154,6 +154,7 @@ class AdaptivePredictive(Controller):
         self.radius = self.s.trust_radius * float(np.linalg.norm(self.thC0))
         self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
         self.in_band_prev = False
+        self.e_ms = 0.0  # the error's mean square over the same periods
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
         self.hold_steps, self.hold = int(self.s.jump_hold / self.Ts + 0.5), 0  # as the C step rounds
         # the last reference given, its last one-period change, what the soft start still holds back
@@ -194,13 +195,17 @@ class AdaptivePredictive(Controller):
         if started and in_band and self.in_band_prev:
             de = (r1 - y1) - self.e_last
             self.noise_ms += (0.5 * de * de - self.noise_ms) / s.noise_tau
+            self.e_ms += ((r1 - y1) ** 2 - self.e_ms) / s.noise_tau
         self.in_band_prev = in_band
         self.e_last = r1 - y1
         self.e_f += (self.e_last - self.e_f) / s.noise_tau
         noise = math.sqrt(self.noise_ms)
         # soft dead zone: Theorem 4's rate shrinks while the low-passed error is within what the noise alone
-        # would give it (std sigma / sqrt(2 tau))
-        nf2, ef2 = (s.dead_zone * noise * self.dz_scale) ** 2, self.e_f * self.e_f
+        # would give it (std sigma / sqrt(2 tau)), in proportion to how white the error is (sigma^2 over its mean
+        # square: about 1 for measurement noise, a few hundredths for a smooth tracking error)
+        white = min(self.noise_ms / self.e_ms, 1.0) if self.e_ms > 0 else 0.0
+        nf2 = (s.dead_zone * noise * self.dz_scale) ** 2 * white**s.dead_zone_whiteness
+        ef2 = self.e_f * self.e_f
         soft = ef2 / (ef2 + nf2) if nf2 > 0 else 1.0
         # learning pauses while the error is beyond what the offline model's accuracy can explain
         quiet = s.learn_band > 0 and abs(self.e_last) > s.learn_band * self.rmse
