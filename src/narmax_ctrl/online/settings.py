@@ -106,8 +106,15 @@ class Case3Settings:
                              f"{self.switch_back_steps})")  # fmt: skip
         if not self.jump_k > 0:
             raise ValueError(f"jump_k must be > 0 (got {self.jump_k})")
-        for name in ("leak", "trust_radius", "learn_band", "dead_zone", "dead_zone_whiteness", "jump_hold",
-                     "soft_start"):
+        for name in (
+            "leak",
+            "trust_radius",
+            "learn_band",
+            "dead_zone",
+            "dead_zone_whiteness",
+            "jump_hold",
+            "soft_start",
+        ):
             if getattr(self, name) is not None and not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0 (got {getattr(self, name)})")
         if not self.leak < 1:
