@@ -191,13 +191,15 @@ class AdaptivePredictive(Controller):
         r1 = float(self.r_hist[1])
         # the noise estimate gathers the periods whose error, and the one before, lie within the learning band:
         # a transient's increments (the start-up, a load step) are not noise
-        in_band = not (s.learn_band > 0 and abs(r1 - y1) > s.learn_band * self.rmse)
+        e1 = r1 - y1
+        # learning pauses while the error is beyond what the offline model's accuracy can explain
+        in_band = not (s.learn_band > 0 and abs(e1) > s.learn_band * self.rmse)
         if started and in_band and self.in_band_prev:
-            de = (r1 - y1) - self.e_last
+            de = e1 - self.e_last
             self.noise_ms += (0.5 * de * de - self.noise_ms) / s.noise_tau
-            self.e_ms += ((r1 - y1) ** 2 - self.e_ms) / s.noise_tau
+            self.e_ms += (e1**2 - self.e_ms) / s.noise_tau
         self.in_band_prev = in_band
-        self.e_last = r1 - y1
+        self.e_last = e1
         self.e_f += (self.e_last - self.e_f) / s.noise_tau
         noise = math.sqrt(self.noise_ms)
         # soft dead zone: Theorem 4's rate shrinks while the low-passed error is within what the noise alone
@@ -207,10 +209,8 @@ class AdaptivePredictive(Controller):
         nf2 = (s.dead_zone * noise * self.dz_scale) ** 2 * white**s.dead_zone_whiteness
         ef2 = self.e_f * self.e_f
         soft = ef2 / (ef2 + nf2) if nf2 > 0 else 1.0
-        # learning pauses while the error is beyond what the offline model's accuracy can explain
-        quiet = s.learn_band > 0 and abs(self.e_last) > s.learn_band * self.rmse
         # after a reference jump learning pauses while the plant answers it, its delayed echo included
-        quiet = quiet or self.hold > 0
+        quiet = not in_band or self.hold > 0
         self.hold = max(self.hold - 1, 0)
         return Period(y1, r_k, r1, float(self.yh_hist[1]), started, noise, soft, quiet)
 
@@ -309,7 +309,8 @@ class AdaptivePredictive(Controller):
         """Step 6, Theorem 4 (24): the correction teaches `C_F` (feedback-error learning), by default the integral
         part of a PI-type `C_X` at the rate `alpha_X / |g|^2` (its path runs through an integrator), slowed by the
         soft dead zone; then leakage toward the offline weights and the trust region (`_protect`). No update while
-        learning pauses (`learn_band`; `jump_hold` s after a reference jump, `_shape`). `d u_F / d W_C` (36)."""
+        learning pauses (`learn_band`; `jump_hold` s after a reference jump, `_shape`); with `keep_backlog` what the
+        integral holds as teaching resumes stays with it (`I - I_resume` is taught). `d u_F / d W_C` (36)."""
         s, C = self.s, self.C
         rec = self.HU if s.ctrl_hist == "applied" else self.HF
         du_dW = ff.gth + (ff.gd[C.p + 1 :] * C.S_u) @ rec[1 : C.q + 1]
