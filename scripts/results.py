@@ -240,6 +240,8 @@ def execute(command: str, argv: list[str], folder: str, extra_path: str | None) 
             ).returncode
     from importlib.metadata import entry_points
 
+    from narmax_ctrl.cli import exit_status
+
     (ep,) = [ep for ep in entry_points(group="console_scripts") if ep.name == command]
     if extra_path and extra_path not in sys.path:
         sys.path.insert(0, extra_path)
@@ -257,7 +259,7 @@ def execute(command: str, argv: list[str], folder: str, extra_path: str | None) 
                 result = getattr(script, "__wrapped__", script)()  # the entry point, without the process's exit
                 code = result if isinstance(result, int) else 0
             except SystemExit as exc:
-                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+                code = exit_status(exc)
             except Exception:
                 traceback.print_exc()
                 code = 1

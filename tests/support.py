@@ -81,6 +81,8 @@ def cli(name: str, *args: str, cwd: Path, env: dict | None = None, pythonpath: t
     imported from them forgotten afterwards."""
     if env is not None:  # a process environment (thread variables, a sitecustomize) needs a process
         return cli_subprocess(name, *args, cwd=cwd, env=env)
+    from narmax_ctrl.cli import exit_status  # the status the generated script's `sys.exit` gives
+
     main = _entry(name)
     folders = [str(Path(f).resolve()) for f in pythonpath]
     sys.path[:0] = folders
@@ -97,9 +99,7 @@ def cli(name: str, *args: str, cwd: Path, env: dict | None = None, pythonpath: t
             try:
                 sys.exit(main())  # what the generated console script does with the entry point's return value
             except SystemExit as exc:
-                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-                if exc.code is not None and not isinstance(exc.code, int):
-                    print(exc.code, file=sys.stderr)
+                code = exit_status(exc)
             except Exception:  # what the interpreter would print and exit with
                 traceback.print_exc()
                 code = 1

@@ -336,6 +336,13 @@ def _main(app: Callable[[], Any]) -> None:
         sys.exit(EXIT_USAGE)
 
 
+def exit_status(exc: SystemExit) -> int:
+    """The status the interpreter ends a process with for `exc`, printing a message code to stderr as it does."""
+    if exc.code is not None and not isinstance(exc.code, int):
+        print(exc.code, file=sys.stderr)
+    return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+
+
 def _process(main: Callable[[], None]) -> Callable[[], None]:
     """`main` as a console script's whole process: run it, flush the output streams and the log handlers, and
     end the process with its exit code, without the interpreter's teardown of every module it loaded (about
@@ -349,9 +356,7 @@ def _process(main: Callable[[], None]) -> Callable[[], None]:
             main()
             code = 0
         except SystemExit as exc:
-            if exc.code is not None and not isinstance(exc.code, int):
-                print(exc.code, file=sys.stderr)
-            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            code = exit_status(exc)
         logging.shutdown()
         sys.stdout.flush()
         sys.stderr.flush()

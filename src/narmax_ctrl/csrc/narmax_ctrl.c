@@ -302,25 +302,27 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     s->hist[0][R] = r_k;
     real yh1 = s->hist[1][YH];
     int started = s->started;
-    /* the noise estimate gathers the periods whose error, and the one before, lie within the learning band */
-    int in_band = !(NC_LEARN_BAND > 0 && NC_FABS(s->hist[1][R] - y1) > NC_LEARN_BAND * NC_RMSE);
+    real e1 = s->hist[1][R] - y1;
+    /* learning pauses while the error is beyond what the offline model's accuracy can explain; the noise estimate
+     * gathers the periods whose error, and the one before, lie within that band */
+    int in_band = !(NC_LEARN_BAND > 0 && NC_FABS(e1) > NC_LEARN_BAND * NC_RMSE);
     if (started && in_band && s->in_band_prev) {
-        real de = (s->hist[1][R] - y1) - s->e_last;
+        real de = e1 - s->e_last;
         s->noise_ms += ((real)0.5 * de * de - s->noise_ms) / NC_NOISE_TAU;
-        s->e_ms += ((s->hist[1][R] - y1) * (s->hist[1][R] - y1) - s->e_ms) / NC_NOISE_TAU;
+        s->e_ms += (e1 * e1 - s->e_ms) / NC_NOISE_TAU;
     }
     s->in_band_prev = in_band;
-    s->e_last = s->hist[1][R] - y1;
+    s->e_last = e1;
     s->e_f += (s->e_last - s->e_f) / NC_NOISE_TAU;
     int learn = NC_ADAPT;
     real noise = NC_SQRT(s->noise_ms);
-    /* soft dead zone (Theorem 4 slows while the low-passed error is within the noise); pause on large errors */
+    /* soft dead zone: Theorem 4 slows while the low-passed error is within the noise */
     /* in proportion to how white the error is: the noise estimate's square over the error's mean square */
     real white = s->e_ms > 0 ? rmin(s->noise_ms / s->e_ms, (real)1) : (real)0;
     real nf = NC_DEAD_ZONE * noise / NC_SQRT((real)2 * NC_NOISE_TAU);
     real nf2 = nf * nf * NC_POW(white, NC_DZ_WHITENESS), ef2 = s->e_f * s->e_f;
     real soft = nf2 > 0 ? ef2 / (ef2 + nf2) : (real)1;
-    int quiet = (NC_LEARN_BAND > 0 && NC_FABS(s->e_last) > NC_LEARN_BAND * NC_RMSE) || s->hold > 0;
+    int quiet = !in_band || s->hold > 0;
     if (s->hold > 0) s->hold--;
 
     /* 1. model update (Theorem 2) and the model switch */
@@ -367,7 +369,6 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     real u_prev_new = check_c ? fuzzy_value(s, s->d_prev) : 0;
 
     /* 4. predictive term and the switch s */
-    real e1 = r1 - y1;
     real u_x = NC_PREDICTIVE_PI ? NC_KP_X * e1 + s->integral_x + NC_KI_X * NC_TS * e1 : NC_K1 * e1;
     real u_1 = sat(u_f + u_x), u_2 = sat(u_f);
     if (check_c) {

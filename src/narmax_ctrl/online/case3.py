@@ -189,10 +189,10 @@ class AdaptivePredictive(Controller):
         self._sig[:] = 0.0
         started = self.x_prev is not None
         r1 = float(self.r_hist[1])
-        # the noise estimate gathers the periods whose error, and the one before, lie within the learning band:
-        # a transient's increments (the start-up, a load step) are not noise
         e1 = r1 - y1
-        # learning pauses while the error is beyond what the offline model's accuracy can explain
+        # learning pauses while the error is beyond what the offline model's accuracy can explain; the noise
+        # estimate gathers the periods whose error, and the one before, lie within that band (a transient's
+        # increments, the start-up or a load step, are not noise)
         in_band = not (s.learn_band > 0 and abs(e1) > s.learn_band * self.rmse)
         if started and in_band and self.in_band_prev:
             de = e1 - self.e_last
