@@ -125,10 +125,13 @@ class Projection:
         self.t = rec.t[self.at]
 
     def residual(self, tau: np.ndarray) -> np.ndarray:
-        """The residual for the delays `tau` [samples] of the samples `self.at`."""
+        """The residual for the delays `tau` [samples] of the samples `self.at`. The echo columns `C` projected
+        off the lags are `P C = C - Q Q'C`; their normal equations `(P C)'(P C) = C'C - (Q'C)'(Q'C)` and
+        `(P C)' yp = C' yp` (`yp` is projected already) need no projected copy of `C`."""
         C = self.rec.echo_at(self.at, tau)[self.columns]
-        C = C - self.Q @ (self.Q.T @ C)
-        return self.yp - C @ np.linalg.lstsq(C, self.yp, rcond=None)[0]
+        QC = self.Q.T @ C
+        coef = np.linalg.lstsq(C.T @ C - QC.T @ QC, C.T @ self.yp, rcond=None)[0]
+        return self.yp - C @ coef + self.Q @ (QC @ coef)
 
     def rss(self, tau: np.ndarray) -> float:
         r = self.residual(tau)
@@ -223,7 +226,7 @@ def law_starts(t: np.ndarray, d: np.ndarray, w: np.ndarray, span_s: float, c: Ec
     found = []
     for om in omegas:
         M = np.stack([np.ones_like(t), np.sin(om * t), np.cos(om * t)], -1)
-        x = (np.linalg.pinv(M[draws]) @ d[draws][..., None])[..., 0]  # (draws, 3)
+        x = _solve3(M[draws], d[draws])  # (draws, 3)
         inlier = np.abs(x @ M.T - d) < c.track_f_scale  # (draws, windows)
         score = inlier @ w
         i = int(np.argmax(score))
@@ -245,6 +248,15 @@ def law_starts(t: np.ndarray, d: np.ndarray, w: np.ndarray, span_s: float, c: Ec
         amp = math.hypot(A, B)
         starts.append(np.array([a0, min(amp / a0, 1.0) if a0 > 0 else 0.0, abs(om), math.atan2(B, A) * np.sign(om)]))
     return starts
+
+
+def _solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The laws through a stack of window triples: `A x = b` for each (3 x 3) `A`; the least-norm solution
+    where one is singular (two windows a whole period of the law apart)."""
+    try:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return (np.linalg.pinv(A) @ b[..., None])[..., 0]
 
 
 def free_run_gain(no_echo: float, with_echo: float) -> float:
