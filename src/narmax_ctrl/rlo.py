@@ -27,7 +27,7 @@ import logging
 import math
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,10 +36,14 @@ from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 from tqdm.auto import tqdm
 
+from .optimizers import Adam, lbfgs_b
 from .pso import Swarm
 from .rlo_settings import MODES, RLOSettings  # noqa: F401  MODES: the modes RLOSettings.mode takes, as rlo.MODES
 
 log = logging.getLogger(__name__)
+
+#: the correction pairs the final L-BFGS-B keeps
+LBFGS_HISTORY = 50
 
 
 class StackedModules:
@@ -107,8 +111,14 @@ class Problem(ABC):
     def mae(self, models: StackedModules, part: str) -> torch.Tensor:
         """Per-model mean absolute error `(H,)` on `part` in {'train', 'val'}."""
 
-    def project(self, params: dict[str, torch.Tensor]) -> None:  # noqa: B027 - optional hook
-        """Keep parameters feasible after an optimiser step (default: nothing)."""
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """The box every element of a named parameter keeps to (default: none)."""
+        return {}
+
+    def project(self, params: dict[str, torch.Tensor]) -> None:
+        """Keep parameters feasible after an optimiser step: each clipped to its `bounds`."""
+        for name, (lo, hi) in self.bounds().items():
+            params[name].data.clamp_(lo, hi)
 
     def full_batches(self) -> Iterable[tuple[Any, float]]:
         """The whole training set as `(batch, weight)` pairs whose weighted losses sum to the mean loss
@@ -154,7 +164,9 @@ def train(problem: Problem, s: RLOSettings, progress: bool = False, name: str = 
     bar.close()
     model, best_f = models.module(best.x), best.f
     if s.final_epochs and not interrupted:
-        model, best_f = _converge(problem, model, best_f, s, epoch_losses)
+        model, best_f, interrupted = _converge(problem, model, best_f, s, epoch_losses)
+        if interrupted:
+            log.warning("%s: interrupted in the final convergence", name)
     return RLOResult(model, best_f, history, epoch_losses, time.perf_counter() - t0, interrupted)
 
 
@@ -182,7 +194,7 @@ def _iterate(
         if s.mode != "multistart":
             models.load_flat(swarm.x)
             problem.project(models.params)
-        opt = torch.optim.Adam(models.params.values(), lr=s.lr)
+        opt = Adam(models.params.values(), lr=s.lr)
         for _ in range(s.epochs):
             epoch_losses.append(_epoch(problem, models, opt))
             bar.update(1)
@@ -205,10 +217,10 @@ def _iterate(
         log.debug("%s iteration %d: best fitness %.4g", name, it, best.f)
 
 
-def _epoch(problem: Problem, models: StackedModules, opt: torch.optim.Optimizer) -> float:
+def _epoch(problem: Problem, models: StackedModules, opt: Adam) -> float:
     total, count = 0.0, 0
     for batch in problem.batches():
-        opt.zero_grad(set_to_none=True)
+        opt.zero_grad()
         loss = problem.loss(models, batch)
         loss.sum().backward()
         opt.step()
@@ -221,40 +233,50 @@ def _epoch(problem: Problem, models: StackedModules, opt: torch.optim.Optimizer)
 
 def _converge(
     problem: Problem, model: nn.Module, fit: float, s: RLOSettings, epoch_losses: list[float]
-) -> tuple[nn.Module, float]:
-    """Local BP convergence of the winner; keeps the parameters of the best fitness seen."""
+) -> tuple[nn.Module, float, bool]:
+    """Local convergence of the winner: full-batch L-BFGS-B inside `Problem.bounds` (or Adam epochs, its rate
+    decaying to `lr * final_lr_ratio`), the fitness checked after each of up to 20 chunks; keeps the parameters
+    of the best fitness seen, and whether Ctrl-C cut it short."""
     one = StackedModules([model])
-    params = list(one.params.values())
-    chunks = max(1, min(20, s.final_epochs))
-    per_chunk = max(1, s.final_epochs // chunks)
-    if s.final_optimizer == "lbfgs":
-        opt: torch.optim.Optimizer = torch.optim.LBFGS(
-            params, lr=1.0, max_iter=per_chunk, history_size=50, line_search_fn="strong_wolfe",
-            tolerance_grad=1e-12, tolerance_change=1e-15,
-        )  # fmt: skip
-        full = list(problem.full_batches())
-
-        def closure() -> torch.Tensor:
-            opt.zero_grad(set_to_none=True)
-            loss = sum(problem.loss(one, b).sum() * w for b, w in full)
-            loss.backward()
-            return loss
-
-    else:
-        opt = torch.optim.Adam(params, lr=s.lr)
-        sched = torch.optim.lr_scheduler.ExponentialLR(opt, s.final_lr_ratio ** (1.0 / s.final_epochs))
     best_f, best_x = fit, one.flat()[0].clone()
-    for _ in range(chunks):
-        if s.final_optimizer == "lbfgs":
-            epoch_losses.append(float(opt.step(closure).detach()))
-            with torch.no_grad():
-                problem.project(one.params)
-        else:
-            for _ in range(per_chunk):
-                epoch_losses.append(_epoch(problem, one, opt))
-                sched.step()
+
+    def check() -> None:
+        nonlocal best_f, best_x
         with torch.no_grad():
             f = float(fitness(problem.mae(one, "train"), problem.mae(one, "val"), s.rho)[0])
         if math.isfinite(f) and f > best_f:
             best_f, best_x = f, one.flat()[0].clone()
-    return one.module(best_x), best_f
+
+    try:
+        _refine(problem, one, s, epoch_losses, check)
+    except KeyboardInterrupt:
+        return one.module(best_x), best_f, True
+    return one.module(best_x), best_f, False
+
+
+def _refine(problem: Problem, one: StackedModules, s: RLOSettings, epoch_losses: list[float],
+            check: Callable[[], None]) -> None:  # fmt: skip
+    """`_converge`'s optimiser on the one model `one`, `check()` after each chunk."""
+    chunks = max(1, min(20, s.final_epochs))
+    per_chunk = max(1, s.final_epochs // chunks)
+    if s.final_optimizer == "lbfgs":
+        full = list(problem.full_batches())
+
+        def loss() -> torch.Tensor:
+            return sum(problem.loss(one, b).sum() * w for b, w in full)
+
+        def chunk_done(value: float) -> None:
+            epoch_losses.append(value)
+            check()
+
+        bounds = problem.bounds()
+        lbfgs_b(list(one.params.values()), loss, chunks * per_chunk, LBFGS_HISTORY,
+                [bounds.get(k) for k in one.params], per_chunk, chunk_done)  # fmt: skip
+    else:
+        opt = Adam(one.params.values(), lr=s.lr)
+        decay = s.final_lr_ratio ** (1.0 / s.final_epochs)
+        for _ in range(chunks):
+            for _ in range(per_chunk):
+                epoch_losses.append(_epoch(problem, one, opt))
+                opt.lr *= decay
+            check()

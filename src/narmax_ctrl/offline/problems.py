@@ -86,13 +86,9 @@ class DirectInverseProblem(rlo.Problem):
     def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
         return (models(self.D[part]) - self.U[part]).abs().mean(-1)
 
-    def project(self, params: dict[str, torch.Tensor]) -> None:
-        _project_consequents(params, self.h_bounds)
-
-
-def _project_consequents(params: dict[str, torch.Tensor], h_bounds: tuple[float, float]) -> None:
-    """Stacked consequents onto `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` does for one model)."""
-    params["consequents"].data.clamp_(*h_bounds)
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """The consequents within `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` keeps one model's)."""
+        return {"consequents": self.h_bounds}
 
 
 class SpecializedInverseProblem(rlo.Problem):
@@ -141,5 +137,6 @@ class SpecializedInverseProblem(rlo.Problem):
     def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
         return self.errors(models, self.D[part], self.rows[part], self.Y[part]).abs().mean(-1)
 
-    def project(self, params: dict[str, torch.Tensor]) -> None:
-        _project_consequents(params, self.h_bounds)
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """The consequents within `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` keeps one model's)."""
+        return {"consequents": self.h_bounds}
