@@ -47,11 +47,11 @@ def test_default_run_is_case3_with_its_offline_stage(tmp_path):
     run_dir, cache = tmp_path / "run", tmp_path / "cache"
     small = SMALL
     p = cli(
-        "run-online", *small, "duration=0.05", f"offline.cache_dir={cache}", f"hydra.run.dir={run_dir}", cwd=tmp_path
+        "run-online", *small, "duration=0.1", f"offline.cache_dir={cache}", f"hydra.run.dir={run_dir}", cwd=tmp_path
     )
     assert p.returncode == 0, p.stdout + p.stderr
     m = json.loads((run_dir / "metrics.json").read_text())
-    assert m["case"] == "case3" and m["scenario"] == "paper" and m["steps_completed"] == 500
+    assert m["case"] == "case3" and m["scenario"] == "paper" and m["steps_completed"] == 1000
     assert m["controller"]["theorem4_updates"] > 0 and "sum|e|" in p.stdout + p.stderr
     assert "training" in p.stdout + p.stderr and len(list(cache.glob("*/plant_model.pt"))) == 1
     again = cli("run-online", *small, "duration=0.05", f"offline.cache_dir={cache}", f"hydra.run.dir={tmp_path / 'r2'}",

@@ -9,6 +9,7 @@ from narmax_ctrl.controllers import Observation
 from narmax_ctrl.echo import DelaySchedule, Echo
 from narmax_ctrl.models import FuzzyController, NarxPlant
 from narmax_ctrl.online import AdaptivePredictive, Case3Settings, NarxJacobian
+from narmax_ctrl.online.case3 import dead_zone
 from narmax_ctrl.plants import BuckConverter
 from narmax_ctrl.signals import Reference, Sine, Step
 
@@ -105,7 +106,7 @@ def test_adapt_false_freezes_every_update():
 
 
 def test_trust_region_holds_every_step():
-    s = Case3Settings(leak=0.0, learn_band=0.0, alpha_X=0.9, trust_radius=1e-3)
+    s = Case3Settings(leak=0.0, learn_band=0.0, alpha_X=0.9, trust_radius=1e-3, dead_zone=0.0)
     c3, traj, _, _ = closed_loop(s)
     dist = traj.signals[:, c3.signal_names.index("dist_C")]
     radius = 1e-3 * np.linalg.norm(c3.thC0)
@@ -187,6 +188,30 @@ def test_the_dead_zone_reads_the_errors_whiteness():
     assert 0.1 < white[0.05] <= 1.0 and white[0.0] < 1e-4, white
 
 
+@pytest.mark.parametrize("nf", [0.0, 1e-6, 0.3])
+def test_the_dead_zone_takes_the_band_off_the_error(nf):
+    """`e` times the factor is the error with the band taken off, `e - nf sat(e / nf)`: zero within the band,
+    continuous at its edge, the factor rising to 1 far outside; 1 everywhere without a band."""
+    errors = np.concatenate([np.linspace(-2.0, 2.0, 401), [nf, -nf, 1.0001 * nf, 1e3 * nf]])
+    for e in errors:
+        expected = e - nf * np.clip(e / nf, -1.0, 1.0) if nf > 0 else e
+        assert e * dead_zone(float(e), nf * nf) == pytest.approx(expected, abs=1e-12)
+        assert 0.0 <= dead_zone(float(e), nf * nf) <= 1.0
+
+
+def test_with_the_dead_zone_learning_waits_for_the_noise_estimate():
+    """The dead zone's band is unknown until the noise estimate has gathered `noise_tau` periods (every period
+    from the second, with no learning band): Theorem 4 waits for them, and without the dead zone it does not."""
+    tau = 100
+    learning = {}
+    for dz in (3.0, 0.0):
+        s = Case3Settings(learn_band=0.0, jump_hold=0.0, soft_start=0.0, noise_tau=tau, dead_zone=dz)
+        c3, traj, _, _ = closed_loop(s)
+        learning[dz] = traj.signals[:, c3.signal_names.index("learning")]
+    assert np.all(learning[3.0][:tau] == 0) and np.all(learning[3.0][tau:] == 1)
+    assert np.all(learning[0.0][1:] == 1)
+
+
 def test_keep_backlog_leaves_what_the_integral_holds_when_teaching_starts_to_it():
     """After a 50-period learning hold the integral holds the start's correction: with `keep_backlog` the first
     teaching period teaches nothing of it (without leakage `W_C` is still the offline one), without it the whole
@@ -195,7 +220,7 @@ def test_keep_backlog_leaves_what_the_integral_holds_when_teaching_starts_to_it(
     raised = Sine(amplitude=4.0, offset=12.0)
     dist = {}
     for keep in (True, False):
-        s = Case3Settings(jump_hold=50 * Ts, learn_band=0.0, leak=0.0, keep_backlog=keep)
+        s = Case3Settings(jump_hold=50 * Ts, learn_band=0.0, leak=0.0, keep_backlog=keep, dead_zone=0.0)
         c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
         traj = run(BuckConverter(Ts), c3, raised, TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
         dist[keep] = traj.signals[:, c3.signal_names.index("dist_C")]
@@ -217,18 +242,18 @@ def test_a_reference_jump_holds_learning_for_jump_hold():
     hold = 50 * Ts
     model, ctrl = models()
     raised = Sine(amplitude=4.0, offset=12.0)  # r(0) = 12: a 12 V jump from the histories at rest
-    c3 = AdaptivePredictive(Ts, model, ctrl, Case3Settings(jump_hold=hold, learn_band=0.0), (-1.0, 1.0),
+    c3 = AdaptivePredictive(Ts, model, ctrl, Case3Settings(jump_hold=hold, learn_band=0.0, dead_zone=0.0), (-1.0, 1.0),
                             rmse_one_step=0.05, b0_offline=8.0)  # fmt: skip
     traj = run(BuckConverter(Ts), c3, raised, TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
     learning = traj.signals[:, c3.signal_names.index("learning")]
     assert np.all(learning[:50] == 0) and np.all(learning[50:] == 1)
     c = c3.summary()
     assert c["reference_jumps"] == 1 and c["theorem4_updates"] == N - 50 and c["paused"] == 49  # step 0 starts
-    smooth, _, _, _ = closed_loop(Case3Settings(jump_hold=hold, learn_band=0.0))  # 12 sin 30t from 0
+    smooth, _, _, _ = closed_loop(Case3Settings(jump_hold=hold, learn_band=0.0, dead_zone=0.0))  # 12 sin 30t from 0
     assert smooth.summary()["reference_jumps"] == 0 and smooth.summary()["theorem4_updates"] == N - 1
     # 12 sin 300t moves 7x the RMSE per period near its zero crossings, but smoothly: its start is the one jump
-    fast = AdaptivePredictive(Ts, model, ctrl, Case3Settings(jump_hold=hold, learn_band=0.0), (-1.0, 1.0),
-                              rmse_one_step=0.05, b0_offline=8.0)  # fmt: skip
+    held = Case3Settings(jump_hold=hold, learn_band=0.0, dead_zone=0.0)
+    fast = AdaptivePredictive(Ts, model, ctrl, held, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
     run(BuckConverter(Ts), fast, Sine(omega=300.0), TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
     assert fast.summary()["reference_jumps"] == 1 and fast.summary()["theorem4_updates"] == N - 50
 

@@ -20,13 +20,14 @@ needs_cc = pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler
 
 
 def small_case3() -> AdaptivePredictive:
-    """Case 3 around small untrained models (no offline stage to train)."""
+    """Case 3 around small untrained models (no offline stage to train); the noise estimate short enough for
+    Theorem 4 to start within the runs."""
     torch.manual_seed(0)
     model = NarxPlant(y_lags=(1, 2)).double()
     with torch.no_grad():
         model.hidden.weight.mul_(0.3)
     ctrl = FuzzyController(M=5, generator=torch.Generator().manual_seed(1)).double()
-    return AdaptivePredictive(1e-4, model, ctrl, Case3Settings(), (-1.0, 1.0), 0.05, 8.0)
+    return AdaptivePredictive(1e-4, model, ctrl, Case3Settings(noise_tau=50), (-1.0, 1.0), 0.05, 8.0)
 
 
 @needs_cc

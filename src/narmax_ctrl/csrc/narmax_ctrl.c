@@ -310,19 +310,22 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
         real de = e1 - s->e_last;
         s->noise_ms += ((real)0.5 * de * de - s->noise_ms) / NC_NOISE_TAU;
         s->e_ms += (e1 * e1 - s->e_ms) / NC_NOISE_TAU;
+        s->gathered++;
     }
     s->in_band_prev = in_band;
     s->e_last = e1;
     s->e_f += (s->e_last - s->e_f) / NC_NOISE_TAU;
     int learn = NC_ADAPT;
     real noise = NC_SQRT(s->noise_ms);
-    /* soft dead zone: Theorem 4 slows while the low-passed error is within the noise */
-    /* in proportion to how white the error is: the noise estimate's square over the error's mean square */
+    /* dead zone: Theorem 4's rate scaled by the share of the low-passed error beyond the noise's band, none */
+    /* within; the band in proportion to how white the error is (the noise estimate's square over the error's */
+    /* mean square) */
     real white = s->e_ms > 0 ? rmin(s->noise_ms / s->e_ms, (real)1) : (real)0;
     real nf = NC_DEAD_ZONE * noise / NC_SQRT((real)2 * NC_NOISE_TAU);
     real nf2 = nf * nf * NC_POW(white, NC_DZ_WHITENESS), ef2 = s->e_f * s->e_f;
-    real soft = nf2 > 0 ? ef2 / (ef2 + nf2) : (real)1;
-    int quiet = !in_band || s->hold > 0;
+    real zone = nf2 > 0 ? (ef2 > nf2 ? (real)1 - NC_SQRT(nf2 / ef2) : (real)0) : (real)1;
+    /* with the dead zone learning waits for the noise estimate's first noise_tau periods */
+    int quiet = !in_band || s->hold > 0 || (NC_DEAD_ZONE > 0 && s->gathered < NC_NOISE_TAU);
     if (s->hold > 0) s->hold--;
 
     /* 1. model update (Theorem 2) and the model switch */
@@ -413,7 +416,7 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
             /* through the integral the teaching signal is itself integrated: the bound is 1 / |g|^2, not 2 */
             real teach = NC_TEACH_INTEGRAL ? s->integral_x - s->backlog : u_x;
             real bound = (NC_TEACH_INTEGRAL ? (real)1 : (real)2) / (dot(du_dw, du_dw, NC_NC) + NC_EPS);
-            real eta = rmin(NC_ETA_BAR_X, NC_ALPHA_X * soft * bound);
+            real eta = rmin(NC_ETA_BAR_X, NC_ALPHA_X * zone * bound);
             for (int i = 0; i < NC_NC; i++) s->theta_c[i] += eta * teach * du_dw[i];
             s->counts[NC_COUNT_THEOREM4_UPDATES]++;
         }

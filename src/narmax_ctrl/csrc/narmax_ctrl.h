@@ -45,6 +45,7 @@ typedef struct {
     long counts[NC_NCOUNTS];             /* event counters, named by the enum above */
     real noise_ms, e_last, e_f;          /* the noise estimate and the low-passed error */
     real e_ms;                           /* the error's mean square over the noise estimate's periods */
+    long gathered;                       /* the periods the noise estimate has gathered */
     int in_band_prev;                    /* the last period's error was within the learning band */
     real r_raw, dr_raw, shift;           /* the last reference given, its last change, what the soft start holds back */
     long hold;                           /* periods of the learning hold after a reference jump still to go */

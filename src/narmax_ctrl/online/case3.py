@@ -52,6 +52,15 @@ def summarize(counts: dict[str, int]) -> dict[str, float | int]:
     return c
 
 
+def dead_zone(e: float, band2: float) -> float:
+    """The dead zone's factor on Theorem 4's rate for the error `e` and the band `nf = sqrt(band2)`: `e` times
+    it is `e - nf sat(e / nf)`, nothing within the band and the part beyond it outside (1 without a band)."""
+    if band2 <= 0:
+        return 1.0
+    e2 = e * e
+    return 1.0 - math.sqrt(band2 / e2) if e2 > band2 else 0.0
+
+
 class AdaptivePredictive(Controller):
     """The paper's Case 3 controller around a trained plant model (a kind of `models.kinds`) and `FuzzyController`."""
 
@@ -154,6 +163,7 @@ class AdaptivePredictive(Controller):
         self.radius = self.s.trust_radius * float(np.linalg.norm(self.thC0))
         self.noise_ms, self.e_last, self.e_f = 0.0, 0.0, 0.0
         self.in_band_prev = False
+        self.gathered = 0  # the periods the noise estimate has gathered
         self.e_ms = 0.0  # the error's mean square over the same periods
         self.dz_scale = 1.0 / math.sqrt(2.0 * self.s.noise_tau)
         self.hold_steps, self.hold = int(self.s.jump_hold / self.Ts + 0.5), 0  # as the C step rounds
@@ -198,21 +208,21 @@ class AdaptivePredictive(Controller):
             de = e1 - self.e_last
             self.noise_ms += (0.5 * de * de - self.noise_ms) / s.noise_tau
             self.e_ms += (e1**2 - self.e_ms) / s.noise_tau
+            self.gathered += 1
         self.in_band_prev = in_band
         self.e_last = e1
         self.e_f += (self.e_last - self.e_f) / s.noise_tau
         noise = math.sqrt(self.noise_ms)
-        # soft dead zone: Theorem 4's rate shrinks while the low-passed error is within what the noise alone
-        # would give it (std sigma / sqrt(2 tau)), in proportion to how white the error is (sigma^2 over its mean
+        # dead zone: Theorem 4 stops while the low-passed error is within what the noise alone would give it
+        # (std sigma / sqrt(2 tau)), that band in proportion to how white the error is (sigma^2 over its mean
         # square: about 1 for measurement noise, a few hundredths for a smooth tracking error)
         white = min(self.noise_ms / self.e_ms, 1.0) if self.e_ms > 0 else 0.0
-        nf2 = (s.dead_zone * noise * self.dz_scale) ** 2 * white**s.dead_zone_whiteness
-        ef2 = self.e_f * self.e_f
-        soft = ef2 / (ef2 + nf2) if nf2 > 0 else 1.0
-        # after a reference jump learning pauses while the plant answers it, its delayed echo included
-        quiet = not in_band or self.hold > 0
+        zone = dead_zone(self.e_f, (s.dead_zone * noise * self.dz_scale) ** 2 * white**s.dead_zone_whiteness)
+        # after a reference jump learning pauses while the plant answers it, its delayed echo included; with the
+        # dead zone it waits for the noise estimate's first noise_tau periods (before them the band is unknown)
+        quiet = not in_band or self.hold > 0 or (s.dead_zone > 0 and self.gathered < s.noise_tau)
         self.hold = max(self.hold - 1, 0)
-        return Period(y1, r_k, r1, float(self.yh_hist[1]), started, noise, soft, quiet)
+        return Period(y1, r_k, r1, float(self.yh_hist[1]), started, noise, zone, quiet)
 
     def _model_update(self, period: Period) -> float:
         """Step 1, Theorem 2 (14): `W_P -= eta_P e_P g_P` with `e_P = yhat_{k-1} - y_{k-1}`, `g_P = d yhat_{k-1} /
@@ -308,7 +318,7 @@ class AdaptivePredictive(Controller):
     def _theorem4(self, period: Period, ff: Feedforward, pred: Predictive) -> np.ndarray:
         """Step 6, Theorem 4 (24): the correction teaches `C_F` (feedback-error learning), by default the integral
         part of a PI-type `C_X` at the rate `alpha_X / |g|^2` (its path runs through an integrator), slowed by the
-        soft dead zone; then leakage toward the offline weights and the trust region (`_protect`). No update while
+        dead zone; then leakage toward the offline weights and the trust region (`_protect`). No update while
         learning pauses (`learn_band`; `jump_hold` s after a reference jump, `_shape`); with `keep_backlog` what the
         integral holds as teaching resumes stays with it (`I - I_resume` is taught). `d u_F / d W_C` (36)."""
         s, C = self.s, self.C
@@ -326,7 +336,7 @@ class AdaptivePredictive(Controller):
                 # feed-forward and integral is stable for eta |g|^2 < 1 (Jury), not the static map's 2
                 teach, path = (pred.u_X, 2.0) if s.teach == "u_X" else (self.integral_X - self.backlog, 1.0)
                 bound = path / (du_dW @ du_dW + s.eps)
-                C.theta += min(s.eta_bar_X, s.alpha_X * period.soft * bound) * teach * du_dW
+                C.theta += min(s.eta_bar_X, s.alpha_X * period.zone * bound) * teach * du_dW
                 self.counts["theorem4_updates"] += 1
         if period.started and s.adapt and (s.theorem4 or s.leak > 0 or self.radius > 0):
             self._protect()  # every period, also while learning pauses (Theorem 3 projects its own step)

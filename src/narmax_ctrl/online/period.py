@@ -17,7 +17,7 @@ class Period:
     yh1: float  # yhat_{k-1}, the model's prediction of y_{k-1}
     started: bool  # a period ran before this one
     noise: float  # the measurement noise's estimate (std of the error's differences / sqrt 2)
-    soft: float  # the soft dead zone's factor on Theorem 4's rate
+    zone: float  # the dead zone's factor on Theorem 4's rate
     quiet: bool  # learning pauses (learn_band, jump_hold)
 
 

@@ -48,12 +48,12 @@ class Case3Settings:
     leak: float = 1e-3  # sigma-modification: W_C -= leak (W_C - W_C,offline) every period (0: off)
     trust_radius: float = 0.0  # projection: |W_C - W_C,offline| <= trust_radius |W_C,offline| (0: off)
     learn_band: float = 1.0  # learning pauses while |e_{k-1}| > learn_band * the offline one-step RMSE (0: off)
-    dead_zone: float = 3.0  # soft dead zone: Theorem 4 slows while the low-passed error is within the noise (0: off)
+    dead_zone: float = 3.0  # dead zone: Theorem 4 stops while the low-passed error is within the noise (0: off)
     #: the dead zone's threshold is scaled by the error's whiteness (the noise estimate's square over the error's
     #: mean square, at most 1) to this power: measurement noise keeps it whole, a smooth error all but removes it
     #: (0: the plain dead zone)
     dead_zone_whiteness: float = 4.0
-    noise_tau: int = 500  # periods of the noise estimate and of the low-passed error
+    noise_tau: int = 500  # periods of the noise estimate and of the low-passed error (the dead zone waits for as many)
     #: a reference jump: a one-period change beyond jump_k x the offline one-step RMSE that also differs by as
     #: much from the previous period's change (a fast smooth reference is none; the start from rest onto a
     #: raised reference is one)
