@@ -137,6 +137,21 @@ class Projection:
         r = self.residual(tau)
         return float(r @ r)
 
+    def rss_fixed(self, delays: np.ndarray) -> np.ndarray:
+        """`rss` of each fixed whole delay in `delays` (at least one sample), all at once (`residual`'s normal
+        equations, batched)."""
+        C = self.rec.y[np.clip(self.at[None, :] - delays[:, None], 0, None)][:, self.columns]  # (delays, rows, j)
+        QC = np.einsum("nk,dnj->dkj", self.Q, C)
+        G = np.einsum("dni,dnj->dij", C, C) - np.einsum("dki,dkj->dij", QC, QC)
+        b = np.einsum("dnj,n->dj", C, self.yp)
+        try:
+            coef = np.linalg.solve(G, b[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # a singular one (a record of held levels): each by least squares
+            coef = np.stack([np.linalg.lstsq(g, c, rcond=None)[0] for g, c in zip(G, b, strict=True)])
+        fitted = np.einsum("dnj,dj->dn", C, coef) - np.einsum("nk,dk->dn", self.Q, np.einsum("dkj,dj->dk", QC, coef))
+        r = self.yp - fitted
+        return np.einsum("dn,dn->d", r, r)
+
     def tau(self, p: np.ndarray) -> np.ndarray:
         """The delays [samples] of `p = [tau0 (samples), tau1 / tau0, omega, phi]` at `self.t`."""
         return p[0] * (1.0 + p[1] * np.sin(p[2] * self.t + p[3]))
@@ -181,8 +196,9 @@ def polish(proj: Projection, p0: np.ndarray, d_max: int, c: EchoEstimateCfg,
 
 def fixed_scan(proj: Projection, d_min: int, d_max: int) -> np.ndarray:
     """Step 1a: the best fixed delay in `[d_min, d_max]` samples, as `[tau0, 0, 0, 0]`."""
-    return min((np.array([d, 0.0, 0.0, 0.0]) for d in range(d_min, d_max + 1)),
-               key=lambda p: proj.rss(np.full(proj.at.size, p[0])))  # fmt: skip
+    delays = np.arange(d_min, d_max + 1)
+    rss = np.concatenate([proj.rss_fixed(chunk) for chunk in np.array_split(delays, -(-delays.size // 64))])
+    return np.array([float(delays[int(np.argmin(rss))]), 0.0, 0.0, 0.0])
 
 
 def delay_track(rec: Lagged, rows: np.ndarray, d_min: int, d_max: int,
@@ -202,10 +218,12 @@ def delay_track(rec: Lagged, rows: np.ndarray, d_min: int, d_max: int,
     k = np.arange(rows[0] - d_max, rows[-1] + 1)  # the samples whose v enters
     v = rec.y[k] - sum(aj * rec.y[k - j] for aj, j in zip(a, rec.y_lags, strict=True))
     ds = np.arange(d_min, d_max + 1)
-    V = v[(rows - k[0])[:, None] - ds[None, :]]
     nw = rows.size // W
-    rv = (r[:, None] * V).reshape(nw, W, -1).sum(1)
-    vv = (V**2).reshape(nw, W, -1).sum(1)
+    at = (rows - k[0]).reshape(nw, W)
+    rv, vv = np.empty((nw, ds.size)), np.empty((nw, ds.size))
+    for w in range(nw):  # window by window: `V` of every window at once is rows x delays, tens of megabytes
+        V = v[at[w][:, None] - ds[None, :]]  # v at the window's samples less each delay
+        rv[w], vv[w] = r[w * W : (w + 1) * W] @ V, np.einsum("ij,ij->j", V, V)
     fall = rv**2 / np.maximum(vv, np.finfo(float).tiny)
     best = np.argmax(fall, 1)
     return rec.t[rows].reshape(nw, W).mean(1), (d_min + best).astype(float), fall[np.arange(nw), best]
