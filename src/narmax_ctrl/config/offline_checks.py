@@ -111,7 +111,9 @@ def check_model(m: ModelCfg) -> None:
     require(bool(ey) and len(set(ey)) == len(ey) and all(is_count(j, 1) for j in ey), "model.echo_y_lags",
             "one or more distinct integers >= 1", ey)  # fmt: skip
     ee = m.echo_estimate
-    for key in ("max_delay_fraction", "min_cycles", "max_cycles", "min_gain", "diff_step", "track_f_scale"):
+    positive = ("max_delay_fraction", "min_cycles", "max_cycles", "min_gain", "diff_step", "track_f_scale",
+                "coarse_xatol", "coarse_ftol")  # fmt: skip
+    for key in positive:
         require(getattr(ee, key) > 0, f"model.echo_estimate.{key}", "> 0", getattr(ee, key))
     counts = ("check_order", "stride", "n_refine", "polish_stride", "max_nfev", "track_window", "n_track_omega",
               "track_draws", "track_rounds")  # fmt: skip

@@ -219,6 +219,10 @@ class EchoEstimateCfg:
     n_refine: int = 3
     polish_stride: int = 2
     simplex: list[float] = field(default_factory=lambda: [10.0, -0.2, 0.3, 0.2])
+    #: those first polishes stop once the simplex is within `coarse_xatol` in every parameter and its residuals
+    #: within `coarse_ftol` of the start's (only the best goes on)
+    coarse_xatol: float = 1e-2
+    coarse_ftol: float = 1e-4
     #: the best of them again on every training sample from a finer simplex
     fine_simplex: list[float] = field(default_factory=lambda: [1.0, -0.01, 0.005, 0.02])
     diff_step: float = 1e-3

@@ -183,14 +183,18 @@ def refine(proj: Projection, p0: np.ndarray, free: slice, upper: float, c: EchoE
 def polish(proj: Projection, p0: np.ndarray, d_max: int, c: EchoEstimateCfg,
            step: list[float] | None = None) -> np.ndarray:  # fmt: skip
     """`p0` moved by Nelder-Mead, its first simplex `step` wide (default `c.simplex`: the residual's local
-    minima, a ringing period apart in the delay, trap a gradient step), the parameters kept in their bounds."""
+    minima, a ringing period apart in the delay, trap a gradient step), the parameters kept in their bounds;
+    from the default simplex it stops at the coarser tolerances `c.coarse_xatol`, `c.coarse_ftol`."""
     lo, hi = np.array([0.0, 0.0, 0.0, -np.inf]), np.array([float(d_max), 1.0, np.inf, np.inf])
 
     def rss(x: np.ndarray) -> float:
         return proj.rss(proj.tau(np.clip(x, lo, hi)))
 
     simplex = np.vstack([p0, p0 + np.diag(c.simplex if step is None else step)])
-    x = minimize(rss, p0, method="Nelder-Mead", options={"initial_simplex": simplex, "maxfev": c.max_nfev}).x
+    options: dict[str, Any] = {"initial_simplex": simplex, "maxfev": c.max_nfev}
+    if step is None:  # a start only needs to be near its minimum: the best is polished again finely
+        options |= {"xatol": c.coarse_xatol, "fatol": c.coarse_ftol * rss(p0)}
+    x = minimize(rss, p0, method="Nelder-Mead", options=options).x
     return np.clip(x, lo, hi)
 
 
