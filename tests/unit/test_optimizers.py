@@ -52,7 +52,7 @@ def test_lbfgs_b_finds_the_box_constrained_minimum_and_checks_every_chunk():
     assert seen, "check ran after the chunks"
     for value, xs in seen:  # each check saw an iterate inside the box, with its loss
         assert bool((xs.abs() <= 1.0).all())
-        assert value >= float(loss()) - 1e-12
+        assert value >= float(loss().detach()) - 1e-12
 
 
 RLO_RUN = """
