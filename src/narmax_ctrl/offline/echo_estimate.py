@@ -137,21 +137,6 @@ class Projection:
         r = self.residual(tau)
         return float(r @ r)
 
-    def rss_fixed(self, delays: np.ndarray) -> np.ndarray:
-        """`rss` of each fixed whole delay in `delays` (at least one sample), all at once (`residual`'s normal
-        equations, batched)."""
-        C = self.rec.y[np.clip(self.at[None, :] - delays[:, None], 0, None)][:, self.columns]  # (delays, rows, j)
-        QC = np.einsum("nk,dnj->dkj", self.Q, C)
-        G = np.einsum("dni,dnj->dij", C, C) - np.einsum("dki,dkj->dij", QC, QC)
-        b = np.einsum("dnj,n->dj", C, self.yp)
-        try:
-            coef = np.linalg.solve(G, b[..., None])[..., 0]
-        except np.linalg.LinAlgError:  # a singular one (a record of held levels): each by least squares
-            coef = np.stack([np.linalg.lstsq(g, c, rcond=None)[0] for g, c in zip(G, b, strict=True)])
-        fitted = np.einsum("dnj,dj->dn", C, coef) - np.einsum("nk,dk->dn", self.Q, np.einsum("dkj,dj->dk", QC, coef))
-        r = self.yp - fitted
-        return np.einsum("dn,dn->d", r, r)
-
     def tau(self, p: np.ndarray) -> np.ndarray:
         """The delays [samples] of `p = [tau0 (samples), tau1 / tau0, omega, phi]` at `self.t`."""
         return p[0] * (1.0 + p[1] * np.sin(p[2] * self.t + p[3]))
@@ -200,9 +185,8 @@ def polish(proj: Projection, p0: np.ndarray, d_max: int, c: EchoEstimateCfg,
 
 def fixed_scan(proj: Projection, d_min: int, d_max: int) -> np.ndarray:
     """Step 1a: the best fixed delay in `[d_min, d_max]` samples, as `[tau0, 0, 0, 0]`."""
-    delays = np.arange(d_min, d_max + 1)
-    rss = np.concatenate([proj.rss_fixed(chunk) for chunk in np.array_split(delays, -(-delays.size // 64))])
-    return np.array([float(delays[int(np.argmin(rss))]), 0.0, 0.0, 0.0])
+    return min((np.array([d, 0.0, 0.0, 0.0]) for d in range(d_min, d_max + 1)),
+               key=lambda p: proj.rss(np.full(proj.at.size, p[0])))  # fmt: skip
 
 
 def delay_track(rec: Lagged, rows: np.ndarray, d_min: int, d_max: int,

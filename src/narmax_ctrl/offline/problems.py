@@ -64,7 +64,17 @@ def narx_problem(s, d) -> NarxProblem:
     return NarxProblem(s.model, d.Xs, d.Ys, loader, runs if s.model.val_free_run else None)
 
 
-class DirectInverseProblem(rlo.Problem):
+class InverseProblem(rlo.Problem):
+    """What the controller's two fits share: `FuzzyController`s whose consequents keep to `h_bounds`."""
+
+    h_bounds: tuple[float, float]
+
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """The consequents within `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` keeps one model's)."""
+        return {"consequents": self.h_bounds}
+
+
+class DirectInverseProblem(InverseProblem):
     """The paper's inverse fit (29): `u_k` from `[y_k, ..., y_{k-p}, u_{k-1}, ..., u_{k-q}]`."""
 
     def __init__(self, make_ctrl, h_bounds, D: dict[str, torch.Tensor], U: dict[str, torch.Tensor], loader) -> None:
@@ -86,12 +96,8 @@ class DirectInverseProblem(rlo.Problem):
     def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
         return (models(self.D[part]) - self.U[part]).abs().mean(-1)
 
-    def bounds(self) -> dict[str, tuple[float, float]]:
-        """The consequents within `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` keeps one model's)."""
-        return {"consequents": self.h_bounds}
 
-
-class SpecializedInverseProblem(rlo.Problem):
+class SpecializedInverseProblem(InverseProblem):
     """Specialised inverse learning (Psaltis et al.): train `C_F` through the frozen plant model.
 
     For each recorded `k`, the controller sees the training data vector
@@ -136,7 +142,3 @@ class SpecializedInverseProblem(rlo.Problem):
 
     def mae(self, models: rlo.StackedModules, part: str) -> torch.Tensor:
         return self.errors(models, self.D[part], self.rows[part], self.Y[part]).abs().mean(-1)
-
-    def bounds(self) -> dict[str, tuple[float, float]]:
-        """The consequents within `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` keeps one model's)."""
-        return {"consequents": self.h_bounds}
