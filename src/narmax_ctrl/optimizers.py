@@ -9,6 +9,7 @@ those of `torch.optim.Adam` bit for bit (tests/unit/test_optimizers.py); `lbfgs_
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 
 import numpy as np
@@ -52,7 +53,7 @@ def lbfgs_b(params: list[torch.Tensor], loss: Callable[[], torch.Tensor], max_it
     """Minimise `loss()` over `params` (changed in place) by at most `max_iter` L-BFGS-B iterations keeping
     `history` correction pairs, every element of `params[i]` inside the box `bounds[i]` (None: free);
     `check(loss)` after every `every` iterations with `params` at the iterate. `params` end at the last
-    iterate."""
+    iterate of the last run that lowered the loss."""
     sizes = [p.numel() for p in params]
 
     def load(x: np.ndarray) -> None:
@@ -77,8 +78,15 @@ def lbfgs_b(params: list[torch.Tensor], loss: Callable[[], torch.Tensor], max_it
             load(intermediate_result.x)
             check(float(intermediate_result.fun))
 
-    x0 = torch.cat([p.detach().reshape(-1) for p in params]).double().numpy()
+    x = torch.cat([p.detach().reshape(-1) for p in params]).double().numpy()
     box = [b or (None, None) for b, n in zip(bounds, sizes, strict=True) for _ in range(n)]
-    res = minimize(value_and_grad, x0, jac=True, method="L-BFGS-B", bounds=box, callback=callback,
-                   options={"maxiter": max_iter, "maxcor": history, "ftol": 0.0, "gtol": 0.0})  # fmt: skip
-    load(res.x)
+    f = math.inf
+    # a float32 loss can leave the line search without a decrease long before `max_iter`: L-BFGS-B then stops
+    # ("relative reduction of f"); it starts again from its last iterate with a fresh history while that gains
+    while done < max_iter:
+        res = minimize(value_and_grad, x, jac=True, method="L-BFGS-B", bounds=box, callback=callback,
+                       options={"maxiter": max_iter - done, "maxcor": history, "ftol": 0.0, "gtol": 0.0})  # fmt: skip
+        if res.nit == 0 or not res.fun < f:
+            break
+        x, f = res.x, float(res.fun)
+    load(x)

@@ -120,6 +120,11 @@ class Problem(ABC):
         for name, (lo, hi) in self.bounds().items():
             params[name].data.clamp_(lo, hi)
 
+    def finish(self, model: nn.Module) -> nn.Module:
+        """The trained model as the caller uses it (default: as trained; a problem that trains in its own
+        coordinates maps it back)."""
+        return model
+
     def full_batches(self) -> Iterable[tuple[Any, float]]:
         """The whole training set as `(batch, weight)` pairs whose weighted losses sum to the mean loss
         (default: the mini-batches, weighted by count)."""
@@ -167,7 +172,7 @@ def train(problem: Problem, s: RLOSettings, progress: bool = False, name: str = 
         model, best_f, interrupted = _converge(problem, model, best_f, s, epoch_losses)
         if interrupted:
             log.warning("%s: interrupted in the final convergence", name)
-    return RLOResult(model, best_f, history, epoch_losses, time.perf_counter() - t0, interrupted)
+    return RLOResult(problem.finish(model), best_f, history, epoch_losses, time.perf_counter() - t0, interrupted)
 
 
 @dataclass

@@ -229,3 +229,50 @@ def test_fit_controller_falls_back_only_when_the_training_fails_and_keeps_it_onl
     m = fit.public()
     assert m["controller_training"] == trainings[kept] and m["controller_fit_s"] == 0.75 * len(trainings)
     assert m["controller_fit_rmse"] == pytest.approx(np.sqrt(np.mean((u_kept - u_test) ** 2)))
+
+
+def test_standardization_folds_into_the_same_controller_on_unscaled_vectors():
+    """A controller trained on standardised data vectors, folded (`Standardization.fold`), gives the outputs and
+    firing strengths it gave on the scaled vectors, now on the unscaled ones; a constant entry is left unscaled."""
+    from narmax_ctrl.offline.problems import Standardization
+
+    rng = np.random.default_rng(5)
+    D = np.column_stack([rng.normal(0.4, 0.01, (200, 5)), np.full(200, 0.3)])  # nearly together; one constant
+    D[:, :3] += rng.normal(0.0, 0.2, (200, 1))
+    scaling = Standardization(D[:120])
+    assert scaling.std[-1] == 1.0 and np.allclose(scaling.apply(D[:120])[:, :-1].std(0), 1.0)
+    ctrl = FuzzyController(generator=torch.Generator().manual_seed(2)).double()
+    Dt, Ds = torch.tensor(D), torch.tensor(scaling.apply(D))
+    with torch.no_grad():
+        u_scaled, phi_scaled = ctrl(Ds), ctrl.firing(Ds)
+        folded = scaling.fold(ctrl)
+        assert folded is ctrl
+        np.testing.assert_allclose(ctrl(Dt).numpy(), u_scaled.numpy(), rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(ctrl.firing(Dt).numpy(), phi_scaled.numpy(), rtol=1e-9, atol=1e-12)
+
+
+def test_rlo_hands_back_the_model_its_problem_finishes():
+    """`rlo.train` returns `Problem.finish(model)`: an inverse problem with a standardisation, the controller on
+    unscaled vectors (the problem's own data scaled, the test's not)."""
+    from narmax_ctrl import rlo
+    from narmax_ctrl.offline.problems import DirectInverseProblem, Standardization
+
+    rng = np.random.default_rng(1)
+    D = rng.normal(0.2, 0.05, (96, 6))
+    U = np.tanh(8 * (D[:, 0] - D[:, 1]))
+    scaling = Standardization(D[:64])
+    Dn = {p: torch.tensor(scaling.apply(D[sl]), dtype=torch.float32)
+          for p, sl in (("train", slice(0, 64)), ("val", slice(64, 80)), ("test", slice(80, 96)))}  # fmt: skip
+    Us = {p: torch.tensor(U[sl], dtype=torch.float32) for p, sl in (("train", slice(0, 64)), ("val", slice(64, 80)))}
+
+    def make(g=None):
+        return FuzzyController(generator=g)
+
+    problem = DirectInverseProblem(make, (-1.0, 1.0), Dn, Us, [(Dn["train"], Us["train"])])
+    problem.standardization = scaling
+    seen = []
+    problem.finish = lambda m, f=problem.finish: seen.append(m(Dn["val"]).detach().clone()) or f(m)
+    res = rlo.train(problem, rlo.RLOSettings(particles=3, iterations=2, epochs=2, final_epochs=10))
+    with torch.no_grad():
+        u_raw = res.model(torch.tensor(D[64:80], dtype=torch.float32))
+    assert len(seen) == 1 and torch.allclose(u_raw, seen[0], atol=1e-5)

@@ -1,5 +1,5 @@
 """`optimizers`: Adam equals torch.optim.Adam bit for bit; L-BFGS-B finds a box-constrained quadratic's
-minimum; RLO runs without importing `torch._dynamo`."""
+minimum and starts again after a run that stopped early; RLO runs without importing `torch._dynamo`."""
 
 import subprocess
 import sys
@@ -82,3 +82,51 @@ def test_rlo_does_not_import_torch_dynamo(tmp_path):
     p = subprocess.run([sys.executable, "-c", RLO_RUN], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_lbfgs_b_starts_again_while_a_run_that_stopped_early_still_gains(monkeypatch):
+    """A run that ends before `max_iter` (SciPy's "relative reduction" stop on a float32 loss) is followed by
+    another from its last iterate, with the iterations left; the restarts end when one gains nothing, and the
+    parameters keep the best run's iterate."""
+    from scipy.optimize import OptimizeResult
+
+    from narmax_ctrl import optimizers
+
+    script = [(3, 5.0), (4, 2.0), (2, 2.0)]  # (iterations, loss) of each run: the third gains nothing
+    calls = []
+
+    def fake_minimize(fun, x0, jac, method, bounds, callback, options):
+        nit, value = script[len(calls)]
+        calls.append((x0.copy(), options["maxiter"]))
+        x = x0 + 1.0
+        for _ in range(nit):
+            callback(OptimizeResult(x=x, fun=value))
+        return OptimizeResult(x=x, fun=value, nit=nit)
+
+    monkeypatch.setattr(optimizers, "minimize", fake_minimize)
+    p = torch.zeros(2, dtype=torch.float64, requires_grad=True)
+    checks = []
+    lbfgs_b([p], lambda: (p**2).sum(), max_iter=20, history=5, bounds=[None], every=1, check=checks.append)
+    assert [m for _, m in calls] == [20, 17, 13]  # each run gets the iterations the ones before left
+    assert [float(x[0]) for x, _ in calls] == [0.0, 1.0, 2.0]  # each starts where the one before ended
+    assert p.detach().tolist() == [2.0, 2.0]  # the second run's iterate: the third did not lower the loss
+    assert len(checks) == 9
+
+
+def test_lbfgs_b_does_not_start_again_once_the_iterations_are_spent(monkeypatch):
+    from scipy.optimize import OptimizeResult
+
+    from narmax_ctrl import optimizers
+
+    calls = []
+
+    def fake_minimize(fun, x0, jac, method, bounds, callback, options):
+        calls.append(options["maxiter"])
+        for _ in range(options["maxiter"]):
+            callback(OptimizeResult(x=x0, fun=1.0))
+        return OptimizeResult(x=x0 - 1.0, fun=1.0, nit=options["maxiter"])
+
+    monkeypatch.setattr(optimizers, "minimize", fake_minimize)
+    p = torch.zeros(3, dtype=torch.float64, requires_grad=True)
+    lbfgs_b([p], lambda: p.sum(), max_iter=7, history=5, bounds=[None], every=3, check=lambda v: None)
+    assert calls == [7] and p.detach().tolist() == [-1.0, -1.0, -1.0]

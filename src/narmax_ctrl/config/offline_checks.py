@@ -160,13 +160,20 @@ def check_poly(cfg: PolyCfg) -> None:
     require(in_range, "model.poly.noise_u_lags", f"distinct input lags in 0..{top}", ulags)
 
 
-@owns("controller.training", "controller.fallback", "controller.retries", "controller.max_loop_radius")
+@owns(
+    "controller.training",
+    "controller.fallback",
+    "controller.retries",
+    "controller.max_loop_radius",
+    "controller.standardize",
+)
 def check_controller(c: ControllerCfg) -> None:
     """How the inverse controller is trained and accepted; its structure is its constructor's
     (`build.fuzzy_controller`)."""
     require(c.training in TRAININGS, "controller.training", f"one of {TRAININGS}", c.training)
     require(c.fallback in (*TRAININGS, None), "controller.fallback", f"one of {TRAININGS} or null", c.fallback)
     require(c.retries >= 0, "controller.retries", ">= 0", c.retries)
+    require(isinstance(c.standardize, bool), "controller.standardize", "true or false", c.standardize)
     radius = c.max_loop_radius
     require(radius is None or (not isinstance(radius, bool) and 0 < radius < math.inf), "controller.max_loop_radius",
             "a positive number or null", radius)  # fmt: skip

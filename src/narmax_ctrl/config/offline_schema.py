@@ -282,6 +282,10 @@ class ControllerCfg:
     M: int = FUZZY.M
     width_floor: float = FUZZY.width_floor
     training: str = "specialized"  # specialized (through the frozen model) | direct (the paper's pairs, eq. (29))
+    #: RLO trains on the data vectors centred and scaled entry by entry (the training part's mean and spread),
+    #: folded into `C` and the centres after training: the same controller class, reached on oversampled
+    #: plants too (docs/interpretation.md, "Scaled data vectors")
+    standardize: bool = True
     #: while the trained controller fails its structure check, train it again from another swarm seed, at most
     #: this many times (0: once); the first accepted is kept, else the closest to accepted
     retries: int = 2

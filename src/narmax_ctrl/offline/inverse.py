@@ -21,7 +21,7 @@ from ..models.kinds import kind_of
 from .evaluation import inverse_structure
 from .identification import IdentificationData, split_parts, tensors
 from .loop import LoopCheck
-from .problems import DirectInverseProblem, SpecializedInverseProblem
+from .problems import DirectInverseProblem, InverseProblem, SpecializedInverseProblem, Standardization
 from .settings import OfflineSettings
 
 log = logging.getLogger(__name__)
@@ -96,19 +96,25 @@ def inverse_problem(s: OfflineSettings, d: IdentificationData, model: PlantModel
     h_bounds = (s.u_bounds[0] * S_u, s.u_bounds[1] * S_u)  # the consequents' range (u = h / S_u)
     D, Uk, kd = data.inverse_pairs(d.u, d.y, c.p, c.q, S_u, S_y)
     dparts = split_parts(len(kd), s.data.split)
-    Ds, Us = tensors({p: D[sl] for p, sl in dparts.items()}), tensors({p: Uk[sl] for p, sl in dparts.items()})
+    scaling = Standardization(D[dparts["train"]]) if c.standardize else None
+    Dn = D if scaling is None else scaling.apply(D)  # what RLO trains on
+    Ds, Us = tensors({p: Dn[sl] for p, sl in dparts.items()}), tensors({p: Uk[sl] for p, sl in dparts.items()})
     # the controller's data vectors aligned with the model's regressors on the same k
     k_common = np.intersect1d(d.k, kd)
-    Dc, Xc, Yc = D[np.searchsorted(kd, k_common)], d.X[np.searchsorted(d.k, k_common)], d.y[k_common]
+    rows = np.searchsorted(kd, k_common)
+    Xc, Yc = d.X[np.searchsorted(d.k, k_common)], d.y[k_common]
     cparts = split_parts(len(k_common), s.data.split)
-    Dt, Xt, Yt = (tensors({p: A[sl] for p, sl in cparts.items()}) for A in (Dc, Xc, Yc))
+    Dt, Xt, Yt = (tensors({p: A[sl] for p, sl in cparts.items()}) for A in (Dn[rows], Xc, Yc))
     if training == "direct":
-        loader = data.make_loader(D[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
-        problem: rlo.Problem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
+        loader = data.make_loader(Dn[dparts["train"]], Uk[dparts["train"]], s.data.batch_size, s.seed)
+        problem: InverseProblem = DirectInverseProblem(new_ctrl, h_bounds, Ds, Us, loader)
     else:
         problem = SpecializedInverseProblem(new_ctrl, h_bounds, model, kind_of(s.model.kind), Dt, Xt, Yt,
                                             s.data.batch_size, s.seed)  # fmt: skip
-    return problem, (Ds["test"], Uk[dparts["test"]], kd[dparts["test"]]), (Xt["test"], Dt["test"])
+    problem.standardization = scaling
+    # the checks read the trained controller (`InverseProblem.finish`) on the unscaled vectors
+    D_test, D_loop = (torch.as_tensor(A, dtype=torch.float32) for A in (D[dparts["test"]], D[rows][cparts["test"]]))
+    return problem, (D_test, Uk[dparts["test"]], kd[dparts["test"]]), (Xt["test"], D_loop)
 
 
 def train_controller(problem: rlo.Problem, ctrl_rlo: rlo.RLOSettings, retries: int, progress: bool, model: nn.Module,

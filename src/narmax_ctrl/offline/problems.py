@@ -8,7 +8,7 @@ from torch import nn
 
 from .. import build, data, rlo
 from ..config import ModelCfg
-from ..models import PlantModel
+from ..models import FuzzyController, PlantModel
 from ..models.narx import free_run_stacked
 from .evaluation import segments
 
@@ -64,14 +64,50 @@ def narx_problem(s, d) -> NarxProblem:
     return NarxProblem(s.model, d.Xs, d.Ys, loader, runs if s.model.val_free_run else None)
 
 
+#: an entry of the data vectors whose spread is below this share of its size (at least 1) is constant
+CONSTANT_SPREAD = 1e-9
+
+
+class Standardization:
+    """The controller's data vectors centred and scaled to unit spread, entry by entry, with the training part's
+    mean and standard deviation (`controller.standardize`). RLO trains on them; `fold` then moves the scaling
+    into (7)'s `C` and the rules' centres, which gives the same controller on the unscaled vectors (the
+    projections `z` themselves are unchanged). On an oversampled plant the data vector's entries move almost
+    together, and the one-step inverse lies along their small differences; scaled, it is within reach of
+    training from the usual random `C`."""
+
+    def __init__(self, D_train: np.ndarray) -> None:
+        self.mean = D_train.mean(0)
+        std = D_train.std(0)
+        constant = std <= CONSTANT_SPREAD * np.maximum(np.abs(self.mean), 1.0)  # its spread is rounding
+        self.std = np.where(constant, 1.0, std)  # a constant entry is left unscaled
+
+    def apply(self, D: np.ndarray) -> np.ndarray:
+        return (D - self.mean) / self.std
+
+    @torch.no_grad()
+    def fold(self, ctrl: FuzzyController) -> FuzzyController:
+        """`C_s (d - m) / s = C d - C m` with `C = C_s / s`: `C` takes the scale, the centres the shift."""
+        C = ctrl.C / torch.as_tensor(self.std, dtype=ctrl.C.dtype)
+        ctrl.centers += (C @ torch.as_tensor(self.mean, dtype=C.dtype)).unsqueeze(1)
+        ctrl.C.copy_(C)
+        return ctrl
+
+
 class InverseProblem(rlo.Problem):
-    """What the controller's two fits share: `FuzzyController`s whose consequents keep to `h_bounds`."""
+    """What the controller's two fits share: `FuzzyController`s whose consequents keep to `h_bounds`, trained
+    on data vectors scaled by `standardization` where one is given."""
 
     h_bounds: tuple[float, float]
+    standardization: Standardization | None = None
 
     def bounds(self) -> dict[str, tuple[float, float]]:
         """The consequents within `[S_u u_L, S_u u_U]` (as `FuzzyController.project_` keeps one model's)."""
         return {"consequents": self.h_bounds}
+
+    def finish(self, model: nn.Module) -> nn.Module:
+        """The controller on unscaled data vectors."""
+        return model if self.standardization is None else self.standardization.fold(model)
 
 
 class DirectInverseProblem(InverseProblem):
