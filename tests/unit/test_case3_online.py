@@ -32,13 +32,12 @@ def closed_loop(settings, n=N):
 
 
 def replay_inputs(traj):
-    """The data vectors the controller saw: d_k = [S_y r_k, S_y r_{k-1}, S_y r_{k-2}, u_{k-1}, u_{k-2}, u_{k-3}],
-    the reference before the start held at the first target `r_0`."""
+    """The data vectors the controller saw: d_k = [S_y r_k, S_y r_{k-1}, S_y r_{k-2}, u_{k-1}, u_{k-2}, u_{k-3}]."""
     r = Sine()(np.arange(len(traj.u) + 1) * Ts)
     u = np.concatenate(([0.0, 0.0, 0.0], traj.u))
     rows = []
     for k in range(len(traj.u)):
-        rk = [r[k + 1], r[k] if k >= 1 else r[1], r[k - 1] if k >= 2 else r[1]]
+        rk = [r[k + 1], r[k] if k >= 1 else 0.0, r[k - 1] if k >= 2 else 0.0]
         rows.append([v / 24 for v in rk] + [u[k + 2], u[k + 1], u[k]])
     return torch.tensor(rows, dtype=torch.float64)
 
@@ -50,21 +49,6 @@ def test_without_adaptation_and_correction_it_is_the_offline_controller():
         u_offline = ctrl(replay_inputs(traj)).clamp(-1.0, 1.0).numpy()
     assert np.max(np.abs(traj.u - u_offline)) < 1e-12
     assert c3.counts["model_updates"] == 0 and c3.counts["controller_updates"] == 0
-
-
-def test_the_first_period_takes_the_reference_before_the_start_as_held_at_its_target():
-    """From rest onto a raised target the first period already corrects: `e_{-1} = r_0 - y`, so the PI-type
-    `u_X = (Kp_X + Ki_X Ts) e_{-1}`, and `u_F` reads the data vector `[r_0, r_0, r_0, 0, 0, 0]` (scaled)."""
-    model, ctrl = models()
-    s = Case3Settings(adapt=False, switch_s=False, soft_start=0.0)
-    c3 = AdaptivePredictive(Ts, model, ctrl, s, (-100.0, 100.0), rmse_one_step=0.05, b0_offline=8.0)
-    r0, y0 = 5.0, 0.25
-    c3.step(Observation(k=0, t=0.0, r=r0, r_prev=r0, y_prev=y0, x=(), u_prev=0.0))
-    sig = dict(zip(c3.signal_names, c3.signals(), strict=True))
-    assert sig["u_X"] == pytest.approx((s.Kp_X + s.Ki_X * Ts) * (r0 - y0), rel=1e-12)
-    with torch.no_grad():
-        u_F = float(ctrl(torch.tensor([r0 / 24, r0 / 24, r0 / 24, 0.0, 0.0, 0.0], dtype=torch.float64)))
-    assert sig["u_F"] == pytest.approx(u_F, rel=1e-12)
 
 
 def test_switch_s_keeps_the_correction_when_the_model_predicts_it_helps():
@@ -177,8 +161,7 @@ def test_the_noise_estimate_leaves_out_the_periods_outside_the_learning_band():
         s = Case3Settings(adapt=False, noise_tau=50, learn_band=band, soft_start=0.0, jump_hold=0.0)
         c3 = AdaptivePredictive(Ts, model, ctrl, s, (-1.0, 1.0), rmse_one_step=0.05, b0_offline=8.0)
         traj = run(BuckConverter(Ts), c3, raised, TimeGrid(Ts, Ts, N * Ts), -1.0, 1.0, 1e3)
-        # the error step k sees: r_{k-1} - y_{k-1}; at the first period the target r_0 against the output at rest
-        e = np.concatenate((traj.r[:1], traj.r - traj.y))
+        e = np.concatenate(([0.0], traj.r - traj.y))  # the error step k sees: r_{k-1} - y_{k-1} (0 at rest)
         inside = np.abs(e) <= band * 0.05 if band > 0 else np.ones(len(e), bool)
         ms, expected = 0.0, []
         for k in range(N):
@@ -187,7 +170,7 @@ def test_the_noise_estimate_leaves_out_the_periods_outside_the_learning_band():
             expected.append(np.sqrt(ms))
         est[band] = traj.signals[:, c3.signal_names.index("noise")]
         assert np.allclose(est[band], expected, rtol=1e-9, atol=1e-15), band
-    assert est[1.0][-1] < 0.2 * est[0.0][-1]
+    assert est[1.0][-1] < 0.1 * est[0.0][-1]
 
 
 def test_the_dead_zone_reads_the_errors_whiteness():

@@ -302,9 +302,6 @@ real narmax_ctrl_step(narmax_ctrl_state *s, real r_k, real y1) {
     s->hist[0][R] = r_k;
     real yh1 = s->hist[1][YH];
     int started = s->started;
-    /* the first period: the reference before the start is taken as held at this target */
-    if (!started)
-        for (int j = 1; j <= NC_CP; j++) s->hist[j][R] = r_k;
     real e1 = s->hist[1][R] - y1;
     /* learning pauses while the error is beyond what the offline model's accuracy can explain; the noise estimate
      * gathers the periods whose error, and the one before, lie within that band */

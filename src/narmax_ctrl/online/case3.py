@@ -198,8 +198,6 @@ class AdaptivePredictive(Controller):
         self.y_hist[1], self.r_hist[0] = y1, r_k
         self._sig[:] = 0.0
         started = self.x_prev is not None
-        if not started:  # the reference before the start is taken as held at this target
-            self.r_hist[1:] = r_k
         r1 = float(self.r_hist[1])
         e1 = r1 - y1
         # learning pauses while the error is beyond what the offline model's accuracy can explain; the noise
