@@ -123,3 +123,25 @@ def test_the_shipped_example_plant_reference_and_controller(tmp_path):
     assert runs["feedforward_p"]["case"] == "feedforward_p"
     # the feed-forward knows the motor exactly: the tracking error is a fraction of the 40 rad/s swing
     assert runs["feedforward_p"]["max_abs_e_after_first_period"] < 20.0
+
+
+@pytest.mark.study  # about 20 s: the motor's offline stage at the default budget
+def test_the_motor_plug_in_gets_an_accepted_inverse_and_case3_tracks_it(tmp_path):
+    """examples/plugin's DC motor (5 ms against a 0.65 s time scale: a one-step inverse needs a steep gain):
+    the default stage's controller passes its structure check with `b0 du/dy` near 1, and after the first
+    reference period Case 3 tracks within a small fraction of the PI's error (docs/interpretation.md,
+    "Scaled data vectors": 0.00067 rad/s rms against 10.9 for `case=pi`)."""
+    common = ["plant=dc_motor", "scenario=motor_square", f"hydra.searchpath=[file://{EXAMPLE / 'conf'}]",
+              f"offline.cache_dir={tmp_path / 'cache'}"]  # fmt: skip
+    p = cli("train-offline", *common, f"hydra.run.dir={tmp_path / 'off'}", cwd=tmp_path, env=env_with(EXAMPLE))
+    assert p.returncode == 0, p.stdout + p.stderr
+    check = json.loads((tmp_path / "off" / "metrics.json").read_text())["controller_structure"]
+    assert check["accepted"] and 0.7 <= check["inverse_gain_ratio"] <= 1.3, check
+    runs = {}
+    for case in ("case3", "pi"):
+        p = cli("run-online", *common, f"case={case}", f"hydra.run.dir={tmp_path / case}", cwd=tmp_path,
+                env=env_with(EXAMPLE))  # fmt: skip
+        assert p.returncode == 0, p.stdout + p.stderr
+        runs[case] = json.loads((tmp_path / case / "metrics.json").read_text())
+    assert runs["case3"]["rms_e"] < 0.005 and runs["case3"]["rms_e"] < 1e-3 * runs["pi"]["rms_e"], runs
+    assert runs["case3"]["sum_abs_e"] < runs["pi"]["sum_abs_e"]
